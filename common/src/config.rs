@@ -1,0 +1,625 @@
+//! Run configuration: serde + TOML, every field documented, defaults from spec.md, and validation
+//! that names the field and the reason in one line.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A configuration mistake: which field, and why.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid configuration: {field}: {reason}")]
+pub struct ConfigError {
+    pub field: String,
+    pub reason: String,
+}
+
+fn err(field: &str, reason: impl Into<String>) -> ConfigError {
+    ConfigError { field: field.to_string(), reason: reason.into() }
+}
+
+/// The whole configuration of one run, as written to `config.toml` of the run folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub run: RunConfig,
+    pub world: WorldConfig,
+    pub learner: LearnerConfig,
+    pub transfer: TransferConfig,
+    pub transport: TransportConfig,
+}
+
+/// What is run: algorithm, scenario, length, seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Named algorithm (spec §6).
+    pub algo: Algorithm,
+    /// Number of tanks, one learner (and, with the process transport, one process) each.
+    pub agents: u32,
+    /// Number of mines.
+    pub bombs: u32,
+    /// Side of the square grid.
+    pub size: u32,
+    /// Steps before an episode is cut; 0 means the spec default: 30, or 50 on grids of side ≥ 25.
+    pub max_steps: u32,
+    /// Training episodes.
+    pub episodes: u32,
+    /// Run seed; the world and every agent derive their own seed from it (`derive_seed`).
+    pub seed: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig { algo: Algorithm::S2esQ, agents: 3, bombs: 5, size: 16, max_steps: 0, episodes: 30_000, seed: 1 }
+    }
+}
+
+/// Minefield settings (spec §2, §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldConfig {
+    /// Crashed tanks are seen by the tank sonar (false reproduces the original simulator).
+    pub crashed_visible: bool,
+    /// `delayed`: 0 until the target; `immediate`: (1 − γ)/(1 + Chebyshev distance) per step.
+    pub reward: RewardMode,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        WorldConfig { crashed_visible: true, reward: RewardMode::Delayed }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RewardMode {
+    Delayed,
+    Immediate,
+}
+
+/// One tank's learner (spec §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnerConfig {
+    /// SGD learning rate (no momentum).
+    pub learning_rate: f64,
+    /// Discount γ; also scales the immediate reward.
+    pub gamma: f64,
+    /// ε at the first episode.
+    pub epsilon_start: f64,
+    /// ε never falls below this.
+    pub epsilon_floor: f64,
+    /// ε falls by this after every episode.
+    pub epsilon_decay: f64,
+    /// Initial weights and biases are uniform in [−init_range, init_range].
+    pub init_range: f64,
+    /// Bootstrap the target of a timed-out transition from o′ (false: a timeout is terminal, as in MNT).
+    pub bootstrap_on_timeout: bool,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        LearnerConfig {
+            learning_rate: 0.5,
+            gamma: 0.9,
+            epsilon_start: 0.5,
+            epsilon_floor: 0.005,
+            epsilon_decay: 0.0005,
+            init_range: 0.5,
+            bootstrap_on_timeout: false,
+        }
+    }
+}
+
+/// Knowledge transfer (spec §6): the named algorithm fixes (shared × learned × when); each choice can
+/// be overridden here to build a variant the paper does not name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransferConfig {
+    /// Override of what is shared.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shared: Option<Shared>,
+    /// Override of how it is learned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub learned: Option<Learned>,
+    /// Override of when it is shared.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub when: Option<When>,
+    /// Steepness `a` of the modifying function f (Eq. 7).
+    pub a: f64,
+    /// Midpoint `b` (episodes) of the modifying function f (Eq. 7).
+    pub b: f64,
+    /// Entropy threshold H_T of S²ES-H (Eq. 11), in (0, 1].
+    pub h_t: f64,
+    /// Replay buffer capacity (the -ER ablations).
+    pub replay_capacity: u32,
+    /// Replay batch size, sampled uniformly with replacement.
+    pub replay_batch: u32,
+}
+
+impl Default for TransferConfig {
+    fn default() -> Self {
+        TransferConfig {
+            shared: None,
+            learned: None,
+            when: None,
+            a: 0.001,
+            b: 5000.0,
+            h_t: 0.7,
+            replay_capacity: 10_000,
+            replay_batch: 32,
+        }
+    }
+}
+
+/// How the processes talk.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransportConfig {
+    /// `processes`: one world and N agent processes over iceoryx2; `inproc`: all in one process.
+    pub kind: TransportKind,
+    /// How a process waits for the next message.
+    pub wait: WaitMode,
+    /// Bound on any wait for a peer, in ms: a peer silent this long is reported dead.
+    pub timeout_ms: u64,
+}
+
+impl Default for TransportConfig {
+    fn default() -> Self {
+        TransportConfig { kind: TransportKind::Processes, wait: WaitMode::Yield, timeout_ms: 5000 }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TransportKind {
+    Processes,
+    Inproc,
+}
+
+/// Wait strategies (architecture.md, iceoryx2 table).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WaitMode {
+    /// Busy-spin; collapses once processes outnumber cores.
+    Spin,
+    /// Poll and `sched_yield`.
+    Yield,
+    /// Timed event waits on an iceoryx2 listener.
+    Event,
+    /// Yield-poll for a short while, then timed event waits.
+    Hybrid,
+}
+
+/// The names users type (spec §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Algorithm {
+    #[serde(rename = "iql")]
+    Iql,
+    #[serde(rename = "s2es-q")]
+    S2esQ,
+    #[serde(rename = "s2es-h")]
+    S2esH,
+    #[serde(rename = "es-aexp-sync-all")]
+    EsAexpSyncAll,
+    #[serde(rename = "es-exp-sync")]
+    EsExpSync,
+    #[serde(rename = "es-aexp-er")]
+    EsAexpEr,
+    #[serde(rename = "es-exp-er")]
+    EsExpEr,
+}
+
+impl Algorithm {
+    pub const ALL: [Algorithm; 7] = [
+        Algorithm::Iql,
+        Algorithm::S2esQ,
+        Algorithm::S2esH,
+        Algorithm::EsAexpSyncAll,
+        Algorithm::EsExpSync,
+        Algorithm::EsAexpEr,
+        Algorithm::EsExpEr,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Iql => "iql",
+            Algorithm::S2esQ => "s2es-q",
+            Algorithm::S2esH => "s2es-h",
+            Algorithm::EsAexpSyncAll => "es-aexp-sync-all",
+            Algorithm::EsExpSync => "es-exp-sync",
+            Algorithm::EsAexpEr => "es-aexp-er",
+            Algorithm::EsExpEr => "es-exp-er",
+        }
+    }
+
+    /// The (shared × learned × when) the name stands for (spec §6 table).
+    pub fn transfer(self) -> Transfer {
+        use {Learned::*, Shared::*, When::*};
+        let (shared, learned, when) = match self {
+            Algorithm::Iql => (Nothing, Synchronized, Always),
+            Algorithm::S2esQ => (Augmented, Synchronized, QTrigger),
+            Algorithm::S2esH => (Augmented, Synchronized, EntropyTrigger),
+            Algorithm::EsAexpSyncAll => (Augmented, Synchronized, Always),
+            Algorithm::EsExpSync => (Regular, Synchronized, Always),
+            Algorithm::EsAexpEr => (Augmented, Replay, Always),
+            Algorithm::EsExpEr => (Regular, Replay, Always),
+        };
+        Transfer { shared, learned, when }
+    }
+}
+
+impl fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        Algorithm::ALL.into_iter().find(|a| a.name() == s).ok_or_else(|| {
+            let known: Vec<_> = Algorithm::ALL.iter().map(|a| a.name()).collect();
+            err("run.algo", format!("unknown algorithm `{s}` (known: {})", known.join(", ")))
+        })
+    }
+}
+
+/// What is shared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shared {
+    Nothing,
+    /// ⟨o, u, r, o′, valid(o′), terminal⟩: the receiver computes y.
+    Regular,
+    /// ⟨o, u, y⟩ (+ Q): the receiver trains on y as given.
+    Augmented,
+}
+
+/// How it is learned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Learned {
+    /// Batch = this step's own + received experiences, then cleared.
+    Synchronized,
+    /// FIFO buffer, uniformly sampled batches.
+    Replay,
+}
+
+/// When it is shared.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum When {
+    Always,
+    /// Eq. 8.
+    QTrigger,
+    /// Eqs. 9–11.
+    EntropyTrigger,
+}
+
+/// The three choices that configure the one learner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transfer {
+    pub shared: Shared,
+    pub learned: Learned,
+    pub when: When,
+}
+
+impl Transfer {
+    /// Whether a step needs the share and learn phases (otherwise one round per step).
+    pub fn shares(&self) -> bool {
+        self.shared != Shared::Nothing
+    }
+}
+
+/// Most tanks a run may have (every iceoryx2 service is sized from it).
+pub const MAX_AGENTS: u32 = 64;
+
+impl Config {
+    /// The learner's (shared × learned × when): the algorithm's, with any override applied.
+    pub fn transfer(&self) -> Transfer {
+        let named = self.run.algo.transfer();
+        Transfer {
+            shared: self.transfer.shared.unwrap_or(named.shared),
+            learned: self.transfer.learned.unwrap_or(named.learned),
+            when: self.transfer.when.unwrap_or(named.when),
+        }
+    }
+
+    /// `max_steps` with the spec default applied.
+    pub fn max_steps(&self) -> u32 {
+        match self.run.max_steps {
+            0 if self.run.size >= 25 => 50,
+            0 => 30,
+            m => m,
+        }
+    }
+
+    /// Fill in derived defaults so `config.toml` states everything the run used.
+    pub fn resolved(mut self) -> Config {
+        self.run.max_steps = self.max_steps();
+        self
+    }
+
+    /// Every semantic rule; the first broken one is reported.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let r = &self.run;
+        if r.agents == 0 {
+            return Err(err("run.agents", "must be at least 1"));
+        }
+        if r.agents > MAX_AGENTS {
+            return Err(err("run.agents", format!("at most {MAX_AGENTS} tanks are supported, got {}", r.agents)));
+        }
+        if r.size < 2 {
+            return Err(err("run.size", format!("must be at least 2, got {}", r.size)));
+        }
+        if r.size > 1024 {
+            return Err(err("run.size", format!("must be at most 1024, got {}", r.size)));
+        }
+        let cells = r.size as u64 * r.size as u64;
+        let needed = r.agents as u64 + r.bombs as u64 + 1;
+        if needed > cells {
+            return Err(err(
+                "run.bombs",
+                format!("{} tanks + {} mines + 1 target need {needed} cells, the {0}x{0} grid has {cells}", r.agents, r.bombs)
+                    .replace("{0}", &r.size.to_string()),
+            ));
+        }
+        if r.episodes == 0 {
+            return Err(err("run.episodes", "must be at least 1"));
+        }
+        let l = &self.learner;
+        unit("learner.epsilon_start", l.epsilon_start)?;
+        unit("learner.epsilon_floor", l.epsilon_floor)?;
+        unit("learner.epsilon_decay", l.epsilon_decay)?;
+        if !(l.learning_rate > 0.0 && l.learning_rate.is_finite()) {
+            return Err(err("learner.learning_rate", format!("must be > 0, got {}", l.learning_rate)));
+        }
+        if !(0.0..1.0).contains(&l.gamma) {
+            return Err(err("learner.gamma", format!("must be in [0, 1), got {}", l.gamma)));
+        }
+        if !(l.init_range > 0.0 && l.init_range.is_finite()) {
+            return Err(err("learner.init_range", format!("must be > 0, got {}", l.init_range)));
+        }
+        let t = &self.transfer;
+        if !(t.a > 0.0 && t.a.is_finite()) {
+            return Err(err("transfer.a", format!("must be > 0, got {}", t.a)));
+        }
+        if !(t.b > 0.0 && t.b.is_finite()) {
+            return Err(err("transfer.b", format!("must be > 0, got {}", t.b)));
+        }
+        if !(t.h_t > 0.0 && t.h_t <= 1.0) {
+            return Err(err("transfer.h_t", format!("must be in (0, 1], got {}", t.h_t)));
+        }
+        if t.replay_batch == 0 {
+            return Err(err("transfer.replay_batch", "must be at least 1"));
+        }
+        if t.replay_capacity < t.replay_batch {
+            return Err(err(
+                "transfer.replay_capacity",
+                format!("must hold at least one batch ({}), got {}", t.replay_batch, t.replay_capacity),
+            ));
+        }
+        let tr = self.transfer();
+        if tr.shared == Shared::Nothing && tr.learned == Learned::Replay {
+            return Err(err("transfer.learned", "replay needs something shared; use `synchronized` with nothing shared"));
+        }
+        if tr.when == When::QTrigger && tr.shared != Shared::Augmented {
+            return Err(err("transfer.when", "the Q trigger compares the Q carried by augmented experience; set transfer.shared = \"augmented\""));
+        }
+        if self.transport.timeout_ms == 0 {
+            return Err(err("transport.timeout_ms", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+fn unit(field: &str, v: f64) -> Result<(), ConfigError> {
+    if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(err(field, format!("must be in [0, 1], got {v}"))) }
+}
+
+/// Seed of one role of a run (splitmix64 of the run seed and the role), so every process seeds itself
+/// from the run seed alone and no two roles share a stream.
+pub fn derive_seed(run_seed: u64, role: Role) -> u64 {
+    let tag = match role {
+        Role::World => 0x5752_4c44,
+        Role::Agent(i) => 0x4147_0000 + i as u64,
+    };
+    let mut z = run_seed ^ tag.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Who a process is within a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    World,
+    Agent(usize),
+}
+
+impl fmt::Display for Role {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Role::World => f.write_str("world"),
+            Role::Agent(i) => write!(f, "agent_{i}"),
+        }
+    }
+}
+
+/// Building a configuration from defaults, a file and `key=value` overrides, checking every key.
+pub mod build {
+    use super::*;
+    use toml::{Table, Value};
+
+    /// Starts from the defaults.
+    pub struct ConfigBuilder {
+        table: Table,
+        schema: Table,
+    }
+
+    impl Default for ConfigBuilder {
+        fn default() -> Self {
+            Self::new()
+        }
+    }
+
+    impl ConfigBuilder {
+        pub fn new() -> ConfigBuilder {
+            let table = Table::try_from(Config::default()).expect("defaults serialize");
+            let mut full = Config::default();
+            full.transfer.shared = Some(Shared::Nothing);
+            full.transfer.learned = Some(Learned::Synchronized);
+            full.transfer.when = Some(When::Always);
+            let schema = Table::try_from(full).expect("defaults serialize");
+            ConfigBuilder { table, schema }
+        }
+
+        /// Merge a TOML document (a config file, or a resolved `config.toml`).
+        pub fn merge_toml(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
+            let doc: Table = text.parse().map_err(|e: toml::de::Error| {
+                let line = e.span().map(|s| text[..s.start].lines().count().max(1)).unwrap_or(0);
+                err(origin, format!("line {line}: {}", one_line(e.message())))
+            })?;
+            for (section, body) in doc {
+                let Value::Table(body) = body else {
+                    return Err(err(&section, "expected a [section] table"));
+                };
+                for (key, value) in body {
+                    self.set_value(&format!("{section}.{key}"), value)?;
+                }
+            }
+            Ok(())
+        }
+
+        /// Apply one `section.key=value` override; the value is read as TOML, or as a bare string.
+        pub fn set(&mut self, assignment: &str) -> Result<(), ConfigError> {
+            let (key, raw) = assignment
+                .split_once('=')
+                .ok_or_else(|| err(assignment, "expected key=value, e.g. learner.gamma=0.95"))?;
+            let key = key.trim();
+            let raw = raw.trim();
+            let value = format!("v = {raw}")
+                .parse::<Table>()
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+                .unwrap_or_else(|| Value::String(raw.to_string()));
+            self.set_value(key, value)
+        }
+
+        /// Set a key to a typed value (used for the CLI's own flags).
+        pub fn set_value(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
+            let (section, field) = key
+                .split_once('.')
+                .ok_or_else(|| err(key, "unknown key (keys are section.field, e.g. run.agents)"))?;
+            let known = self
+                .schema
+                .get(section)
+                .and_then(Value::as_table)
+                .ok_or_else(|| err(key, format!("unknown section `{section}`")))?;
+            let Some(template) = known.get(field) else {
+                return Err(err(key, "unknown key"));
+            };
+            let value = match (template, value) {
+                (Value::Float(_), Value::Integer(i)) => Value::Float(i as f64),
+                (_, v) => v,
+            };
+            if template.type_str() != value.type_str() {
+                return Err(err(key, format!("expected a {}, got a {}", template.type_str(), value.type_str())));
+            }
+            let sec = self.table.entry(section).or_insert_with(|| Value::Table(Table::new()));
+            sec.as_table_mut().expect("sections are tables").insert(field.to_string(), value.clone());
+            // Type and variant check now, so the error names the key.
+            let mut probe = Table::try_from(Config::default()).expect("defaults serialize");
+            probe[section].as_table_mut().expect("sections are tables").insert(field.to_string(), value);
+            Config::deserialize(probe).map_err(|e| err(key, one_line(&e.to_string())))?;
+            Ok(())
+        }
+
+        /// The resolved, validated configuration.
+        pub fn build(self) -> Result<Config, ConfigError> {
+            let cfg = Config::deserialize(self.table).map_err(|e| err("config", one_line(&e.to_string())))?;
+            cfg.validate()?;
+            Ok(cfg.resolved())
+        }
+    }
+
+    fn one_line(s: &str) -> String {
+        s.split_whitespace().collect::<Vec<_>>().join(" ")
+    }
+
+    /// The resolved configuration as `config.toml` text.
+    pub fn to_toml(cfg: &Config) -> String {
+        toml::to_string(cfg).expect("configuration serializes")
+    }
+
+    /// Read a resolved `config.toml` back (the agent and world binaries start from it).
+    pub fn from_toml(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        let mut b = ConfigBuilder::new();
+        b.merge_toml(text, origin)?;
+        b.build()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::build::*;
+    use super::*;
+
+    fn with(sets: &[&str]) -> Result<Config, ConfigError> {
+        let mut b = ConfigBuilder::new();
+        for s in sets {
+            b.set(s)?;
+        }
+        b.build()
+    }
+
+    #[test]
+    fn defaults_are_the_spec() {
+        let c = with(&[]).unwrap();
+        assert_eq!(c.max_steps(), 30);
+        assert_eq!(c.learner.learning_rate, 0.5);
+        assert_eq!(c.transfer.h_t, 0.7);
+        assert_eq!(with(&["run.size=25"]).unwrap().run.max_steps, 50);
+    }
+
+    #[test]
+    fn every_bad_field_is_named() {
+        let cases: &[(&str, &str)] = &[
+            ("run.agents=0", "run.agents"),
+            ("run.size=1", "run.size"),
+            ("run.episodes=0", "run.episodes"),
+            ("learner.epsilon_start=1.5", "learner.epsilon_start"),
+            ("learner.epsilon_floor=-0.1", "learner.epsilon_floor"),
+            ("transfer.a=0", "transfer.a"),
+            ("transfer.b=-1", "transfer.b"),
+            ("transfer.h_t=0", "transfer.h_t"),
+            ("transfer.h_t=1.1", "transfer.h_t"),
+            ("run.algo=bogus", "run.algo"),
+            ("learner.bogus=1", "learner.bogus"),
+            ("bogus.key=1", "bogus.key"),
+            ("run.agents=many", "run.agents"),
+        ];
+        for (set, field) in cases {
+            let e = with(&[set]).unwrap_err();
+            assert_eq!(&e.field, field, "{set}: {e}");
+            assert!(!e.to_string().contains('\n'));
+        }
+        let e = with(&["run.size=3", "run.agents=4", "run.bombs=5"]).unwrap_err();
+        assert_eq!(e.field, "run.bombs");
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let c = with(&["run.algo=es-exp-er", "transfer.b=100", "run.seed=7"]).unwrap();
+        let back = from_toml(&to_toml(&c), "config.toml").unwrap();
+        assert_eq!(c, back);
+        assert_eq!(c.transfer().learned, Learned::Replay);
+    }
+
+    #[test]
+    fn derived_seeds_differ_by_role() {
+        let s = [derive_seed(1, Role::World), derive_seed(1, Role::Agent(0)), derive_seed(1, Role::Agent(1))];
+        assert!(s[0] != s[1] && s[1] != s[2] && s[0] != s[2]);
+        assert_eq!(derive_seed(1, Role::Agent(1)), s[2]);
+    }
+}

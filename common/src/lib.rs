@@ -1,0 +1,10 @@
+//! What world, agents and launcher must agree on: configuration, message payloads, service names,
+//! record rows, and the transport interface with its in-memory implementation.
+
+pub mod config;
+pub mod messages;
+pub mod records;
+pub mod transport;
+
+pub use config::{Config, ConfigError, Role};
+pub use messages::*;

@@ -1,0 +1,267 @@
+//! The `#[repr(C)]` payloads that cross process boundaries. Fixed size, no pointers, so iceoryx2 can
+//! place them in shared memory as they are; the in-memory transport moves the very same values.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Observation length (spec §2): 5 mine sonars, 5 tank sonars, 8 one-hot relative bearing.
+pub const OBS_LEN: usize = 18;
+/// Actions L, LF, F, RF, R (spec §3).
+pub const N_ACTIONS: usize = 5;
+/// One observation as the network reads it.
+pub type Observation = [f32; OBS_LEN];
+/// Bumped whenever a payload or the phase protocol changes; world and agents refuse a mismatch.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// Which phase a world message opens (architecture.md, "One time step, in phases").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Phase {
+    /// Handshake: the agent answers with its protocol version.
+    Hello = 0,
+    /// First step of an episode: act on `obs`.
+    Act = 1,
+    /// Outcome of the joint action; `obs` is the next observation. Agents form their experience and
+    /// publish it (sharing algorithms) or learn and act at once (no sharing).
+    Outcome = 2,
+    /// Every agent has published: drain peers, learn, act on the observation of the last outcome.
+    Learn = 3,
+    /// The run is over: flush records and exit.
+    Stop = 4,
+}
+
+impl Phase {
+    pub fn from_u8(v: u8) -> Option<Phase> {
+        Some(match v {
+            0 => Phase::Hello,
+            1 => Phase::Act,
+            2 => Phase::Outcome,
+            3 => Phase::Learn,
+            4 => Phase::Stop,
+            _ => return None,
+        })
+    }
+}
+
+/// How a tank's episode ended (spec §4); `None` while it is still on the field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum EndKind {
+    #[default]
+    None = 0,
+    Success = 1,
+    Mine = 2,
+    Collision = 3,
+    Timeout = 4,
+}
+
+impl EndKind {
+    pub fn from_u8(v: u8) -> Option<EndKind> {
+        Some(match v {
+            0 => EndKind::None,
+            1 => EndKind::Success,
+            2 => EndKind::Mine,
+            3 => EndKind::Collision,
+            4 => EndKind::Timeout,
+            _ => return None,
+        })
+    }
+}
+
+/// World → one agent: opens a phase for that agent.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("s2es::WorldMsg")]
+#[repr(C)]
+pub struct WorldMsg {
+    /// Episode index, from 0.
+    pub episode: u32,
+    /// Step index within the episode, from 0.
+    pub step: u32,
+    /// Knowledge messages published by all agents in the phase this message closes; a receiver that
+    /// drains fewer (minus its own) fails loudly instead of learning from a partial batch.
+    pub knowledge: u32,
+    /// The reward of the step this outcome reports (Outcome only).
+    pub reward: f32,
+    /// `Phase` as u8.
+    pub phase: u8,
+    /// `EndKind` of this step for this tank (Outcome only).
+    pub end: u8,
+    /// The tank's episode ended by success, mine or collision in this step.
+    pub terminated: u8,
+    /// The tank's episode was cut by `max_steps` in this step.
+    pub truncated: u8,
+    /// The tank is on the field and acts on `obs`.
+    pub active: u8,
+    /// Valid actions of `obs`, bit `a` for action `a`.
+    pub valid: u8,
+    /// The whole episode ends with this step (no tank active, or `max_steps` reached).
+    pub episode_over: u8,
+    pub _pad: u8,
+    /// The observation to act on (Act) or the next observation (Outcome).
+    pub obs: Observation,
+}
+
+impl WorldMsg {
+    pub fn new(phase: Phase, episode: u32, step: u32) -> WorldMsg {
+        WorldMsg {
+            episode,
+            step,
+            knowledge: 0,
+            reward: 0.0,
+            phase: phase as u8,
+            end: 0,
+            terminated: 0,
+            truncated: 0,
+            active: 0,
+            valid: 0,
+            episode_over: 0,
+            _pad: 0,
+            obs: [0.0; OBS_LEN],
+        }
+    }
+    pub fn phase(&self) -> Option<Phase> {
+        Phase::from_u8(self.phase)
+    }
+}
+
+/// One agent → world: closes the phase for that agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("s2es::AgentMsg")]
+#[repr(C)]
+pub struct AgentMsg {
+    pub agent: u32,
+    pub episode: u32,
+    pub step: u32,
+    /// Hello: the agent's `PROTOCOL_VERSION`; otherwise 0.
+    pub version: u32,
+    /// Knowledge sends (communications) this agent made in this phase.
+    pub communications: u32,
+    /// Knowledge packets (transitions' worth of payload) this agent sent in this phase.
+    pub packets: u32,
+    /// `Phase` this answers, as u8.
+    pub phase: u8,
+    /// The chosen action, or `NO_ACTION` when the agent does not act in this phase.
+    pub action: u8,
+    pub _pad: [u8; 2],
+}
+
+/// `AgentMsg::action` of an agent that does not act.
+pub const NO_ACTION: u8 = u8::MAX;
+
+impl AgentMsg {
+    pub fn reply_to(agent: usize, msg: &WorldMsg) -> AgentMsg {
+        AgentMsg {
+            agent: agent as u32,
+            episode: msg.episode,
+            step: msg.step,
+            version: 0,
+            communications: 0,
+            packets: 0,
+            phase: msg.phase,
+            action: NO_ACTION,
+            _pad: [0; 2],
+        }
+    }
+}
+
+/// Augmented experience ⟨o, u, y⟩ (+ Q for the Q trigger): the receiver trains on it as given.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("s2es::AugmentedExperience")]
+#[repr(C)]
+pub struct AugmentedExperience {
+    pub sender: u32,
+    pub episode: u32,
+    pub step: u32,
+    /// The sender's target y, computed with its own network (spec §5).
+    pub y: f32,
+    /// Q_sender(o, u) at decision time; meaningful when `has_q` is 1 (S²ES-Q).
+    pub q: f32,
+    pub action: u8,
+    pub has_q: u8,
+    pub _pad: [u8; 2],
+    pub obs: Observation,
+}
+
+/// Regular experience ⟨o, u, r, o′, valid(o′), terminal⟩: the receiver computes y itself.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("s2es::RegularExperience")]
+#[repr(C)]
+pub struct RegularExperience {
+    pub sender: u32,
+    pub episode: u32,
+    pub step: u32,
+    pub reward: f32,
+    pub action: u8,
+    /// Valid-action mask of `next_obs`, since `o′` alone does not tell an edge from a mine.
+    pub next_valid: u8,
+    /// 1 when the transition ends the sender's episode for the learning target.
+    pub terminal: u8,
+    pub _pad: u8,
+    pub obs: Observation,
+    pub next_obs: Observation,
+}
+
+/// A knowledge-transfer message as a driver sees it, whatever service carried it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Knowledge {
+    Augmented(AugmentedExperience),
+    Regular(RegularExperience),
+}
+
+/// Knowledge kinds, the column groups of a traffic log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KnowledgeKind {
+    Augmented,
+    Regular,
+}
+
+impl Knowledge {
+    pub fn sender(&self) -> usize {
+        match self {
+            Knowledge::Augmented(m) => m.sender as usize,
+            Knowledge::Regular(m) => m.sender as usize,
+        }
+    }
+    pub fn kind(&self) -> KnowledgeKind {
+        match self {
+            Knowledge::Augmented(_) => KnowledgeKind::Augmented,
+            Knowledge::Regular(_) => KnowledgeKind::Regular,
+        }
+    }
+    /// Transitions' worth of payload (spec §7).
+    pub fn packets(&self) -> u32 {
+        1
+    }
+    /// Payload bytes as they travel.
+    pub fn bytes(&self) -> usize {
+        match self {
+            Knowledge::Augmented(_) => size_of::<AugmentedExperience>(),
+            Knowledge::Regular(_) => size_of::<RegularExperience>(),
+        }
+    }
+}
+
+/// Observation, valid mask and the action's bit, as the agent reads a mask.
+pub fn is_valid(mask: u8, action: usize) -> bool {
+    mask & (1 << action) != 0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn payload_sizes_are_stable() {
+        assert_eq!(size_of::<WorldMsg>(), 16 + 8 + 72);
+        assert_eq!(size_of::<AgentMsg>(), 28);
+        assert_eq!(size_of::<AugmentedExperience>(), 24 + 72);
+        assert_eq!(size_of::<RegularExperience>(), 20 + 144);
+    }
+
+    #[test]
+    fn phases_round_trip() {
+        for p in [Phase::Hello, Phase::Act, Phase::Outcome, Phase::Learn, Phase::Stop] {
+            assert_eq!(Phase::from_u8(p as u8), Some(p));
+        }
+        assert_eq!(Phase::from_u8(9), None);
+    }
+}

@@ -1,0 +1,159 @@
+//! The transport interface the drivers run over, and the in-memory transport of the in-process runner.
+//!
+//! Coordination (world ⇄ agents) is a barrier round: the world hands every agent its message and gets
+//! every agent's answer back. Knowledge (agent → agents) is a bus each agent publishes to and drains.
+//! A driver sees only these traits, so the in-process runner and the processes run the same code.
+
+use crate::messages::{AgentMsg, Knowledge, WorldMsg};
+
+/// Why a transport operation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// A peer did not answer within the bounded wait; it is named so the user knows which one.
+    #[error("{who} did not answer within {waited_ms} ms")]
+    Timeout { who: String, waited_ms: u64 },
+    /// A peer process is gone (killed or crashed).
+    #[error("{who} is dead (its process exited or was killed)")]
+    PeerDead { who: String },
+    /// A message arrived that the protocol does not allow here.
+    #[error("protocol violation: {0}")]
+    Protocol(String),
+    /// A send reached fewer receivers than are connected; nothing is silently lost.
+    #[error("{what} reached {reached} of {expected} receivers")]
+    Undelivered { what: String, reached: usize, expected: usize },
+    /// The agent handler of the in-process transport failed.
+    #[error("{0}")]
+    Handler(String),
+    /// The underlying middleware failed.
+    #[error("transport: {0}")]
+    Middleware(String),
+    /// A termination signal asked us to stop.
+    #[error("interrupted by a termination signal")]
+    Interrupted,
+}
+
+/// The world's end of coordination.
+pub trait WorldLink {
+    /// Deliver `msgs[i]` to agent `i`, then wait until every agent has answered; answers in id order.
+    fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError>;
+}
+
+/// One agent's end of coordination.
+pub trait AgentLink {
+    /// The next message from the world (bounded wait: a dead world is an error, not a hang).
+    fn recv(&mut self) -> Result<WorldMsg, TransportError>;
+    /// Answer the world.
+    fn reply(&mut self, msg: &AgentMsg) -> Result<(), TransportError>;
+}
+
+/// One agent's view of the knowledge-transfer bus.
+pub trait KnowledgeBus {
+    /// Publish to every peer; returns how many peers it reached (always all of them, or an error).
+    fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError>;
+    /// Move every message peers published since the last drain into `out` (own messages excluded).
+    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
+}
+
+/// An agent as the in-process transport drives it: one world message in, one answer out.
+pub trait AgentHandler {
+    fn handle(&mut self, msg: &WorldMsg, bus: &mut dyn KnowledgeBus) -> Result<AgentMsg, String>;
+}
+
+/// In-memory knowledge bus: one inbox per agent.
+#[derive(Debug, Default)]
+pub struct MemoryBus {
+    inboxes: Vec<Vec<Knowledge>>,
+}
+
+impl MemoryBus {
+    pub fn new(agents: usize) -> MemoryBus {
+        MemoryBus { inboxes: vec![Vec::new(); agents] }
+    }
+    /// The bus as agent `me` sees it.
+    pub fn port(&mut self, me: usize) -> MemoryPort<'_> {
+        MemoryPort { bus: self, me }
+    }
+}
+
+/// Agent `me`'s view of a [`MemoryBus`].
+pub struct MemoryPort<'a> {
+    bus: &'a mut MemoryBus,
+    me: usize,
+}
+
+impl KnowledgeBus for MemoryPort<'_> {
+    fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
+        let me = self.me;
+        for (i, inbox) in self.bus.inboxes.iter_mut().enumerate() {
+            if i != me {
+                inbox.push(*msg);
+            }
+        }
+        Ok(self.bus.inboxes.len() - 1)
+    }
+    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        out.append(&mut self.bus.inboxes[self.me]);
+        Ok(())
+    }
+}
+
+/// World and agents in one process: a round calls every agent's handler in id order. Sequential and
+/// therefore deterministic; the barrier is implicit because each phase finishes before the next starts.
+pub struct InProcess<H> {
+    pub agents: Vec<H>,
+    bus: MemoryBus,
+}
+
+impl<H: AgentHandler> InProcess<H> {
+    pub fn new(agents: Vec<H>) -> InProcess<H> {
+        let bus = MemoryBus::new(agents.len());
+        InProcess { agents, bus }
+    }
+}
+
+impl<H: AgentHandler> WorldLink for InProcess<H> {
+    fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError> {
+        replies.clear();
+        for (i, (agent, msg)) in self.agents.iter_mut().zip(msgs).enumerate() {
+            let reply = agent
+                .handle(msg, &mut self.bus.port(i))
+                .map_err(|e| TransportError::Handler(format!("agent_{i}: {e}")))?;
+            replies.push(reply);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::{AugmentedExperience, OBS_LEN};
+
+    fn exp(sender: u32) -> Knowledge {
+        Knowledge::Augmented(AugmentedExperience {
+            sender,
+            episode: 0,
+            step: 0,
+            y: 0.5,
+            q: 0.0,
+            action: 2,
+            has_q: 0,
+            _pad: [0; 2],
+            obs: [0.0; OBS_LEN],
+        })
+    }
+
+    #[test]
+    fn memory_bus_delivers_to_every_peer_but_the_sender() {
+        let mut bus = MemoryBus::new(3);
+        assert_eq!(bus.port(1).publish(&exp(1)).unwrap(), 2);
+        let mut got = Vec::new();
+        bus.port(1).drain(&mut got).unwrap();
+        assert!(got.is_empty());
+        bus.port(0).drain(&mut got).unwrap();
+        bus.port(2).drain(&mut got).unwrap();
+        assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![1, 1]);
+        bus.port(0).drain(&mut got).unwrap();
+        assert_eq!(got.len(), 2, "a drain empties the inbox");
+    }
+}
