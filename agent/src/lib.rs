@@ -1,1 +1,7 @@
+//! One tank: its network, learner, triggers, replay, and the driver that runs it over a transport.
 
+pub mod driver;
+pub mod learner;
+pub mod network;
+pub mod replay;
+pub mod trigger;

@@ -2,6 +2,8 @@
 //! record rows, and the transport interface with its in-memory implementation.
 
 pub mod config;
+pub mod iox;
+pub mod logging;
 pub mod messages;
 pub mod records;
 pub mod transport;

@@ -1,0 +1,260 @@
+//! What a run leaves behind: episode rows, per-agent traffic rows, the summary, and a CSV writer that
+//! flushes often enough that a killed run keeps nearly everything it wrote.
+
+use crate::messages::KnowledgeKind;
+use serde::{Deserialize, Serialize};
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// File names inside a run folder (architecture.md, "Records").
+pub mod files {
+    pub const CONFIG: &str = "config.toml";
+    pub const EPISODES: &str = "episodes.csv";
+    pub const SUMMARY: &str = "summary.json";
+    pub const TRAFFIC_DIR: &str = "traffic";
+    pub const LOGS_DIR: &str = "logs";
+    pub fn traffic(agent: usize) -> String {
+        format!("{TRAFFIC_DIR}/agent_{agent}.csv")
+    }
+}
+
+/// Why a record could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {source}")]
+pub struct RecordError {
+    pub path: PathBuf,
+    #[source]
+    pub source: io::Error,
+}
+
+/// A CSV file written row by row, flushed at most every half second and on `finish`.
+pub struct CsvWriter {
+    path: PathBuf,
+    out: BufWriter<File>,
+    last_flush: Instant,
+}
+
+impl CsvWriter {
+    /// Create (truncate) the file and write the header.
+    pub fn create(path: &Path, header: &str) -> Result<CsvWriter, RecordError> {
+        let wrap = |source| RecordError { path: path.to_path_buf(), source };
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(wrap)?;
+        }
+        let mut out = BufWriter::new(File::create(path).map_err(wrap)?);
+        writeln!(out, "{header}").map_err(wrap)?;
+        Ok(CsvWriter { path: path.to_path_buf(), out, last_flush: Instant::now() })
+    }
+
+    pub fn row(&mut self, line: &str) -> Result<(), RecordError> {
+        let wrap = |source| RecordError { path: self.path.clone(), source };
+        writeln!(self.out, "{line}").map_err(wrap)?;
+        if self.last_flush.elapsed() > Duration::from_millis(500) {
+            self.out.flush().map_err(wrap)?;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.out.flush().map_err(|source| RecordError { path: self.path.clone(), source })
+    }
+}
+
+impl Drop for CsvWriter {
+    /// A driver that fails still leaves every row it produced on disk.
+    fn drop(&mut self) {
+        let _ = self.out.flush();
+    }
+}
+
+/// One row of `episodes.csv`, written by the world.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EpisodeRow {
+    pub episode: u32,
+    pub successes: u32,
+    pub success_rate: f64,
+    pub mines: u32,
+    pub collisions: u32,
+    pub timeouts: u32,
+    pub steps: u32,
+    /// Knowledge-transfer packets sent by all tanks in the episode (spec §7).
+    pub packets: u64,
+    /// Knowledge-transfer sends by all tanks in the episode.
+    pub communications: u64,
+    /// Coordination messages world ⇄ agents in the episode (kept apart from knowledge).
+    pub coordination: u64,
+    /// Wall time since the run started (timing column: may differ between runs of one seed).
+    pub elapsed_ms: f64,
+}
+
+impl EpisodeRow {
+    pub const HEADER: &'static str =
+        "episode,successes,success_rate,mines,collisions,timeouts,steps,packets,communications,coordination,elapsed_ms";
+
+    pub fn csv(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{:.3}",
+            self.episode,
+            self.successes,
+            self.success_rate,
+            self.mines,
+            self.collisions,
+            self.timeouts,
+            self.steps,
+            self.packets,
+            self.communications,
+            self.coordination,
+            self.elapsed_ms
+        )
+    }
+}
+
+/// Counts of one knowledge kind in one episode, from one tank's side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct KindCounts {
+    /// Sends (communications) this tank made.
+    pub sent: u64,
+    /// Packets in those sends.
+    pub packets: u64,
+    /// Receivers those sends reached.
+    pub deliveries: u64,
+    pub bytes_sent: u64,
+    /// Messages this tank received from peers.
+    pub received: u64,
+    pub bytes_received: u64,
+}
+
+/// Knowledge kinds in column order of a traffic log.
+pub const KINDS: [(KnowledgeKind, &str); 2] =
+    [(KnowledgeKind::Augmented, "augmented"), (KnowledgeKind::Regular, "regular")];
+
+fn kind_index(kind: KnowledgeKind) -> usize {
+    KINDS.iter().position(|(k, _)| *k == kind).expect("every kind has columns")
+}
+
+/// One tank's traffic in one episode: coordination apart from knowledge (spec §7).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct TrafficRow {
+    pub episode: u32,
+    pub coord_received: u64,
+    pub coord_bytes_received: u64,
+    pub coord_sent: u64,
+    pub coord_bytes_sent: u64,
+    pub kinds: [KindCounts; KINDS.len()],
+}
+
+impl TrafficRow {
+    pub fn kind_mut(&mut self, kind: KnowledgeKind) -> &mut KindCounts {
+        &mut self.kinds[kind_index(kind)]
+    }
+    pub fn kind(&self, kind: KnowledgeKind) -> &KindCounts {
+        &self.kinds[kind_index(kind)]
+    }
+
+    pub fn header() -> String {
+        let mut h = String::from("episode,coord_received,coord_bytes_received,coord_sent,coord_bytes_sent");
+        for (_, name) in KINDS {
+            for col in ["sent", "packets", "deliveries", "bytes_sent", "received", "bytes_received"] {
+                h.push_str(&format!(",{name}_{col}"));
+            }
+        }
+        h
+    }
+
+    pub fn csv(&self) -> String {
+        let mut s = format!(
+            "{},{},{},{},{}",
+            self.episode, self.coord_received, self.coord_bytes_received, self.coord_sent, self.coord_bytes_sent
+        );
+        for k in &self.kinds {
+            s.push_str(&format!(
+                ",{},{},{},{},{},{}",
+                k.sent, k.packets, k.deliveries, k.bytes_sent, k.received, k.bytes_received
+            ));
+        }
+        s
+    }
+}
+
+/// Run outcome as `summary.json` states it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunStatus {
+    /// Started, not finished (or killed without a chance to say so).
+    Running,
+    Complete,
+    Failed,
+}
+
+/// `summary.json`: totals, wall time, exit status.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub status: RunStatus,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub error: Option<String>,
+    pub algo: String,
+    pub agents: u32,
+    pub bombs: u32,
+    pub size: u32,
+    pub seed: u64,
+    pub transport: String,
+    pub episodes_planned: u32,
+    pub episodes_done: u32,
+    pub steps: u64,
+    pub packets: u64,
+    pub communications: u64,
+    pub coordination: u64,
+    pub packets_per_episode: f64,
+    pub communications_per_episode: f64,
+    pub success_rate_first_500: f64,
+    pub success_rate_last_500: f64,
+    pub success_rate_first_1000: f64,
+    pub success_rate_last_1000: f64,
+    pub wall_s: f64,
+    pub steps_per_s: f64,
+}
+
+impl Summary {
+    pub fn write(&self, dir: &Path) -> Result<(), RecordError> {
+        let path = dir.join(files::SUMMARY);
+        let tmp = dir.join(".summary.json.tmp");
+        let text = serde_json::to_string_pretty(self).expect("summary serializes");
+        // Written aside and renamed, so a reader never sees half a summary.
+        std::fs::write(&tmp, text + "\n")
+            .and_then(|_| std::fs::rename(&tmp, &path))
+            .map_err(|source| RecordError { path, source })
+    }
+
+    pub fn read(dir: &Path) -> Option<Summary> {
+        let text = std::fs::read_to_string(dir.join(files::SUMMARY)).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+}
+
+/// Mean success rate of the first and last `k` of a run's episodes.
+pub fn first_last_mean(rates: &[f64], k: usize) -> (f64, f64) {
+    let mean = |s: &[f64]| if s.is_empty() { 0.0 } else { s.iter().sum::<f64>() / s.len() as f64 };
+    let k = k.min(rates.len());
+    (mean(&rates[..k]), mean(&rates[rates.len() - k..]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn traffic_header_matches_row_width() {
+        let row = TrafficRow::default();
+        assert_eq!(TrafficRow::header().split(',').count(), row.csv().split(',').count());
+        assert_eq!(EpisodeRow::HEADER.split(',').count(), EpisodeRow::default().csv().split(',').count());
+    }
+
+    #[test]
+    fn first_last_means() {
+        assert_eq!(first_last_mean(&[0.0, 1.0, 1.0], 2), (0.5, 1.0));
+        assert_eq!(first_last_mean(&[], 500), (0.0, 0.0));
+    }
+}

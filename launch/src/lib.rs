@@ -1,1 +1,6 @@
+//! The launcher: command line, run folders, the in-process runner, process spawning and supervision.
 
+pub mod cli;
+pub mod inproc;
+pub mod progress;
+pub mod rundir;

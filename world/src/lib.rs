@@ -1,1 +1,3 @@
-
+pub mod layout;
+pub mod minefield;
+pub mod driver;

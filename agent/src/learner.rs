@@ -1,0 +1,319 @@
+//! One tank's learner (spec §5–6), configured by (what is shared × how it is learned × when): the
+//! named algorithms are settings of this one type, not copies of it.
+
+use crate::network::{Network, QValues, Sample};
+use crate::replay::ReplayBuffer;
+use crate::trigger::{ModifyingFunction, entropy_trigger, q_trigger};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use s2es_common::config::{Learned, Shared, Transfer, When};
+use s2es_common::{Config, Knowledge, N_ACTIONS, Observation, Role, is_valid};
+
+/// How the target y of an experience is obtained.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Target {
+    /// Augmented experience: y as the sender computed it; never recomputed.
+    Fixed(f32),
+    /// Regular experience: y = r, or r + γ max over valid u′ of Q(o′, u′) with the learner's own network.
+    Bootstrap { reward: f32, next_obs: Observation, next_valid: u8, terminal: bool },
+}
+
+/// An experience as a learner trains on it, own or received.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Experience {
+    pub obs: Observation,
+    pub action: u8,
+    pub target: Target,
+}
+
+impl Experience {
+    pub fn from_knowledge(k: &Knowledge) -> Experience {
+        match k {
+            Knowledge::Augmented(m) => Experience { obs: m.obs, action: m.action, target: Target::Fixed(m.y) },
+            Knowledge::Regular(m) => Experience {
+                obs: m.obs,
+                action: m.action,
+                target: Target::Bootstrap {
+                    reward: m.reward,
+                    next_obs: m.next_obs,
+                    next_valid: m.next_valid,
+                    terminal: m.terminal != 0,
+                },
+            },
+        }
+    }
+}
+
+/// An action choice and the Q values it was made from (the triggers read them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    pub action: u8,
+    pub q: QValues,
+}
+
+pub struct Learner {
+    me: usize,
+    net: Network,
+    rng: ChaCha8Rng,
+    transfer: Transfer,
+    lr: f32,
+    gamma: f32,
+    epsilon: (f64, f64, f64),
+    bootstrap_on_timeout: bool,
+    f: ModifyingFunction,
+    h_t: f64,
+    /// Q_ij of Eq. 8: the Q carried by the last experience peer j shared (0 until it has).
+    peer_q: Vec<f32>,
+    replay: Option<ReplayBuffer<Experience>>,
+    replay_batch: usize,
+    scratch: Vec<Experience>,
+    samples: Vec<Sample>,
+}
+
+impl Learner {
+    /// Tank `me` of a run: its stream is seeded from the run seed and its id alone.
+    pub fn new(cfg: &Config, me: usize) -> Learner {
+        let mut rng = ChaCha8Rng::seed_from_u64(s2es_common::config::derive_seed(cfg.run.seed, Role::Agent(me)));
+        let net = Network::new(&mut rng, cfg.learner.init_range as f32);
+        let transfer = cfg.transfer();
+        let replay = (transfer.learned == Learned::Replay)
+            .then(|| ReplayBuffer::new(cfg.transfer.replay_capacity as usize));
+        let l = &cfg.learner;
+        Learner {
+            me,
+            net,
+            rng,
+            transfer,
+            lr: l.learning_rate as f32,
+            gamma: l.gamma as f32,
+            epsilon: (l.epsilon_start, l.epsilon_floor, l.epsilon_decay),
+            bootstrap_on_timeout: l.bootstrap_on_timeout,
+            f: ModifyingFunction { a: cfg.transfer.a, b: cfg.transfer.b },
+            h_t: cfg.transfer.h_t,
+            peer_q: vec![0.0; cfg.run.agents as usize],
+            replay,
+            replay_batch: cfg.transfer.replay_batch as usize,
+            scratch: Vec::new(),
+            samples: Vec::new(),
+        }
+    }
+
+    pub fn network(&self) -> &Network {
+        &self.net
+    }
+
+    pub fn transfer(&self) -> Transfer {
+        self.transfer
+    }
+
+    /// ε of an episode (from 0): falls by `decay` after every episode down to `floor`.
+    pub fn epsilon(&self, episode: u32) -> f64 {
+        let (start, floor, decay) = self.epsilon;
+        (start - decay * episode as f64).max(floor)
+    }
+
+    /// ε-greedy over the valid actions, ties broken at random (spec §5).
+    pub fn decide(&mut self, obs: &Observation, valid: u8, episode: u32) -> Decision {
+        debug_assert!(valid != 0, "the world never leaves a tank without a valid action");
+        let q = self.net.q_values(obs);
+        let explore = self.rng.random::<f64>() < self.epsilon(episode);
+        let action = if explore {
+            let n = valid.count_ones() as usize;
+            nth_valid(valid, self.rng.random_range(0..n))
+        } else {
+            let best = max_valid(&q, valid);
+            let ties = (0..N_ACTIONS).filter(|&a| is_valid(valid, a) && q[a] == best).count();
+            let pick = if ties == 1 { 0 } else { self.rng.random_range(0..ties) };
+            (0..N_ACTIONS).filter(|&a| is_valid(valid, a) && q[a] == best).nth(pick).expect("a best action")
+        };
+        Decision { action: action as u8, q }
+    }
+
+    /// The tank's own transition as it learns from it; a timeout is terminal unless bootstrapping is on.
+    pub fn own_experience(
+        &self,
+        decision: &Decision,
+        obs: &Observation,
+        reward: f32,
+        next: (&Observation, u8),
+        terminated: bool,
+        truncated: bool,
+    ) -> Experience {
+        let terminal = terminated || (truncated && !self.bootstrap_on_timeout);
+        Experience {
+            obs: *obs,
+            action: decision.action,
+            target: Target::Bootstrap { reward, next_obs: *next.0, next_valid: next.1, terminal },
+        }
+    }
+
+    /// y of an experience with the current network.
+    pub fn target(&self, t: &Target) -> f32 {
+        match *t {
+            Target::Fixed(y) => y,
+            Target::Bootstrap { reward, terminal: true, .. } => reward,
+            Target::Bootstrap { reward, next_obs, next_valid, terminal: false } => {
+                reward + self.gamma * max_valid(&self.net.q_values(&next_obs), next_valid)
+            }
+        }
+    }
+
+    /// The trigger: whether an experience made from `decision` in episode `episode` is shared.
+    pub fn should_share(&self, decision: &Decision, episode: u32) -> bool {
+        let tau = episode as f64 + 1.0;
+        match (self.transfer.shared, self.transfer.when) {
+            (Shared::Nothing, _) => false,
+            (_, When::Always) => true,
+            (_, When::QTrigger) => q_trigger(decision.q[decision.action as usize], &self.peer_q, self.me, &self.f, tau),
+            (_, When::EntropyTrigger) => entropy_trigger(&decision.q, &self.f, tau, self.h_t),
+        }
+    }
+
+    /// Remember the Q a peer carried (Eq. 8); used from the next decision on.
+    pub fn note_peer_q(&mut self, peer: usize, q: f32) {
+        self.peer_q[peer] = q;
+    }
+
+    /// One learning step on this step's experiences, already in sender-id order: synchronized
+    /// (exactly these, then forgotten) or replay (into the buffer, then a sampled batch).
+    pub fn learn(&mut self, step: &[Experience]) {
+        self.scratch.clear();
+        match &mut self.replay {
+            None => self.scratch.extend_from_slice(step),
+            Some(buffer) => {
+                for e in step {
+                    buffer.push(*e);
+                }
+                if buffer.len() >= self.replay_batch {
+                    buffer.sample(&mut self.rng, self.replay_batch, &mut self.scratch);
+                }
+            }
+        }
+        // Every target from the same network, before the step changes it.
+        let mut samples = std::mem::take(&mut self.samples);
+        samples.clear();
+        samples.extend(self.scratch.iter().map(|e| Sample {
+            obs: e.obs,
+            action: e.action as usize,
+            y: self.target(&e.target),
+        }));
+        self.net.sgd_step(&samples, self.lr);
+        self.samples = samples;
+    }
+
+    pub fn replay_len(&self) -> usize {
+        self.replay.as_ref().map_or(0, ReplayBuffer::len)
+    }
+}
+
+/// Highest Q among valid actions.
+pub fn max_valid(q: &QValues, valid: u8) -> f32 {
+    (0..N_ACTIONS).filter(|&a| is_valid(valid, a)).map(|a| q[a]).fold(f32::NEG_INFINITY, f32::max)
+}
+
+fn nth_valid(valid: u8, n: usize) -> usize {
+    (0..N_ACTIONS).filter(|&a| is_valid(valid, a)).nth(n).expect("n < number of valid actions")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use s2es_common::config::build::ConfigBuilder;
+
+    fn cfg(sets: &[&str]) -> Config {
+        let mut b = ConfigBuilder::new();
+        for s in sets {
+            b.set(s).unwrap();
+        }
+        b.build().unwrap()
+    }
+
+    fn obs(seed: u32) -> Observation {
+        std::array::from_fn(|i| ((i as u32 * 7 + seed * 13) % 10) as f32 / 10.0)
+    }
+
+    #[test]
+    fn greedy_respects_the_mask_and_epsilon_schedule() {
+        let mut l = Learner::new(&cfg(&["learner.epsilon_start=0.0", "learner.epsilon_floor=0.0"]), 0);
+        for mask in 1u8..32 {
+            let d = l.decide(&obs(1), mask, 0);
+            assert!(is_valid(mask, d.action as usize));
+            assert_eq!(d.q[d.action as usize], max_valid(&d.q, mask));
+        }
+        let l = Learner::new(&cfg(&[]), 0);
+        assert_eq!(l.epsilon(0), 0.5);
+        assert!((l.epsilon(100) - 0.45).abs() < 1e-12);
+        assert_eq!(l.epsilon(5000), 0.005);
+    }
+
+    #[test]
+    fn exploration_only_picks_valid_actions() {
+        let mut l = Learner::new(&cfg(&["learner.epsilon_start=1.0"]), 0);
+        let mut seen = [0; N_ACTIONS];
+        for _ in 0..1000 {
+            seen[l.decide(&obs(2), 0b10110, 0).action as usize] += 1;
+        }
+        assert_eq!(seen[0] + seen[3], 0);
+        assert!(seen[1] > 250 && seen[2] > 250 && seen[4] > 250, "{seen:?}");
+    }
+
+    #[test]
+    fn targets_follow_the_spec() {
+        let l = Learner::new(&cfg(&[]), 0);
+        let next = obs(3);
+        let boot = Target::Bootstrap { reward: 0.1, next_obs: next, next_valid: 0b00110, terminal: false };
+        let q = l.network().q_values(&next);
+        assert_eq!(l.target(&boot), 0.1 + 0.9 * q[1].max(q[2]));
+        let term = Target::Bootstrap { reward: 1.0, next_obs: next, next_valid: 0b11111, terminal: true };
+        assert_eq!(l.target(&term), 1.0);
+        assert_eq!(l.target(&Target::Fixed(0.42)), 0.42);
+        let d = Decision { action: 2, q };
+        let timeout = l.own_experience(&d, &obs(1), 0.0, (&next, 0b11111), false, true);
+        assert_eq!(l.target(&timeout.target), 0.0, "a timeout is terminal by default");
+        let lb = Learner::new(&cfg(&["learner.bootstrap_on_timeout=true"]), 0);
+        let timeout = lb.own_experience(&d, &obs(1), 0.0, (&next, 0b11111), false, true);
+        assert!(lb.target(&timeout.target) > 0.0);
+    }
+
+    #[test]
+    fn synchronized_batch_is_independent_of_arrival_order() {
+        // The driver sorts by sender; the learner then sees one order however messages arrived.
+        let exps: Vec<Experience> = (0..4)
+            .map(|i| Experience { obs: obs(i), action: (i % 5) as u8, target: Target::Fixed(0.1 * i as f32) })
+            .collect();
+        let mut a = Learner::new(&cfg(&["run.agents=4", "run.algo=es-aexp-sync-all"]), 0);
+        let mut b = Learner::new(&cfg(&["run.agents=4", "run.algo=es-aexp-sync-all"]), 0);
+        let mut arrived = vec![(3, exps[3]), (1, exps[1]), (0, exps[0]), (2, exps[2])];
+        arrived.sort_by_key(|(sender, _)| *sender);
+        a.learn(&exps);
+        b.learn(&arrived.iter().map(|(_, e)| *e).collect::<Vec<_>>());
+        assert_eq!(a.network(), b.network());
+    }
+
+    #[test]
+    fn replay_fills_then_trains_on_samples() {
+        let mut l = Learner::new(&cfg(&["run.algo=es-aexp-er", "transfer.replay_batch=4", "transfer.replay_capacity=6"]), 0);
+        let before = l.network().clone();
+        let e = Experience { obs: obs(1), action: 1, target: Target::Fixed(1.0) };
+        l.learn(&[e, e, e]);
+        assert_eq!(l.network(), &before, "no step before the buffer holds a batch");
+        l.learn(&[e, e, e, e, e]);
+        assert_eq!(l.replay_len(), 6);
+        assert_ne!(l.network(), &before);
+    }
+
+    #[test]
+    fn triggers_read_the_decision() {
+        let l = Learner::new(&cfg(&["run.algo=s2es-h"]), 0);
+        let d = Decision { action: 0, q: [0.5; 5] };
+        assert!(l.should_share(&d, 0), "uniform Q early: the entropy trigger fires");
+        assert!(!l.should_share(&d, 20_000), "uniform Q late: it refuses");
+        let mut l = Learner::new(&cfg(&["run.algo=s2es-q"]), 0);
+        l.note_peer_q(1, 0.9);
+        l.note_peer_q(2, 0.9);
+        let low = Decision { action: 0, q: [0.3; 5] };
+        assert!(l.should_share(&low, 0));
+        assert!(!l.should_share(&low, 9_999), "f(0.9, 10 000) ≈ 0.894 > 0.3");
+        assert!(!Learner::new(&cfg(&["run.algo=iql"]), 0).should_share(&low, 0));
+    }
+}

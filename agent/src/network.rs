@@ -1,0 +1,726 @@
+//! The Q network of one learner (spec §5): 18 inputs → 36 sigmoid hidden units → 5 sigmoid outputs, one
+//! `Q ∈ (0,1)` per action, trained by plain SGD on the batch mean of `½(y − Q(o,u))²` where only the taken
+//! action's output receives gradient.
+//!
+//! # Layout
+//!
+//! The parameters are nalgebra fixed-size matrices, stored in the orientation the hot loops want:
+//!
+//! * `w1: SMatrix<f32, 36, 18>` — `w1[(j, i)]` is the weight from input `i` to hidden unit `j`. nalgebra is
+//!   column-major, so column `i` (the 36 weights fed by input `i`) is contiguous: the hidden layer is
+//!   computed as `h = b1 + Σ_i o_i · w1[:, i]`, eighteen 36-wide "axpy"s that vectorize lane-parallel,
+//!   with no horizontal sums, and inputs that are exactly `0` (7 of the 8 one-hot bearing inputs) are
+//!   skipped.
+//! * `b1: SVector<f32, 36>`.
+//! * `w2t: SMatrix<f32, 36, 5>` — the **transpose** of the output weight matrix `W2 (5×36)`:
+//!   `w2t[(j, k)] = W2[k, j]`, the weight from hidden unit `j` to output `k`. Column `k` (all weights into
+//!   output `k`) is contiguous, which is what both the forward dot products and the backward pass (which
+//!   only touches the taken action's row of `W2`) read. [`Network::w2`] returns `W2` itself.
+//! * `b2: SVector<f32, 5>`.
+//!
+//! # Flat parameter order
+//!
+//! [`Network::params`], [`Network::set_params`], [`Gradient::to_flat`] and the initialization draw order
+//! are all the same, [`N_PARAMS`] = 869 values:
+//!
+//! 1. `w1` column-major: index `i·36 + j` is `w1[(j, i)]` (input `i` → hidden `j`), 648 values;
+//! 2. `b1`, index `648 + j`, 36 values;
+//! 3. `w2t` column-major: index `684 + k·36 + j` is `W2[k, j]` (hidden `j` → output `k`), 180 values;
+//! 4. `b2`, index `864 + k`, 5 values.
+//!
+//! [`Network::new`] draws every value, in exactly that order, from `Uniform::new_inclusive(−r, r)` of
+//! rand 0.9, one draw per parameter, so a seeded `ChaCha8Rng` fixes the network.
+//!
+//! # Determinism
+//!
+//! Everything is plain `f32` arithmetic in a fixed order (Rust never reassociates or fuses float
+//! operations on its own), single-threaded, no `mul_add`: the same binary on the same input gives
+//! bit-identical results on every run and every x86_64 machine.
+//!
+//! # Sigmoid
+//!
+//! [`sigmoid`] is `1 / (1 + e^{−x})` with a Cephes-style `e^{−x}` (round-to-nearest range reduction by
+//! `ln 2` in two parts, degree-7 polynomial, `2^n` built from the exponent bits), branch-free so that
+//! LLVM vectorizes it over the 36 hidden units with baseline SSE2. The input is clamped to
+//! [`SIGMOID_MIN_INPUT`]`..=`[`SIGMOID_MAX_INPUT`] = `[−80, 16]`; NaN propagates.
+//! Measured against the exact sigmoid (in f64) over `[−30, 30]`: relative error ≤ 2.4e-7 and
+//! absolute error ≤ 1.2e-7 (see the test `fast_sigmoid_error_bound`). The upper clamp at 16 costs at
+//! most `σ(∞) − σ(16) = 1.13e-7` absolute — below the f32 spacing just under 1 — and guarantees that an
+//! output is **strictly below 1** in f32 (an exact f32 sigmoid returns exactly `1.0` from `x ≈ 16.6`
+//! on); the lower clamp keeps `e^{−x}` finite, so an output is always `≥ σ(−80) ≈ 1.8e-35 > 0`. Hence
+//! every Q value lies in the open interval `(0, 1)`, whatever the weights (unless they are NaN).
+
+use nalgebra::{SMatrix, SVector};
+use rand::distr::{Distribution, Uniform};
+use s2es_common::messages::{N_ACTIONS, OBS_LEN, Observation};
+use serde::{Deserialize, Serialize};
+
+/// Hidden units.
+pub const HIDDEN: usize = 36;
+/// Number of parameters: `36·18 + 36 + 5·36 + 5`.
+pub const N_PARAMS: usize = HIDDEN * OBS_LEN + HIDDEN + N_ACTIONS * HIDDEN + N_ACTIONS;
+/// Initialization range of spec §5: weights and biases uniform in `[−0.5, 0.5]`.
+pub const DEFAULT_INIT_RANGE: f32 = 0.5;
+
+const OFF_B1: usize = HIDDEN * OBS_LEN;
+const OFF_W2: usize = OFF_B1 + HIDDEN;
+const OFF_B2: usize = OFF_W2 + N_ACTIONS * HIDDEN;
+
+/// One Q value per action, in `(0, 1)`.
+pub type QValues = [f32; N_ACTIONS];
+
+/// One training example: the network is pulled towards `Q(obs, action) = y`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    pub obs: Observation,
+    /// `0..N_ACTIONS`; the learning functions panic otherwise.
+    pub action: usize,
+    pub y: f32,
+}
+
+/// The Q network. See the module documentation for the layout and the flat parameter order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Network {
+    w1: SMatrix<f32, HIDDEN, OBS_LEN>,
+    b1: SVector<f32, HIDDEN>,
+    w2t: SMatrix<f32, HIDDEN, N_ACTIONS>,
+    b2: SVector<f32, N_ACTIONS>,
+}
+
+/// Gradient of a batch mean loss, one entry per parameter, in the same layout as [`Network`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gradient {
+    /// `∂L/∂w1[(j, i)]`.
+    pub w1: SMatrix<f32, HIDDEN, OBS_LEN>,
+    pub b1: SVector<f32, HIDDEN>,
+    /// `w2t[(j, k)] = ∂L/∂W2[k, j]`.
+    pub w2t: SMatrix<f32, HIDDEN, N_ACTIONS>,
+    pub b2: SVector<f32, N_ACTIONS>,
+}
+
+impl Gradient {
+    /// All zero.
+    pub fn zeros() -> Gradient {
+        Gradient {
+            w1: SMatrix::zeros(),
+            b1: SVector::zeros(),
+            w2t: SMatrix::zeros(),
+            b2: SVector::zeros(),
+        }
+    }
+
+    /// Flat view, in the order of [`Network::params`].
+    pub fn to_flat(&self) -> Vec<f32> {
+        flatten(&self.w1, &self.b1, &self.w2t, &self.b2)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Sigmoid.
+
+/// Inputs below are treated as this value: keeps `e^{−x}` finite, so `sigmoid(x) ≥ 1.8e-35 > 0`.
+pub const SIGMOID_MIN_INPUT: f32 = -80.0;
+/// Inputs above are treated as this value, so that `sigmoid(x) < 1` in f32 (`σ(16) = 1 − 1.13e-7`).
+pub const SIGMOID_MAX_INPUT: f32 = 16.0;
+
+// Cephes `expf`: e^z = 2^n · e^r, n = round(z·log2 e), r = z − n·ln 2 with ln 2 = C1 + C2 (C1 has 9
+// significant bits, so n·C1 is exact), |r| ≤ ln2/2, e^r ≈ 1 + r + r²·P(r).
+const LOG2E: f32 = std::f32::consts::LOG2_E;
+const LN2_HI: f32 = 0.693_359_375;
+const LN2_LO: f32 = -2.121_944_4e-4;
+const P0: f32 = 1.987_569_15e-4;
+const P1: f32 = 1.398_199_950_7e-3;
+const P2: f32 = 8.333_451_907_3e-3;
+const P3: f32 = 4.166_579_589_4e-2;
+const P4: f32 = 1.666_666_545_9e-1;
+const P5: f32 = 5.000_000_120_1e-1;
+/// 1.5·2²³: adding it rounds a float of magnitude < 2²² to the nearest integer (ties to even), which
+/// then sits in the low mantissa bits. Branch-free and SSE2-only (no `roundps`).
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// Fast deterministic logistic function `1 / (1 + e^{−x})`; accuracy in the module documentation.
+#[inline(always)]
+pub fn sigmoid(x: f32) -> f32 {
+    // Comparisons rather than f32::clamp: NaN passes through (and then propagates), no panics.
+    let x = if x < SIGMOID_MIN_INPUT { SIGMOID_MIN_INPUT } else { x };
+    let x = if x > SIGMOID_MAX_INPUT { SIGMOID_MAX_INPUT } else { x };
+    let z = -x; // e^z with z ∈ [−16, 80]
+    let t = z * LOG2E + ROUND_MAGIC;
+    let n = t - ROUND_MAGIC; // round(z·log2 e) ∈ [−23, 115], as a float
+    let n_bits = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits()); // the same integer, two's complement
+    let r = (z - n * LN2_HI) - n * LN2_LO;
+    let r2 = r * r;
+    let p = (((((P0 * r + P1) * r + P2) * r + P3) * r + P4) * r + P5) * r2 + r + 1.0;
+    // 2^n: biased exponent n + 127 ∈ [104, 242], always a normal float.
+    let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
+    1.0 / (1.0 + p * scale)
+}
+
+/// [`sigmoid`] on every element; vectorizes.
+#[inline(always)]
+fn sigmoid_in_place<const N: usize>(v: &mut [f32; N]) {
+    for x in v.iter_mut() {
+        *x = sigmoid(*x);
+    }
+}
+
+/// Exact-as-f32-allows logistic function via `f32::exp`, for comparisons (tests, benchmarks).
+pub fn sigmoid_exact(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Small kernels on plain arrays (the nalgebra storages' arrays).
+
+/// `a · b` with four independent partial sums (lanes), so that it vectorizes; fixed summation order.
+#[inline(always)]
+fn dot(a: &[f32; HIDDEN], b: &[f32; HIDDEN]) -> f32 {
+    const L: usize = 4;
+    let mut acc = [0.0f32; L];
+    for c in 0..HIDDEN / L {
+        for l in 0..L {
+            acc[l] += a[c * L + l] * b[c * L + l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+const _: () = assert!(HIDDEN % 4 == 0);
+
+/// `acc += x · v`.
+#[inline(always)]
+fn axpy(acc: &mut [f32; HIDDEN], x: f32, v: &[f32; HIDDEN]) {
+    for j in 0..HIDDEN {
+        acc[j] += x * v[j];
+    }
+}
+
+fn flatten(
+    w1: &SMatrix<f32, HIDDEN, OBS_LEN>,
+    b1: &SVector<f32, HIDDEN>,
+    w2t: &SMatrix<f32, HIDDEN, N_ACTIONS>,
+    b2: &SVector<f32, N_ACTIONS>,
+) -> Vec<f32> {
+    let mut p = Vec::with_capacity(N_PARAMS);
+    p.extend_from_slice(w1.as_slice());
+    p.extend_from_slice(b1.as_slice());
+    p.extend_from_slice(w2t.as_slice());
+    p.extend_from_slice(b2.as_slice());
+    debug_assert_eq!(p.len(), N_PARAMS);
+    p
+}
+
+/// Stack accumulator of per-sample gradients (sums, not yet divided by the batch size).
+struct Accum {
+    w1: [[f32; HIDDEN]; OBS_LEN],
+    b1: [f32; HIDDEN],
+    w2t: [[f32; HIDDEN]; N_ACTIONS],
+    b2: [f32; N_ACTIONS],
+    /// Σ ½(y − Q)².
+    loss: f32,
+}
+
+impl Accum {
+    #[inline(always)]
+    fn zeros() -> Accum {
+        Accum {
+            w1: [[0.0; HIDDEN]; OBS_LEN],
+            b1: [0.0; HIDDEN],
+            w2t: [[0.0; HIDDEN]; N_ACTIONS],
+            b2: [0.0; N_ACTIONS],
+            loss: 0.0,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+
+impl Network {
+    /// Every weight and bias uniform in `[−init_range, init_range]`, drawn in the flat parameter order
+    /// (module documentation). Panics if `init_range` is negative or not finite.
+    pub fn new(rng: &mut impl rand::Rng, init_range: f32) -> Network {
+        assert!(
+            init_range.is_finite() && init_range >= 0.0,
+            "init_range must be finite and ≥ 0, got {init_range}"
+        );
+        let dist = Uniform::new_inclusive(-init_range, init_range).expect("valid uniform range");
+        let p: Vec<f32> = (0..N_PARAMS).map(|_| dist.sample(rng)).collect();
+        Network::from_params(&p)
+    }
+
+    /// A network from the flat parameters (module documentation). Panics unless `p.len() == N_PARAMS`.
+    pub fn from_params(p: &[f32]) -> Network {
+        let mut net = Network {
+            w1: SMatrix::zeros(),
+            b1: SVector::zeros(),
+            w2t: SMatrix::zeros(),
+            b2: SVector::zeros(),
+        };
+        net.set_params(p);
+        net
+    }
+
+    /// Flat copy of all parameters, in the documented order.
+    pub fn params(&self) -> Vec<f32> {
+        flatten(&self.w1, &self.b1, &self.w2t, &self.b2)
+    }
+
+    /// Overwrites all parameters from the flat order. Panics unless `p.len() == N_PARAMS`.
+    pub fn set_params(&mut self, p: &[f32]) {
+        assert_eq!(p.len(), N_PARAMS, "Network::set_params: wrong parameter count");
+        self.w1.as_mut_slice().copy_from_slice(&p[..OFF_B1]);
+        self.b1.as_mut_slice().copy_from_slice(&p[OFF_B1..OFF_W2]);
+        self.w2t.as_mut_slice().copy_from_slice(&p[OFF_W2..OFF_B2]);
+        self.b2.as_mut_slice().copy_from_slice(&p[OFF_B2..]);
+    }
+
+    /// Hidden weights, `w1[(j, i)]`: input `i` → hidden `j`.
+    pub fn w1(&self) -> &SMatrix<f32, HIDDEN, OBS_LEN> {
+        &self.w1
+    }
+    pub fn b1(&self) -> &SVector<f32, HIDDEN> {
+        &self.b1
+    }
+    /// Output weights `W2 (5×36)`, `W2[(k, j)]`: hidden `j` → output `k` (a transposed copy).
+    pub fn w2(&self) -> SMatrix<f32, N_ACTIONS, HIDDEN> {
+        self.w2t.transpose()
+    }
+    /// The stored form of the output weights, `w2t = W2ᵀ`.
+    pub fn w2t(&self) -> &SMatrix<f32, HIDDEN, N_ACTIONS> {
+        &self.w2t
+    }
+    pub fn b2(&self) -> &SVector<f32, N_ACTIONS> {
+        &self.b2
+    }
+
+    /// Hidden activations `σ(b1 + W1·o)`.
+    #[inline(always)]
+    fn hidden(&self, o: &Observation) -> [f32; HIDDEN] {
+        let cols = &self.w1.data.0;
+        let mut h = self.b1.data.0[0];
+        for i in 0..OBS_LEN {
+            let x = o[i];
+            // Exact: adding x·w = ±0 changes nothing but the sign of a zero sum (and σ(±0) agree).
+            if x != 0.0 {
+                axpy(&mut h, x, &cols[i]);
+            }
+        }
+        sigmoid_in_place(&mut h);
+        h
+    }
+
+    /// Forward pass: `Q(o, u)` for every action `u`.
+    pub fn q_values(&self, o: &Observation) -> QValues {
+        let s = self.hidden(o);
+        let w = &self.w2t.data.0;
+        let b = &self.b2.data.0[0];
+        let mut q = [0.0f32; N_ACTIONS];
+        for k in 0..N_ACTIONS {
+            q[k] = dot(&w[k], &s) + b[k];
+        }
+        sigmoid_in_place(&mut q);
+        q
+    }
+
+    /// `Q(o, u)` of one action, computing only that output.
+    #[inline]
+    pub fn q_value(&self, o: &Observation, action: usize) -> f32 {
+        let s = self.hidden(o);
+        sigmoid(dot(&self.w2t.data.0[action], &s) + self.b2.data.0[0][action])
+    }
+
+    /// Mean over the batch of `½(y − Q(o, u))²`; 0 for an empty batch.
+    pub fn loss(&self, batch: &[Sample]) -> f32 {
+        if batch.is_empty() {
+            return 0.0;
+        }
+        let mut sum = 0.0f32;
+        for s in batch {
+            let e = s.y - self.q_value(&s.obs, s.action);
+            sum += 0.5 * e * e;
+        }
+        sum / batch.len() as f32
+    }
+
+    /// Forward and backward of one sample in one pass, adding its loss and gradient into `g`.
+    #[inline(always)]
+    fn accumulate(&self, g: &mut Accum, s: &Sample) {
+        let u = s.action;
+        let h = self.hidden(&s.obs);
+        let w = &self.w2t.data.0[u];
+        let q = sigmoid(dot(w, &h) + self.b2.data.0[0][u]);
+        let err = q - s.y;
+        g.loss += 0.5 * err * err;
+        // ∂½(y−Q)²/∂(pre-activation of output u).
+        let d_out = err * (q * (1.0 - q));
+        g.b2[u] += d_out;
+        axpy(&mut g.w2t[u], d_out, &h);
+        let mut d_h = [0.0f32; HIDDEN];
+        for j in 0..HIDDEN {
+            d_h[j] = (d_out * w[j]) * (h[j] * (1.0 - h[j]));
+        }
+        for j in 0..HIDDEN {
+            g.b1[j] += d_h[j];
+        }
+        for i in 0..OBS_LEN {
+            let x = s.obs[i];
+            if x != 0.0 {
+                axpy(&mut g.w1[i], x, &d_h);
+            }
+        }
+    }
+
+    fn accumulate_batch(&self, batch: &[Sample]) -> Accum {
+        let mut g = Accum::zeros();
+        for s in batch {
+            assert!(s.action < N_ACTIONS, "Sample::action {} out of range", s.action);
+            self.accumulate(&mut g, s);
+        }
+        g
+    }
+
+    /// Gradient of [`Network::loss`] with respect to every parameter (the per-sample sum divided by
+    /// the batch size). All zero for an empty batch.
+    pub fn gradient(&self, batch: &[Sample]) -> Gradient {
+        let mut out = Gradient::zeros();
+        if batch.is_empty() {
+            return out;
+        }
+        let g = self.accumulate_batch(batch);
+        let n = batch.len() as f32;
+        for (o, a) in out.w1.as_mut_slice().iter_mut().zip(g.w1.as_flattened()) {
+            *o = a / n;
+        }
+        for (o, a) in out.b1.as_mut_slice().iter_mut().zip(&g.b1) {
+            *o = a / n;
+        }
+        for (o, a) in out.w2t.as_mut_slice().iter_mut().zip(g.w2t.as_flattened()) {
+            *o = a / n;
+        }
+        for (o, a) in out.b2.as_mut_slice().iter_mut().zip(&g.b2) {
+            *o = a / n;
+        }
+        out
+    }
+
+    /// One plain SGD step on the batch mean loss, `θ ← θ − (lr/|B|) · Σ_b ∇½(y_b − Q_b)²`, with one
+    /// forward+backward pass per sample; returns the mean loss measured before the update. An empty
+    /// batch is a no-op returning 0. Panics if an action is out of range.
+    pub fn sgd_step(&mut self, batch: &[Sample], lr: f32) -> f32 {
+        if batch.is_empty() {
+            return 0.0;
+        }
+        let g = self.accumulate_batch(batch);
+        let n = batch.len() as f32;
+        let step = lr / n;
+        sub_scaled(self.w1.as_mut_slice(), g.w1.as_flattened(), step);
+        sub_scaled(self.b1.as_mut_slice(), &g.b1, step);
+        // Only the output rows some sample took have a gradient.
+        let b2 = &mut self.b2.data.0[0];
+        let w2t = &mut self.w2t.data.0;
+        let mut taken = [false; N_ACTIONS];
+        for s in batch {
+            taken[s.action] = true;
+        }
+        for k in 0..N_ACTIONS {
+            if taken[k] {
+                sub_scaled(&mut w2t[k], &g.w2t[k], step);
+                b2[k] -= step * g.b2[k];
+            }
+        }
+        g.loss / n
+    }
+}
+
+/// `p ← p − step · g`.
+#[inline(always)]
+fn sub_scaled(p: &mut [f32], g: &[f32], step: f32) {
+    for (p, g) in p.iter_mut().zip(g) {
+        *p -= step * g;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn rng(seed: u64) -> ChaCha8Rng {
+        ChaCha8Rng::seed_from_u64(seed)
+    }
+
+    /// An observation shaped like the real ones: 10 sonar readings `1/r`, a one-hot bearing.
+    fn random_obs(rng: &mut impl Rng) -> Observation {
+        let mut o = [0.0f32; OBS_LEN];
+        for x in o.iter_mut().take(10) {
+            *x = 1.0 / rng.random_range(1..=16) as f32;
+        }
+        o[10 + rng.random_range(0..8)] = 1.0;
+        o
+    }
+
+    /// Arbitrary dense inputs, for coverage of every input weight.
+    fn dense_obs(rng: &mut impl Rng) -> Observation {
+        std::array::from_fn(|_| rng.random_range(-1.0..=1.0))
+    }
+
+    fn random_batch(rng: &mut impl Rng, n: usize, dense: bool) -> Vec<Sample> {
+        (0..n)
+            .map(|_| Sample {
+                obs: if dense { dense_obs(rng) } else { random_obs(rng) },
+                action: rng.random_range(0..N_ACTIONS),
+                y: rng.random_range(0.0..=1.0),
+            })
+            .collect()
+    }
+
+    // f64 reference straight from the flat parameters and the spec's formulas.
+    fn ref_q(p: &[f64], o: &Observation, u: usize) -> f64 {
+        let sig = |x: f64| 1.0 / (1.0 + (-x).exp());
+        let mut h = [0.0f64; HIDDEN];
+        for (j, hj) in h.iter_mut().enumerate() {
+            let mut a = p[OFF_B1 + j];
+            for (i, &x) in o.iter().enumerate() {
+                a += p[i * HIDDEN + j] * x as f64;
+            }
+            *hj = sig(a);
+        }
+        let mut a = p[OFF_B2 + u];
+        for (j, &hj) in h.iter().enumerate() {
+            a += p[OFF_W2 + u * HIDDEN + j] * hj;
+        }
+        sig(a)
+    }
+
+    fn ref_loss(p: &[f64], batch: &[Sample]) -> f64 {
+        batch
+            .iter()
+            .map(|s| {
+                let e = s.y as f64 - ref_q(p, &s.obs, s.action);
+                0.5 * e * e
+            })
+            .sum::<f64>()
+            / batch.len() as f64
+    }
+
+    #[test]
+    fn forward_matches_f64_reference() {
+        let mut r = rng(1);
+        for _ in 0..20 {
+            let net = Network::new(&mut r, 0.5);
+            let p: Vec<f64> = net.params().iter().map(|&x| x as f64).collect();
+            for _ in 0..20 {
+                let o = if r.random() { random_obs(&mut r) } else { dense_obs(&mut r) };
+                let q = net.q_values(&o);
+                for u in 0..N_ACTIONS {
+                    let e = (q[u] as f64 - ref_q(&p, &o, u)).abs();
+                    assert!(e < 1e-6, "q[{u}] off by {e}");
+                    assert_eq!(q[u], net.q_value(&o, u));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let mut r = rng(2);
+        for (n, dense) in [(1, true), (5, false), (32, true), (7, false)] {
+            // A wider init range than the default, so that the hidden units are not all near-linear.
+            let net = Network::new(&mut r, 1.0);
+            let batch = random_batch(&mut r, n, dense);
+            let g = net.gradient(&batch).to_flat();
+            let p: Vec<f64> = net.params().iter().map(|&x| x as f64).collect();
+            assert!((net.loss(&batch) as f64 - ref_loss(&p, &batch)).abs() < 1e-6);
+            let eps = 1e-6;
+            let mut max_g = 0.0f64;
+            for k in 0..N_PARAMS {
+                let mut pp = p.clone();
+                pp[k] = p[k] + eps;
+                let lp = ref_loss(&pp, &batch);
+                pp[k] = p[k] - eps;
+                let lm = ref_loss(&pp, &batch);
+                let fd = (lp - lm) / (2.0 * eps);
+                let an = g[k] as f64;
+                max_g = max_g.max(fd.abs());
+                assert!(
+                    (an - fd).abs() <= 2e-6 + 1e-3 * fd.abs(),
+                    "batch {n}: param {k}: analytic {an} vs finite difference {fd}"
+                );
+            }
+            assert!(max_g > 1e-3, "degenerate test: gradient ~ 0");
+        }
+    }
+
+    #[test]
+    fn sgd_step_lowers_loss_and_reports_loss_before() {
+        let mut r = rng(3);
+        for n in [1, 3, 32] {
+            let mut net = Network::new(&mut r, 0.5);
+            let batch = random_batch(&mut r, n, false);
+            let before = net.loss(&batch);
+            let reported = net.sgd_step(&batch, 0.5);
+            assert!((reported - before).abs() <= 1e-7 * before.max(1.0), "{reported} vs {before}");
+            let after = net.loss(&batch);
+            assert!(after < before, "batch {n}: loss {before} -> {after}");
+            // Repeated steps keep lowering it.
+            for _ in 0..200 {
+                net.sgd_step(&batch, 0.5);
+            }
+            assert!(net.loss(&batch) < after);
+        }
+    }
+
+    #[test]
+    fn sgd_step_is_minus_lr_times_gradient() {
+        let mut r = rng(4);
+        let net = Network::new(&mut r, 0.5);
+        let batch = random_batch(&mut r, 9, true);
+        let g = net.gradient(&batch).to_flat();
+        let mut stepped = net.clone();
+        stepped.sgd_step(&batch, 0.3);
+        for ((a, b), g) in net.params().iter().zip(stepped.params()).zip(g) {
+            assert!((a - 0.3 * g - b).abs() <= 1e-7, "{a} - 0.3*{g} != {b}");
+        }
+    }
+
+    #[test]
+    fn batch_of_one_changes_only_the_taken_output() {
+        let mut r = rng(5);
+        for u in 0..N_ACTIONS {
+            let mut net = Network::new(&mut r, 0.5);
+            let before = net.clone();
+            let s = Sample { obs: random_obs(&mut r), action: u, y: 1.0 };
+            net.sgd_step(&[s], 0.5);
+            for k in 0..N_ACTIONS {
+                let changed_row = (0..HIDDEN).any(|j| net.w2t[(j, k)] != before.w2t[(j, k)]);
+                let changed_bias = net.b2[k] != before.b2[k];
+                assert_eq!(changed_row, k == u, "action {u}: row {k}");
+                assert_eq!(changed_bias, k == u, "action {u}: bias {k}");
+            }
+            assert_ne!(net.b1, before.b1);
+            // Input weights of zero inputs get no gradient.
+            for i in 0..OBS_LEN {
+                let changed = (0..HIDDEN).any(|j| net.w1[(j, i)] != before.w1[(j, i)]);
+                assert_eq!(changed, s.obs[i] != 0.0, "input {i}");
+            }
+            // And the Q of the taken action moved towards y = 1.
+            assert!(net.q_value(&s.obs, u) > before.q_value(&s.obs, u));
+        }
+    }
+
+    #[test]
+    fn q_values_in_open_unit_interval() {
+        let mut r = rng(6);
+        for range in [0.5, 5.0, 1e3] {
+            for _ in 0..50 {
+                let net = Network::new(&mut r, range);
+                for _ in 0..20 {
+                    let o = if r.random() { random_obs(&mut r) } else { dense_obs(&mut r) };
+                    for q in net.q_values(&o) {
+                        assert!(q > 0.0 && q < 1.0, "range {range}: q = {q}");
+                    }
+                }
+            }
+        }
+        // Saturated both ways.
+        let mut p = vec![0.0; N_PARAMS];
+        p[OFF_B2..].copy_from_slice(&[1e6, -1e6, 50.0, -50.0, 0.0]);
+        let q = Network::from_params(&p).q_values(&[0.0; OBS_LEN]);
+        assert!(q.iter().all(|&q| q > 0.0 && q < 1.0), "{q:?}");
+        assert_eq!(q[4], 0.5);
+    }
+
+    #[test]
+    fn same_seed_same_network() {
+        let a = Network::new(&mut rng(7), 0.5);
+        let b = Network::new(&mut rng(7), 0.5);
+        let c = Network::new(&mut rng(8), 0.5);
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+        let p = a.params();
+        assert!(p.iter().all(|x| x.abs() <= 0.5));
+        assert!(p.iter().any(|x| x.abs() > 0.45), "covers the range");
+        // The draw order is the flat order: the first draw is w1[(0, 0)].
+        let first: f32 = Uniform::new_inclusive(-0.5f32, 0.5).unwrap().sample(&mut rng(7));
+        assert_eq!(a.w1[(0, 0)], first);
+        assert_eq!(p[0], first);
+    }
+
+    #[test]
+    fn training_is_bit_identical_run_to_run() {
+        let run = || {
+            let mut r = rng(9);
+            let mut net = Network::new(&mut r, 0.5);
+            let mut losses = Vec::new();
+            for _ in 0..100 {
+                let b = random_batch(&mut r, 3, false);
+                losses.push(net.sgd_step(&b, 0.5).to_bits());
+            }
+            (net.params().iter().map(|x| x.to_bits()).collect::<Vec<_>>(), losses)
+        };
+        assert_eq!(run(), run());
+    }
+
+    #[test]
+    fn empty_batch_is_a_no_op() {
+        let mut net = Network::new(&mut rng(10), 0.5);
+        let before = net.clone();
+        assert_eq!(net.sgd_step(&[], 0.5), 0.0);
+        assert_eq!(net, before);
+        assert_eq!(net.loss(&[]), 0.0);
+        assert_eq!(net.gradient(&[]), Gradient::zeros());
+    }
+
+    #[test]
+    fn params_and_serde_round_trip() {
+        let net = Network::new(&mut rng(11), 0.5);
+        let p = net.params();
+        assert_eq!(p.len(), N_PARAMS);
+        assert_eq!(Network::from_params(&p), net);
+        let w2 = net.w2();
+        for k in 0..N_ACTIONS {
+            for j in 0..HIDDEN {
+                assert_eq!(w2[(k, j)], p[OFF_W2 + k * HIDDEN + j]);
+            }
+        }
+        let cfg = bincode::config::standard();
+        let bytes = bincode::serde::encode_to_vec(&net, cfg).unwrap();
+        let (back, _): (Network, _) = bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
+        assert_eq!(back, net);
+    }
+
+    #[test]
+    fn fast_sigmoid_error_bound() {
+        let exact = |x: f32| 1.0 / (1.0 + (-(x as f64)).exp());
+        let (mut max_rel, mut max_abs) = (0.0f64, 0.0f64);
+        let n = 3_000_000;
+        for k in 0..=n {
+            let x = -30.0 + 60.0 * (k as f64 / n as f64);
+            let x = x as f32;
+            let (f, e) = (sigmoid(x) as f64, exact(x));
+            max_abs = max_abs.max((f - e).abs());
+            max_rel = max_rel.max(((f - e) / e).abs());
+        }
+        // And a dense sweep of the f32 bit patterns in [-2, 2], where the hidden units live.
+        for bits in (0..2.0f32.to_bits()).step_by(1024) {
+            for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
+                let (f, e) = (sigmoid(x) as f64, exact(x));
+                max_abs = max_abs.max((f - e).abs());
+                max_rel = max_rel.max(((f - e) / e).abs());
+            }
+        }
+        eprintln!("fast sigmoid on [-30, 30]: max relative error {max_rel:.3e}, max absolute {max_abs:.3e}");
+        assert!(max_rel <= 2.5e-7, "relative error {max_rel}");
+        assert!(max_abs <= 1.25e-7, "absolute error {max_abs}");
+        // Clamps, monotonicity at the edges, NaN.
+        assert!(sigmoid(1e30) < 1.0 && sigmoid(f32::INFINITY) < 1.0);
+        assert!(sigmoid(-1e30) > 0.0 && sigmoid(f32::NEG_INFINITY) > 0.0);
+        assert_eq!(sigmoid(0.0), 0.5);
+        assert!(sigmoid(f32::NAN).is_nan());
+        for w in [-100.0f32, -80.0, -30.0, 0.0, 15.0, 16.0, 30.0].windows(2) {
+            assert!(sigmoid(w[0]) <= sigmoid(w[1]));
+        }
+        assert!((sigmoid(3.0) - sigmoid_exact(3.0)).abs() < 1e-7);
+    }
+}

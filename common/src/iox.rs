@@ -1,0 +1,1068 @@
+//! The iceoryx2 (0.10) transport: world ⇄ agents coordination and the agent → agents knowledge bus over
+//! shared memory between processes (architecture.md, "iceoryx2"; iceoryx2-notes.md).
+//!
+//! # Topology (service names, inside the run's namespace)
+//!
+//! | service | payload | publishers → subscribers | buffer per connection |
+//! |---|---|---|---|
+//! | `coord/agent_<i>` (pub-sub + event) | [`WorldMsg`] | world → agent i (1 → 1) | 2 |
+//! | `coord/replies` (pub-sub + event) | [`AgentMsg`] | every agent → world (N → 1) | 2 |
+//! | `knowledge/augmented` (pub-sub) | [`AugmentedExperience`] | every agent → every agent (N × N) | `knowledge_per_phase` |
+//! | `knowledge/regular` (pub-sub) | [`RegularExperience`] | every agent → every agent (N × N) | `knowledge_per_phase` |
+//!
+//! Every service has exact `max_publishers`/`max_subscribers` (event: `max_notifiers`/`max_listeners`),
+//! `max_nodes` = the nodes that open it + 2, no safe overflow, history 0, and publishers with
+//! `RetryUntilDelivered` whose retry gives up after the timeout (a full queue of a dead receiver is an
+//! error, never a hang). Nodes are `world` and `agent_<i>`. The event service beside each coordination
+//! topic is only notified in the `event` and `hybrid` wait modes; the knowledge services have none:
+//! a knowledge queue is drained at the phase barrier, never waited on.
+//!
+//! # Use
+//!
+//! ```ignore
+//! let cfg = IoxConfig::from_run(&config, namespace_for(&run_dir)); // the same in every process
+//! // world process: waits until every agent's ports are connected
+//! let mut world = IoxWorld::create(&cfg)?;          // impl WorldLink
+//! // agent process i:
+//! let mut agent = IoxAgent::create(&cfg, i)?;       // impl AgentLink + KnowledgeBus
+//! let (link, bus) = agent.split();                  // or both halves at once
+//! // launcher, once every process of the run has exited:
+//! cleanup_namespace(&cfg.namespace);
+//! ```
+//!
+//! # Namespace
+//!
+//! Each run has its own namespace: it is the iceoryx2 `global.prefix` (every `/dev/shm` name starts with
+//! it) and it names the run's own iceoryx2 root directory, `<default root>/<namespace>/`
+//! (`/tmp/iceoryx2/<namespace>/`), so two runs never see each other and [`cleanup_namespace`] removes
+//! exactly one run's files.
+//!
+//! # Protocol version
+//!
+//! Every service carries the attribute `s2es.protocol` = [`PROTOCOL_VERSION`] and every process requires
+//! it when it opens the service, so a world and agents built from different protocol versions fail at
+//! creation with a [`TransportError::Protocol`] that names both versions. A changed payload layout is
+//! refused the same way (iceoryx2 compares type name, size and alignment). The Hello round stays as a
+//! second check.
+//!
+//! # Waiting
+//!
+//! Every wait is bounded and counts received samples, never events (0.10 can lose a wake-up). The
+//! timeout bounds the silence between two pieces of progress, not a whole round (an agent waiting for
+//! its next world message allows twice the timeout, since the world may itself have waited a whole
+//! timeout for the slowest agent: the world names the silent agent first). A waiting side checks
+//! its peers' liveness (`Node::list`) every 100 ms of silence, so a killed peer is reported as
+//! [`TransportError::PeerDead`] well before the timeout; a peer that is alive but silent for the whole
+//! timeout is a [`TransportError::Timeout`].
+
+use std::collections::HashMap;
+use std::fmt::Debug;
+use std::path::{Path as StdPath, PathBuf};
+use std::sync::Once;
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config as IceConfig;
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::*;
+use iceoryx2::service::attribute::{AttributeKey, AttributeValue, AttributeVerifier};
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
+use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as ps_factory};
+
+use crate::config::WaitMode;
+use crate::messages::{AgentMsg, AugmentedExperience, Knowledge, PROTOCOL_VERSION, RegularExperience, WorldMsg};
+use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink};
+
+#[cfg(test)]
+mod tests;
+
+type Ipc = ipc::Service;
+type PubSub<T> = ps_factory::PortFactory<Ipc, T, ()>;
+type Events = event_factory::PortFactory<Ipc>;
+type Pub<T> = Publisher<Ipc, T, ()>;
+type Sub<T> = Subscriber<Ipc, T, ()>;
+
+/// Node name of the world process.
+pub const WORLD_NODE: &str = "world";
+/// Agents → world: the reply service (N → 1).
+pub const REPLIES_SERVICE: &str = "coord/replies";
+/// Augmented experiences, every agent to every agent.
+pub const AUGMENTED_SERVICE: &str = "knowledge/augmented";
+/// Regular experiences, every agent to every agent.
+pub const REGULAR_SERVICE: &str = "knowledge/regular";
+/// The service attribute that carries [`PROTOCOL_VERSION`].
+pub const PROTOCOL_ATTRIBUTE: &str = "s2es.protocol";
+/// Messages one coordination connection can hold (lockstep keeps at most one in flight).
+pub const COORD_BUFFER: usize = 2;
+/// Nodes beyond those that use a service (a monitor or CLI).
+pub const NODE_MARGIN: usize = 2;
+/// Longest namespace: it appears twice in the path of every event socket
+/// (`/tmp/iceoryx2/<ns>/<ns><up to 39 digits>.event`), which must stay below 108 bytes.
+pub const MAX_NAMESPACE_LEN: usize = 20;
+
+/// Default for [`IoxConfig::knowledge_per_phase`]: every algorithm publishes at most one experience per
+/// agent per phase; the rest is margin.
+pub const DEFAULT_KNOWLEDGE_PER_PHASE: usize = 4;
+
+/// One timed event wait in the `event` and `hybrid` modes; a lost wake-up costs at most this.
+const EVENT_SLICE: Duration = Duration::from_millis(2);
+/// How long `hybrid` yield-polls before it falls back to timed event waits.
+const HYBRID_SPIN: Duration = Duration::from_micros(50);
+/// How often a waiting side checks whether its peers are still alive while nothing arrives.
+const LIVENESS_EVERY: Duration = Duration::from_millis(100);
+/// An agent waits this many timeouts for its next world message: the world itself may have waited a
+/// whole timeout for the slowest agent before it sends, and it is the world that should report a
+/// silent agent, not every agent that the world is silent.
+const AGENT_PATIENCE: u32 = 2;
+/// Poll period of the readiness barrier (setup only).
+const BARRIER_POLL: Duration = Duration::from_micros(200);
+
+/// Node name of agent `i`: `agent_<i>`.
+pub fn agent_name(i: usize) -> String {
+    format!("agent_{i}")
+}
+
+/// World → agent `i`: `coord/agent_<i>` (pub-sub and its event service).
+pub fn coord_service(i: usize) -> String {
+    format!("coord/agent_{i}")
+}
+
+/// How the iceoryx2 transport of one run is set up; every process of the run must agree on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IoxConfig {
+    /// iceoryx2 namespace of the run, e.g. `s2es_<hash>_` ([`namespace_for`]).
+    pub namespace: String,
+    /// Number of agents N.
+    pub agents: usize,
+    /// How a process waits for the next message.
+    pub wait: WaitMode,
+    /// Bound on the silence of a peer before it is reported (`Timeout`, or `PeerDead` when it is gone).
+    pub timeout: Duration,
+    /// Most knowledge messages one publisher can put in one subscriber's queue within one phase; the
+    /// knowledge queues hold exactly this many per connection.
+    pub knowledge_per_phase: usize,
+}
+
+impl IoxConfig {
+    /// Yield waits, a 5 s timeout and [`DEFAULT_KNOWLEDGE_PER_PHASE`].
+    pub fn new(namespace: impl Into<String>, agents: usize) -> IoxConfig {
+        IoxConfig {
+            namespace: namespace.into(),
+            agents,
+            wait: WaitMode::Yield,
+            timeout: Duration::from_secs(5),
+            knowledge_per_phase: DEFAULT_KNOWLEDGE_PER_PHASE,
+        }
+    }
+
+    /// The transport settings of a run configuration (`run.agents`, `transport.wait`, `transport.timeout_ms`).
+    pub fn from_run(config: &crate::config::Config, namespace: impl Into<String>) -> IoxConfig {
+        IoxConfig {
+            wait: config.transport.wait,
+            timeout: Duration::from_millis(config.transport.timeout_ms),
+            ..IoxConfig::new(namespace, config.run.agents as usize)
+        }
+    }
+
+    /// The namespace's own iceoryx2 root directory (`/tmp/iceoryx2/<namespace>/`).
+    pub fn root_dir(&self) -> PathBuf {
+        root_dir_of(&self.namespace)
+    }
+
+    fn validate(&self) -> Result<(), TransportError> {
+        check_namespace(&self.namespace)?;
+        let bad = |what: &str| Err(TransportError::Middleware(format!("invalid iceoryx2 configuration: {what}")));
+        if self.agents == 0 {
+            return bad("agents must be at least 1");
+        }
+        if self.knowledge_per_phase == 0 {
+            return bad("knowledge_per_phase must be at least 1");
+        }
+        if self.timeout.is_zero() {
+            return bad("timeout must be positive");
+        }
+        Ok(())
+    }
+
+    fn iceoryx(&self) -> Result<IceConfig, TransportError> {
+        self.validate()?;
+        iceoryx_config(&self.namespace)
+    }
+}
+
+fn check_namespace(ns: &str) -> Result<(), TransportError> {
+    let ok = !ns.is_empty()
+        && ns.len() <= MAX_NAMESPACE_LEN
+        && ns.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+        && !ns.starts_with('-');
+    if ok {
+        Ok(())
+    } else {
+        Err(TransportError::Middleware(format!(
+            "invalid iceoryx2 namespace {ns:?}: 1 to {MAX_NAMESPACE_LEN} characters of [A-Za-z0-9_-]"
+        )))
+    }
+}
+
+fn root_dir_of(namespace: &str) -> PathBuf {
+    let default = IceConfig::default().global.root_path().to_string();
+    PathBuf::from(default).join(namespace)
+}
+
+/// The iceoryx2 configuration of a namespace: defaults (no config file lookup), the namespace as the
+/// prefix, and the namespace's own root directory.
+fn iceoryx_config(namespace: &str) -> Result<IceConfig, TransportError> {
+    quiet_logs();
+    let mut cfg = IceConfig::default();
+    cfg.global.prefix =
+        FileName::new(namespace.as_bytes()).map_err(|e| mw(format!("namespace {namespace:?}: {e:?}")))?;
+    let mut root = root_dir_of(namespace).to_string_lossy().into_owned();
+    root.push('/');
+    let root = Path::new(root.as_bytes()).map_err(|e| mw(format!("iceoryx2 root {root:?}: {e:?}")))?;
+    cfg.global.set_root_path(&root);
+    Ok(cfg)
+}
+
+/// Keep iceoryx2 quiet on the console: errors only, unless `IOX2_LOG_LEVEL` says otherwise.
+fn quiet_logs() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| set_log_level_from_env_or(LogLevel::Error));
+}
+
+/// A short namespace that is stable for a run folder: `s2es_<12 hex digits of FNV-1a>_` of the canonical
+/// absolute path, so a world and agents started by hand with the same run folder agree. Call it once
+/// the folder exists (a missing folder hashes its absolute, uncanonicalized path).
+pub fn namespace_for(run_dir: &StdPath) -> String {
+    let path = std::fs::canonicalize(run_dir)
+        .or_else(|_| std::path::absolute(run_dir))
+        .unwrap_or_else(|_| run_dir.to_path_buf());
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in path.as_os_str().as_encoded_bytes() {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("s2es_{:012x}_", h >> 16)
+}
+
+/// What [`cleanup_namespace`] found and removed.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CleanupReport {
+    /// Dead nodes whose stale resources were removed.
+    pub dead_nodes: usize,
+    /// Nodes still alive; when there are any, no file is removed (they are in use).
+    pub alive_nodes: usize,
+    /// Files and directories removed from `/dev/shm` and the namespace's root directory.
+    pub removed: usize,
+}
+
+/// Remove everything a run left in its namespace: the stale resources of its dead nodes
+/// (`Node::list` + `try_remove_stale_resources`), then `/dev/shm/<namespace>*` (one node counter file
+/// stays there by design otherwise) and the namespace's iceoryx2 root directory. Call it after every
+/// process of the run has exited: while a node of the namespace is alive, only dead nodes are cleaned.
+pub fn cleanup_namespace(namespace: &str) -> CleanupReport {
+    let mut report = CleanupReport::default();
+    if check_namespace(namespace).is_err() {
+        return report;
+    }
+    if let Ok(cfg) = iceoryx_config(namespace)
+        && root_dir_of(namespace).exists()
+    {
+        let _ = Node::<Ipc>::list(&cfg, |state| {
+            match state {
+                NodeState::Alive(_) => report.alive_nodes += 1,
+                NodeState::Dead(view) => {
+                    if view.try_remove_stale_resources().is_ok() {
+                        report.dead_nodes += 1;
+                    }
+                }
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+            }
+            CallbackProgression::Continue
+        });
+    }
+    if report.alive_nodes > 0 {
+        tracing::warn!(namespace, alive = report.alive_nodes, "iceoryx2 namespace still in use; files kept");
+        return report;
+    }
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            if entry.file_name().as_encoded_bytes().starts_with(namespace.as_bytes())
+                && std::fs::remove_file(entry.path()).is_ok()
+            {
+                report.removed += 1;
+            }
+        }
+    }
+    let root = root_dir_of(namespace);
+    if root.exists() && std::fs::remove_dir_all(&root).is_ok() {
+        report.removed += 1;
+    }
+    report
+}
+
+fn mw(what: impl Into<String>) -> TransportError {
+    TransportError::Middleware(what.into())
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Building blocks: nodes, services, ports.
+
+fn create_node(cfg: &IceConfig, name: &str) -> Result<Node<Ipc>, TransportError> {
+    let node_name = NodeName::new(name).map_err(|e| mw(format!("node name {name}: {e:?}")))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(cfg)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| mw(format!("cannot create iceoryx2 node {name}: {e:?}")))
+}
+
+fn service_name(name: &str) -> Result<ServiceName, TransportError> {
+    ServiceName::new(name).map_err(|e| mw(format!("service name {name}: {e:?}")))
+}
+
+fn version_verifier(version: u32) -> Result<AttributeVerifier, TransportError> {
+    let key = AttributeKey::try_from(PROTOCOL_ATTRIBUTE).map_err(|e| mw(format!("{e:?}")))?;
+    let value = AttributeValue::try_from(version.to_string().as_str()).map_err(|e| mw(format!("{e:?}")))?;
+    AttributeVerifier::new().require(&key, &value).map_err(|e| mw(format!("{e:?}")))
+}
+
+/// The protocol version an existing service was created with, if it has one.
+fn service_version(cfg: &IceConfig, name: &str, pattern: MessagingPattern) -> Option<String> {
+    let details = <Ipc as iceoryx2::service::Service>::details(&service_name(name).ok()?, cfg, pattern).ok()??;
+    details
+        .static_details
+        .attributes()
+        .iter()
+        .find(|a| a.key().as_bytes() == PROTOCOL_ATTRIBUTE.as_bytes())
+        .map(|a| a.value().to_string())
+}
+
+fn version_mismatch(cfg: &IceConfig, name: &str, pattern: MessagingPattern, mine: u32) -> TransportError {
+    let theirs = service_version(cfg, name, pattern).unwrap_or_else(|| "none".into());
+    TransportError::Protocol(format!(
+        "protocol version mismatch on service {name}: this process speaks protocol {mine}, the run's other \
+         processes created it with protocol {theirs} (world and agents come from different builds)"
+    ))
+}
+
+/// Sizes of one service.
+#[derive(Clone, Copy)]
+struct Size {
+    senders: usize,
+    receivers: usize,
+    nodes: usize,
+    buffer: usize,
+}
+
+fn open_pubsub<T: Debug + ZeroCopySend>(
+    node: &Node<Ipc>,
+    name: &str,
+    size: Size,
+    version: u32,
+) -> Result<PubSub<T>, TransportError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<T>()
+        .max_publishers(size.senders)
+        .max_subscribers(size.receivers)
+        .max_nodes(size.nodes)
+        .subscriber_max_buffer_size(size.buffer)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .enable_safe_overflow(false)
+        .open_or_create_with_attributes(&version_verifier(version)?)
+        .map_err(|e| match e {
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IncompatibleAttributes,
+            ) => version_mismatch(node.config(), name, MessagingPattern::PublishSubscribe, version),
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IncompatibleTypes,
+            ) => TransportError::Protocol(format!(
+                "service {name} carries another payload layout than {} of this build (world and agents \
+                     come from different builds)",
+                std::any::type_name::<T>()
+            )),
+            e => mw(format!("cannot open service {name}: {e:?}")),
+        })
+}
+
+fn open_events(node: &Node<Ipc>, name: &str, size: Size, version: u32) -> Result<Events, TransportError> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(size.senders)
+        .max_listeners(size.receivers)
+        .max_nodes(size.nodes)
+        .open_or_create_with_attributes(&version_verifier(version)?)
+        .map_err(|e| match e {
+            EventOpenOrCreateError::EventOpenError(EventOpenError::IncompatibleAttributes) => {
+                version_mismatch(node.config(), name, MessagingPattern::Event, version)
+            }
+            e => mw(format!("cannot open event service {name}: {e:?}")),
+        })
+}
+
+fn publisher<T: Debug + ZeroCopySend>(
+    service: &PubSub<T>,
+    name: &str,
+    timeout: Duration,
+) -> Result<Pub<T>, TransportError> {
+    service
+        .publisher_builder()
+        .max_loaned_samples(1)
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        // Retry until delivered, but not forever: a receiver that is dead with a full queue fails the send.
+        .set_backpressure_handler(move |info: &BackpressureInfo| {
+            if info.elapsed_time >= timeout {
+                BackpressureAction::DiscardDataAndFail
+            } else {
+                BackpressureAction::Retry
+            }
+        })
+        .create()
+        .map_err(|e| mw(format!("cannot create a publisher on {name}: {e:?}")))
+}
+
+fn subscriber<T: Debug + ZeroCopySend>(
+    service: &PubSub<T>,
+    name: &str,
+    buffer: usize,
+) -> Result<Sub<T>, TransportError> {
+    service
+        .subscriber_builder()
+        .buffer_size(buffer)
+        .history_request(0)
+        .create()
+        .map_err(|e| mw(format!("cannot create a subscriber on {name}: {e:?}")))
+}
+
+fn notifier(service: &Events, name: &str) -> Result<Notifier<Ipc>, TransportError> {
+    service.notifier_builder().create().map_err(|e| mw(format!("cannot create a notifier on {name}: {e:?}")))
+}
+
+fn listener(service: &Events, name: &str) -> Result<Listener<Ipc>, TransportError> {
+    service.listener_builder().create().map_err(|e| mw(format!("cannot create a listener on {name}: {e:?}")))
+}
+
+fn coord_size() -> Size {
+    Size { senders: 1, receivers: 1, nodes: 2 + NODE_MARGIN, buffer: COORD_BUFFER }
+}
+
+fn replies_size(n: usize) -> Size {
+    Size { senders: n, receivers: 1, nodes: n + 1 + NODE_MARGIN, buffer: COORD_BUFFER }
+}
+
+/// The world opens the knowledge services too (to count their ports), hence N + 1 nodes.
+fn knowledge_size(n: usize, per_phase: usize) -> Size {
+    Size { senders: n, receivers: n, nodes: n + 1 + NODE_MARGIN, buffer: per_phase }
+}
+
+fn notifies(mode: WaitMode) -> bool {
+    matches!(mode, WaitMode::Event | WaitMode::Hybrid)
+}
+
+/// One pause of a polling loop; `quiet_since` is when the last progress (or the wait) started.
+fn pause(mode: WaitMode, listener: &Listener<Ipc>, quiet_since: Instant) -> Result<(), TransportError> {
+    match mode {
+        WaitMode::Spin => std::hint::spin_loop(),
+        WaitMode::Yield => std::thread::yield_now(),
+        WaitMode::Hybrid if quiet_since.elapsed() < HYBRID_SPIN => std::thread::yield_now(),
+        WaitMode::Event | WaitMode::Hybrid => {
+            listener.timed_wait(|_| {}, EVENT_SLICE).map_err(|e| mw(format!("event wait failed: {e:?}")))?;
+        }
+    }
+    Ok(())
+}
+
+/// What `Node::list` says about a named node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Liveness {
+    Dead,
+    /// Inaccessible or undefined (for instance while it is being created or cleaned up).
+    Unknown,
+    Alive,
+}
+
+/// The liveness of every named node of the namespace (alive wins when a name appears twice), and the
+/// node ids of the alive ones.
+fn node_states(cfg: &IceConfig) -> Option<(HashMap<String, Liveness>, HashMap<UniqueNodeId, String>)> {
+    let mut by_name: HashMap<String, Liveness> = HashMap::new();
+    let mut ids = HashMap::new();
+    let mut unnamed_unknown = false;
+    let listed = Node::<Ipc>::list(cfg, |state| {
+        let (details, liveness, id) = match &state {
+            NodeState::Alive(v) => (v.details().clone(), Liveness::Alive, Some(*v.id())),
+            NodeState::Dead(v) => (v.details().clone(), Liveness::Dead, None),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => (None, Liveness::Unknown, None),
+        };
+        match details {
+            Some(d) => {
+                let name = d.name().as_str().to_string();
+                if let Some(id) = id {
+                    ids.insert(id, name.clone());
+                }
+                let e = by_name.entry(name).or_insert(liveness);
+                *e = (*e).max(liveness);
+            }
+            None if liveness == Liveness::Unknown => unnamed_unknown = true,
+            None => {}
+        }
+        CallbackProgression::Continue
+    });
+    // A node whose details cannot be read could be anyone: then nobody is declared dead.
+    if listed.is_err() || unnamed_unknown {
+        return None;
+    }
+    Some((by_name, ids))
+}
+
+/// Is the named peer gone? `known` says it was connected before: then a node that is no longer listed
+/// has exited (or was already cleaned up) and counts as dead; otherwise it may not have started yet.
+fn is_dead(states: &HashMap<String, Liveness>, name: &str, known: bool) -> bool {
+    match states.get(name) {
+        Some(Liveness::Dead) => true,
+        Some(_) => false,
+        None => known,
+    }
+}
+
+fn millis(d: Duration) -> u64 {
+    d.as_millis().min(u64::MAX as u128) as u64
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The world.
+
+struct CoordOut {
+    publisher: Pub<WorldMsg>,
+    notifier: Notifier<Ipc>,
+    service: PubSub<WorldMsg>,
+    events: Events,
+}
+
+/// The world's end: one `coord/agent_<i>` publisher per agent and the `coord/replies` subscriber.
+pub struct IoxWorld {
+    cfg: IoxConfig,
+    coord: Vec<CoordOut>,
+    replies_sub: Sub<AgentMsg>,
+    replies_listener: Listener<Ipc>,
+    replies: PubSub<AgentMsg>,
+    replies_events: Events,
+    augmented: PubSub<AugmentedExperience>,
+    regular: PubSub<RegularExperience>,
+    slots: Vec<Option<AgentMsg>>,
+    node: Node<Ipc>,
+}
+
+impl IoxWorld {
+    /// Build the world node and every service, then wait until every agent's ports are connected
+    /// (after cleaning dead nodes): its coordination subscriber and listener, its reply publisher and
+    /// notifier, and its knowledge publishers and subscribers. The wait ends with an error when nothing
+    /// connects for `timeout`.
+    pub fn create(cfg: &IoxConfig) -> Result<IoxWorld, TransportError> {
+        IoxWorld::create_with_version(cfg, PROTOCOL_VERSION)
+    }
+
+    pub(crate) fn create_with_version(cfg: &IoxConfig, version: u32) -> Result<IoxWorld, TransportError> {
+        let icfg = cfg.iceoryx()?;
+        let n = cfg.agents;
+        let node = create_node(&icfg, WORLD_NODE)?;
+        let mut coord = Vec::with_capacity(n);
+        for i in 0..n {
+            let name = coord_service(i);
+            let service = open_pubsub::<WorldMsg>(&node, &name, coord_size(), version)?;
+            let events = open_events(&node, &name, coord_size(), version)?;
+            coord.push(CoordOut {
+                publisher: publisher(&service, &name, cfg.timeout)?,
+                notifier: notifier(&events, &name)?,
+                service,
+                events,
+            });
+        }
+        let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
+        let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
+        let ksize = knowledge_size(n, cfg.knowledge_per_phase);
+        let world = IoxWorld {
+            replies_sub: subscriber(&replies, REPLIES_SERVICE, COORD_BUFFER)?,
+            replies_listener: listener(&replies_events, REPLIES_SERVICE)?,
+            augmented: open_pubsub(&node, AUGMENTED_SERVICE, ksize, version)?,
+            regular: open_pubsub(&node, REGULAR_SERVICE, ksize, version)?,
+            cfg: cfg.clone(),
+            coord,
+            replies,
+            replies_events,
+            slots: vec![None; n],
+            node,
+        };
+        world.barrier()?;
+        Ok(world)
+    }
+
+    /// The configuration this world was built with.
+    pub fn config(&self) -> &IoxConfig {
+        &self.cfg
+    }
+
+    /// Ports connected so far, and whether every one that must be is connected.
+    fn connected(&self) -> (usize, bool) {
+        let n = self.cfg.agents;
+        let mut have = 0;
+        let mut ready = true;
+        let mut count = |got: usize, want: usize| {
+            have += got.min(want);
+            ready &= got == want;
+        };
+        for c in &self.coord {
+            count(c.service.dynamic_config().number_of_subscribers(), 1);
+            count(c.events.dynamic_config().number_of_listeners(), 1);
+        }
+        count(self.replies.dynamic_config().number_of_publishers(), n);
+        count(self.replies_events.dynamic_config().number_of_notifiers(), n);
+        count(self.augmented.dynamic_config().number_of_publishers(), n);
+        count(self.augmented.dynamic_config().number_of_subscribers(), n);
+        count(self.regular.dynamic_config().number_of_publishers(), n);
+        count(self.regular.dynamic_config().number_of_subscribers(), n);
+        (have, ready)
+    }
+
+    /// Wait until every agent's ports are connected; the timeout bounds the time without progress.
+    fn barrier(&self) -> Result<(), TransportError> {
+        self.node.try_cleanup_dead_nodes();
+        let mut last_progress = Instant::now();
+        let mut last_cleanup = Instant::now();
+        let mut best = 0;
+        loop {
+            let (have, ready) = self.connected();
+            if ready {
+                return Ok(());
+            }
+            if have > best {
+                best = have;
+                last_progress = Instant::now();
+            }
+            if last_progress.elapsed() >= self.cfg.timeout {
+                return Err(self.barrier_failure(last_progress.elapsed()));
+            }
+            if last_cleanup.elapsed() >= LIVENESS_EVERY {
+                // Ports of dead nodes (an earlier attempt, a crashed agent) hold slots until cleaned.
+                self.node.try_cleanup_dead_nodes();
+                last_cleanup = Instant::now();
+            }
+            std::thread::sleep(BARRIER_POLL);
+        }
+    }
+
+    /// Name the first agent that is not fully connected: dead, or silent.
+    fn barrier_failure(&self, waited: Duration) -> TransportError {
+        let Some((states, ids)) = node_states(self.node.config()) else {
+            return TransportError::Timeout { who: "an agent".into(), waited_ms: millis(waited) };
+        };
+        let mut connected: HashMap<String, usize> = HashMap::new();
+        let mut note = |id: &UniqueNodeId| {
+            if let Some(name) = ids.get(id) {
+                *connected.entry(name.clone()).or_default() += 1;
+            }
+        };
+        for c in &self.coord {
+            c.service.dynamic_config().list_subscribers(|d| {
+                note(&d.node_id);
+                CallbackProgression::Continue
+            });
+            c.events.dynamic_config().list_listeners(|d| {
+                note(&d.node_id);
+                CallbackProgression::Continue
+            });
+        }
+        self.replies.dynamic_config().list_publishers(|d| {
+            note(&d.node_id);
+            CallbackProgression::Continue
+        });
+        self.replies_events.dynamic_config().list_notifiers(|d| {
+            note(&d.node_id);
+            CallbackProgression::Continue
+        });
+        for dc in [self.augmented.dynamic_config(), self.regular.dynamic_config()] {
+            dc.list_publishers(|d| {
+                note(&d.node_id);
+                CallbackProgression::Continue
+            });
+        }
+        for dc in [self.augmented.dynamic_config(), self.regular.dynamic_config()] {
+            dc.list_subscribers(|d| {
+                note(&d.node_id);
+                CallbackProgression::Continue
+            });
+        }
+        // Every agent has 2 coordination-in, 2 reply and 4 knowledge ports.
+        let missing: Vec<usize> =
+            (0..self.cfg.agents).filter(|&i| connected.get(&agent_name(i)).copied().unwrap_or(0) < 8).collect();
+        if let Some(&dead) = missing.iter().find(|&&i| is_dead(&states, &agent_name(i), false)) {
+            return TransportError::PeerDead { who: agent_name(dead) };
+        }
+        let who = missing.first().map(|&i| agent_name(i)).unwrap_or_else(|| "an agent".into());
+        TransportError::Timeout { who, waited_ms: millis(waited) }
+    }
+
+    /// The first dead agent among those that have not answered, if any.
+    fn dead_among(&self, missing: impl Iterator<Item = usize>) -> Option<TransportError> {
+        let (states, _) = node_states(self.node.config())?;
+        let mut missing = missing;
+        missing
+            .find(|&i| is_dead(&states, &agent_name(i), true))
+            .map(|i| TransportError::PeerDead { who: agent_name(i) })
+    }
+
+    fn missing(&self) -> impl Iterator<Item = usize> + '_ {
+        self.slots.iter().enumerate().filter(|(_, s)| s.is_none()).map(|(i, _)| i)
+    }
+
+    fn deliver(&self, i: usize, msg: &WorldMsg) -> Result<(), TransportError> {
+        let c = &self.coord[i];
+        // A send that fails (a full queue of a dead agent, after the timeout) reached nobody.
+        let reached = c.publisher.send_copy(*msg).unwrap_or_default();
+        if reached != 1 {
+            return Err(self.dead_among(std::iter::once(i)).unwrap_or_else(|| TransportError::Undelivered {
+                what: format!("world message to {}", agent_name(i)),
+                reached,
+                expected: 1,
+            }));
+        }
+        if notifies(self.cfg.wait) {
+            c.notifier.notify().map_err(|e| mw(format!("notify {}: {e:?}", agent_name(i))))?;
+        }
+        Ok(())
+    }
+
+    fn accept(&mut self, msgs: &[WorldMsg], r: &AgentMsg) -> Result<(), TransportError> {
+        let i = r.agent as usize;
+        let Some(sent) = msgs.get(i) else {
+            return Err(TransportError::Protocol(format!(
+                "a reply from agent_{i}, but the run has {} agents",
+                msgs.len()
+            )));
+        };
+        if (r.episode, r.step, r.phase) != (sent.episode, sent.step, sent.phase) {
+            return Err(TransportError::Protocol(format!(
+                "agent_{i} answered episode {} step {} phase {} to a message of episode {} step {} phase {}",
+                r.episode, r.step, r.phase, sent.episode, sent.step, sent.phase
+            )));
+        }
+        if self.slots[i].replace(*r).is_some() {
+            return Err(TransportError::Protocol(format!("agent_{i} answered twice in one round")));
+        }
+        Ok(())
+    }
+}
+
+impl WorldLink for IoxWorld {
+    fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError> {
+        let n = self.cfg.agents;
+        if msgs.len() != n {
+            return Err(TransportError::Protocol(format!("a round of {} messages for {n} agents", msgs.len())));
+        }
+        replies.clear();
+        self.slots.iter_mut().for_each(|s| *s = None);
+        for (i, msg) in msgs.iter().enumerate() {
+            self.deliver(i, msg)?;
+        }
+        let mut got = 0;
+        let mut last_progress = Instant::now();
+        let mut last_check = last_progress;
+        loop {
+            while let Some(sample) =
+                self.replies_sub.receive().map_err(|e| mw(format!("receive on {REPLIES_SERVICE}: {e:?}")))?
+            {
+                let r = *sample;
+                drop(sample);
+                self.accept(msgs, &r)?;
+                got += 1;
+                last_progress = Instant::now();
+            }
+            if got == n {
+                break;
+            }
+            let quiet = last_progress.elapsed();
+            if quiet >= self.cfg.timeout || last_check.elapsed() >= LIVENESS_EVERY {
+                if let Some(dead) = self.dead_among(self.missing()) {
+                    return Err(dead);
+                }
+                if quiet >= self.cfg.timeout {
+                    let first = self.missing().next().unwrap_or(0);
+                    return Err(TransportError::Timeout { who: agent_name(first), waited_ms: millis(quiet) });
+                }
+                last_check = Instant::now();
+            }
+            pause(self.cfg.wait, &self.replies_listener, last_progress)?;
+        }
+        replies.extend(self.slots.iter().map(|s| s.expect("every agent answered")));
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// An agent.
+
+/// Agent `id`'s coordination end (`AgentLink`).
+pub struct IoxLink {
+    id: usize,
+    wait: WaitMode,
+    timeout: Duration,
+    icfg: IceConfig,
+    sub: Sub<WorldMsg>,
+    listener: Listener<Ipc>,
+    reply: Pub<AgentMsg>,
+    reply_notifier: Notifier<Ipc>,
+    coord: PubSub<WorldMsg>,
+    _coord_events: Events,
+    _replies: PubSub<AgentMsg>,
+    _replies_events: Events,
+    /// The world was seen connected; afterwards, a world that is no longer listed is dead.
+    world_seen: bool,
+}
+
+/// Agent `id`'s view of the knowledge bus (`KnowledgeBus`).
+pub struct IoxBus {
+    id: usize,
+    agents: usize,
+    icfg: IceConfig,
+    augmented_pub: Pub<AugmentedExperience>,
+    augmented_sub: Sub<AugmentedExperience>,
+    regular_pub: Pub<RegularExperience>,
+    regular_sub: Sub<RegularExperience>,
+    _augmented: PubSub<AugmentedExperience>,
+    _regular: PubSub<RegularExperience>,
+}
+
+/// One agent process's transport: both its [`IoxLink`] and its [`IoxBus`], over one node. It implements
+/// `AgentLink` and `KnowledgeBus` itself; [`IoxAgent::split`] gives both halves at once to a driver that
+/// takes them as two arguments.
+pub struct IoxAgent {
+    link: IoxLink,
+    bus: IoxBus,
+    _node: Node<Ipc>,
+}
+
+impl IoxAgent {
+    /// Build node `agent_<id>` and every port it uses (nothing is waited for: the world's readiness
+    /// barrier waits for these ports). Publish knowledge only after the first world message, which the
+    /// world sends once every agent's subscribers exist.
+    pub fn create(cfg: &IoxConfig, id: usize) -> Result<IoxAgent, TransportError> {
+        IoxAgent::create_with_version(cfg, id, PROTOCOL_VERSION)
+    }
+
+    pub(crate) fn create_with_version(cfg: &IoxConfig, id: usize, version: u32) -> Result<IoxAgent, TransportError> {
+        let icfg = cfg.iceoryx()?;
+        let n = cfg.agents;
+        if id >= n {
+            return Err(mw(format!("agent id {id} is out of range for {n} agents")));
+        }
+        let node = create_node(&icfg, &agent_name(id))?;
+        let name = coord_service(id);
+        let coord = open_pubsub::<WorldMsg>(&node, &name, coord_size(), version)?;
+        let coord_events = open_events(&node, &name, coord_size(), version)?;
+        let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
+        let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
+        let ksize = knowledge_size(n, cfg.knowledge_per_phase);
+        let augmented = open_pubsub::<AugmentedExperience>(&node, AUGMENTED_SERVICE, ksize, version)?;
+        let regular = open_pubsub::<RegularExperience>(&node, REGULAR_SERVICE, ksize, version)?;
+        let link = IoxLink {
+            id,
+            wait: cfg.wait,
+            timeout: cfg.timeout,
+            icfg: icfg.clone(),
+            sub: subscriber(&coord, &name, COORD_BUFFER)?,
+            listener: listener(&coord_events, &name)?,
+            reply: publisher(&replies, REPLIES_SERVICE, cfg.timeout)?,
+            reply_notifier: notifier(&replies_events, REPLIES_SERVICE)?,
+            coord,
+            _coord_events: coord_events,
+            _replies: replies,
+            _replies_events: replies_events,
+            world_seen: false,
+        };
+        let bus = IoxBus {
+            id,
+            agents: n,
+            icfg,
+            augmented_pub: publisher(&augmented, AUGMENTED_SERVICE, cfg.timeout)?,
+            augmented_sub: subscriber(&augmented, AUGMENTED_SERVICE, cfg.knowledge_per_phase)?,
+            regular_pub: publisher(&regular, REGULAR_SERVICE, cfg.timeout)?,
+            regular_sub: subscriber(&regular, REGULAR_SERVICE, cfg.knowledge_per_phase)?,
+            _augmented: augmented,
+            _regular: regular,
+        };
+        Ok(IoxAgent { link, bus, _node: node })
+    }
+
+    pub fn id(&self) -> usize {
+        self.link.id
+    }
+
+    /// Both halves at once, for a driver that takes an `AgentLink` and a `KnowledgeBus` separately.
+    pub fn split(&mut self) -> (&mut IoxLink, &mut IoxBus) {
+        (&mut self.link, &mut self.bus)
+    }
+}
+
+impl AgentLink for IoxAgent {
+    fn recv(&mut self) -> Result<WorldMsg, TransportError> {
+        self.link.recv()
+    }
+    fn reply(&mut self, msg: &AgentMsg) -> Result<(), TransportError> {
+        self.link.reply(msg)
+    }
+}
+
+impl KnowledgeBus for IoxAgent {
+    fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
+        self.bus.publish(msg)
+    }
+    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        self.bus.drain(out)
+    }
+}
+
+impl IoxLink {
+    /// The world as the liveness check sees it: dead (or gone after it was seen), or not.
+    fn world_dead(&mut self) -> bool {
+        if self.coord.dynamic_config().number_of_publishers() > 0 {
+            self.world_seen = true;
+        }
+        match node_states(&self.icfg) {
+            Some((states, _)) => is_dead(&states, WORLD_NODE, self.world_seen),
+            None => false,
+        }
+    }
+
+    fn world_failure(&mut self, waited: Duration) -> TransportError {
+        if self.world_dead() {
+            TransportError::PeerDead { who: WORLD_NODE.into() }
+        } else {
+            TransportError::Timeout { who: WORLD_NODE.into(), waited_ms: millis(waited) }
+        }
+    }
+}
+
+impl AgentLink for IoxLink {
+    fn recv(&mut self) -> Result<WorldMsg, TransportError> {
+        let start = Instant::now();
+        let mut last_check = start;
+        loop {
+            if let Some(sample) =
+                self.sub.receive().map_err(|e| mw(format!("receive on {}: {e:?}", coord_service(self.id))))?
+            {
+                let msg = *sample;
+                drop(sample);
+                self.world_seen = true;
+                if msg.phase().is_none() {
+                    return Err(TransportError::Protocol(format!("a world message with unknown phase {}", msg.phase)));
+                }
+                return Ok(msg);
+            }
+            let quiet = start.elapsed();
+            if quiet >= self.timeout * AGENT_PATIENCE {
+                return Err(self.world_failure(quiet));
+            }
+            if last_check.elapsed() >= LIVENESS_EVERY {
+                if self.world_dead() {
+                    return Err(TransportError::PeerDead { who: WORLD_NODE.into() });
+                }
+                last_check = Instant::now();
+            }
+            pause(self.wait, &self.listener, start)?;
+        }
+    }
+
+    fn reply(&mut self, msg: &AgentMsg) -> Result<(), TransportError> {
+        if msg.agent as usize != self.id {
+            return Err(TransportError::Protocol(format!(
+                "agent_{} replies in the name of agent_{}",
+                self.id, msg.agent
+            )));
+        }
+        let reached = self.reply.send_copy(*msg).unwrap_or(0);
+        if reached != 1 {
+            return Err(if self.world_dead() {
+                TransportError::PeerDead { who: WORLD_NODE.into() }
+            } else {
+                TransportError::Undelivered { what: format!("{}'s reply", agent_name(self.id)), reached, expected: 1 }
+            });
+        }
+        if notifies(self.wait) {
+            self.reply_notifier.notify().map_err(|e| mw(format!("notify the world: {e:?}")))?;
+        }
+        Ok(())
+    }
+}
+
+impl IoxBus {
+    fn undelivered(&self, what: &str, reached: usize) -> TransportError {
+        if let Some((states, _)) = node_states(&self.icfg)
+            && let Some(dead) =
+                (0..self.agents).filter(|&j| j != self.id).find(|&j| is_dead(&states, &agent_name(j), true))
+        {
+            return TransportError::PeerDead { who: agent_name(dead) };
+        }
+        TransportError::Undelivered {
+            what: format!("{}'s {what}", agent_name(self.id)),
+            reached,
+            expected: self.agents - 1,
+        }
+    }
+}
+
+impl KnowledgeBus for IoxBus {
+    /// Publish to every peer; `send` also reaches this agent's own subscriber, so N receivers means all
+    /// N − 1 peers.
+    fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
+        if msg.sender() != self.id {
+            return Err(TransportError::Protocol(format!(
+                "{} publishes in the name of agent_{}",
+                agent_name(self.id),
+                msg.sender()
+            )));
+        }
+        let (what, sent) = match msg {
+            Knowledge::Augmented(m) => ("augmented experience", self.augmented_pub.send_copy(*m)),
+            Knowledge::Regular(m) => ("regular experience", self.regular_pub.send_copy(*m)),
+        };
+        let reached = sent.unwrap_or(0);
+        if reached != self.agents {
+            return Err(self.undelivered(what, reached.saturating_sub(1)));
+        }
+        Ok(reached - 1)
+    }
+
+    /// Everything queued on both knowledge services, own publications skipped; never blocks.
+    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        let before = out.len();
+        let own = self.augmented_pub.id();
+        while let Some(s) =
+            self.augmented_sub.receive().map_err(|e| mw(format!("receive on {AUGMENTED_SERVICE}: {e:?}")))?
+        {
+            if s.header().publisher_id() != own {
+                out.push(Knowledge::Augmented(*s));
+            }
+        }
+        let own = self.regular_pub.id();
+        while let Some(s) =
+            self.regular_sub.receive().map_err(|e| mw(format!("receive on {REGULAR_SERVICE}: {e:?}")))?
+        {
+            if s.header().publisher_id() != own {
+                out.push(Knowledge::Regular(*s));
+            }
+        }
+        if let Some(k) = out[before..].iter().find(|k| k.sender() == self.id) {
+            return Err(TransportError::Protocol(format!(
+                "a peer published in the name of {}",
+                agent_name(k.sender())
+            )));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,184 @@
+//! The command line. User mistakes end in one line on stderr and exit code 2; failures of a run that
+//! started end in one line and exit code 1.
+
+use crate::rundir::{RunDir, RunDirError};
+use clap::{Args, Parser, Subcommand};
+use s2es_common::config::build::ConfigBuilder;
+use s2es_common::config::{ConfigError, TransportKind};
+use s2es_common::records::{RunStatus, Summary};
+use std::path::PathBuf;
+use toml::Value;
+
+#[derive(Parser)]
+#[command(name = "s2es", version, about = "Stationary and scalable experience sharing on the Minefield Navigation Task")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train the tanks of one run and write its run folder.
+    Run(RunArgs),
+    /// Print a minefield layout file as an ASCII grid with every tank's observation and valid actions.
+    Show(ShowArgs),
+}
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// Algorithm: iql, s2es-q, s2es-h, es-aexp-sync-all, es-exp-sync, es-aexp-er, es-exp-er.
+    #[arg(long)]
+    algo: Option<String>,
+    /// Number of tanks.
+    #[arg(long)]
+    agents: Option<u32>,
+    /// Number of mines.
+    #[arg(long)]
+    bombs: Option<u32>,
+    /// Side of the square grid.
+    #[arg(long)]
+    size: Option<u32>,
+    /// Steps before an episode is cut (default 30, or 50 on grids of side ≥ 25).
+    #[arg(long)]
+    max_steps: Option<u32>,
+    /// Training episodes.
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Run seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// `processes` (one process per tank, iceoryx2) or `inproc` (all in this process).
+    #[arg(long)]
+    transport: Option<String>,
+    /// A TOML configuration file (sections run, world, learner, transfer, transport).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one configuration key, e.g. --set learner.gamma=0.95 (repeatable; applied last).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// The run folder to write (created; refused if it already holds a run, unless --force).
+    #[arg(long)]
+    out: PathBuf,
+    /// Overwrite a run folder that already holds a run.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Args)]
+struct ShowArgs {
+    /// Layout file (JSON: size, tanks with heading and status, target, mines).
+    #[arg(long)]
+    layout: PathBuf,
+    /// Print JSON instead of the ASCII grid.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Exit code of a user mistake.
+pub const EXIT_USAGE: i32 = 2;
+/// Exit code of a run that failed.
+pub const EXIT_FAILED: i32 = 1;
+
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run(args) => run(args),
+        Command::Show(args) => show(args),
+    }
+}
+
+fn config_from(args: &RunArgs) -> Result<s2es_common::Config, ConfigError> {
+    let mut b = ConfigBuilder::new();
+    if let Some(path) = &args.config {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
+        b.merge_toml(&text, &origin)?;
+    }
+    let int = |v: u64| Value::Integer(v as i64);
+    let flags = [
+        ("run.algo", args.algo.clone().map(Value::String)),
+        ("run.agents", args.agents.map(|v| int(v as u64))),
+        ("run.bombs", args.bombs.map(|v| int(v as u64))),
+        ("run.size", args.size.map(|v| int(v as u64))),
+        ("run.max_steps", args.max_steps.map(|v| int(v as u64))),
+        ("run.episodes", args.episodes.map(|v| int(v as u64))),
+        ("run.seed", args.seed.map(int)),
+        ("transport.kind", args.transport.clone().map(Value::String)),
+    ];
+    for (key, value) in flags {
+        if let Some(v) = value {
+            b.set_value(key, v)?;
+        }
+    }
+    for s in &args.sets {
+        b.set(s)?;
+    }
+    b.build()
+}
+
+fn run(args: RunArgs) -> i32 {
+    let cfg = match config_from(&args) {
+        Ok(c) => c,
+        Err(e) => return usage(e),
+    };
+    let dir = match RunDir::prepare(&args.out, &cfg, args.force) {
+        Ok(d) => d,
+        Err(e @ RunDirError::Occupied(_)) => return usage(e),
+        Err(e) => return failed(e),
+    };
+    let result = match cfg.transport.kind {
+        TransportKind::Inproc => crate::inproc::run(&cfg, &dir),
+        TransportKind::Processes => {
+            return usage("transport.kind: `processes` is not available in this build; use --transport inproc");
+        }
+    };
+    match result {
+        Ok(summary) => {
+            print_summary(&summary, &dir);
+            0
+        }
+        Err(e) => failed(e),
+    }
+}
+
+fn print_summary(s: &Summary, dir: &RunDir) {
+    debug_assert_eq!(s.status, RunStatus::Complete);
+    println!(
+        "{} {}x{} tanks={} mines={} seed={}: {} episodes, {} steps",
+        s.algo, s.size, s.size, s.agents, s.bombs, s.seed, s.episodes_done, s.steps
+    );
+    println!(
+        "success rate: first 500 {:.3}, last 500 {:.3}; packets/episode {:.2}; wall {:.2} s; {:.0} steps/s",
+        s.success_rate_first_500, s.success_rate_last_500, s.packets_per_episode, s.wall_s, s.steps_per_s
+    );
+    println!("records: {}", dir.path().display());
+}
+
+fn show(args: ShowArgs) -> i32 {
+    let text = match std::fs::read_to_string(&args.layout) {
+        Ok(t) => t,
+        Err(e) => return usage(format!("{}: {e}", args.layout.display())),
+    };
+    match s2es_world::layout::read_layout(&text) {
+        Ok((params, state)) => {
+            if args.json {
+                let v = s2es_world::layout::render_json(&params, &state);
+                println!("{}", serde_json::to_string_pretty(&v).expect("JSON value serializes"));
+            } else {
+                print!("{}", s2es_world::layout::render_ascii(&params, &state));
+            }
+            0
+        }
+        Err(e) => usage(format!("{}: {e}", args.layout.display())),
+    }
+}
+
+fn usage(e: impl std::fmt::Display) -> i32 {
+    eprintln!("error: {e}");
+    EXIT_USAGE
+}
+
+fn failed(e: impl std::fmt::Display) -> i32 {
+    eprintln!("error: {e}");
+    EXIT_FAILED
+}

@@ -1,0 +1,67 @@
+//! Every invalid configuration: one line naming the field and the reason, exit code 2, and no run
+//! folder left looking complete.
+
+mod support;
+use support::*;
+
+fn assert_rejected(args: &[&str], field: &str) {
+    let dir = Scratch::new("cfg");
+    let out_dir = dir.s("run");
+    let mut full = vec!["run", "--out", &out_dir];
+    if !args.contains(&"--transport") {
+        full.extend(["--transport", "inproc"]);
+    }
+    if !args.contains(&"--episodes") {
+        full.extend(["--episodes", "3"]);
+    }
+    full.extend_from_slice(args);
+    let out = s2es(&full);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: stderr {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{args:?}: one line, got {stderr}");
+    assert!(stderr.contains(field), "{args:?}: `{stderr}` does not name {field}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(!dir.path("run/summary.json").exists(), "{args:?}: a run folder was written");
+}
+
+#[test]
+fn bad_values_are_named() {
+    assert_rejected(&["--agents", "0"], "run.agents");
+    assert_rejected(&["--size", "1"], "run.size");
+    assert_rejected(&["--size", "3", "--agents", "4", "--bombs", "5"], "run.bombs");
+    assert_rejected(&["--episodes", "0"], "run.episodes");
+    assert_rejected(&["--set", "learner.epsilon_start=1.5"], "learner.epsilon_start");
+    assert_rejected(&["--set", "learner.epsilon_floor=-0.01"], "learner.epsilon_floor");
+    assert_rejected(&["--set", "transfer.a=0"], "transfer.a");
+    assert_rejected(&["--set", "transfer.b=-3"], "transfer.b");
+    assert_rejected(&["--set", "transfer.h_t=0"], "transfer.h_t");
+    assert_rejected(&["--set", "transfer.h_t=1.5"], "transfer.h_t");
+    assert_rejected(&["--algo", "q-learning-deluxe"], "run.algo");
+    assert_rejected(&["--set", "learner.momentum=0.9"], "learner.momentum");
+    assert_rejected(&["--set", "nosuch.key=1"], "nosuch.key");
+    assert_rejected(&["--transport", "carrier-pigeon"], "transport.kind");
+}
+
+#[test]
+fn bad_config_file_is_named() {
+    let dir = Scratch::new("cfgfile");
+    std::fs::write(dir.path("c.toml"), "[run]\nagents = 3\n[learner]\ngamma = 2.0\n").unwrap();
+    assert_rejected(&["--config", &dir.s("c.toml")], "learner.gamma");
+    std::fs::write(dir.path("d.toml"), "[run]\nagnets = 3\n").unwrap();
+    assert_rejected(&["--config", &dir.s("d.toml")], "run.agnets");
+    std::fs::write(dir.path("e.toml"), "[run\nagents = 3\n").unwrap();
+    assert_rejected(&["--config", &dir.s("e.toml")], "e.toml");
+}
+
+#[test]
+fn an_existing_run_is_never_overwritten_by_accident() {
+    let dir = Scratch::new("occupied");
+    let out = dir.s("run");
+    let args = ["run", "--transport", "inproc", "--algo", "iql", "--episodes", "2", "--out", &out];
+    assert_eq!(s2es(&args).status.code(), Some(0));
+    let before = std::fs::read(dir.path("run/episodes.csv")).unwrap();
+    let again = s2es(&args);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already holds a run"));
+    assert_eq!(std::fs::read(dir.path("run/episodes.csv")).unwrap(), before);
+}

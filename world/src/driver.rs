@@ -1,0 +1,228 @@
+//! The world driver: the run's clock. It steps the minefield, runs each time step's phases over a
+//! `WorldLink` (architecture.md, "One time step, in phases") and writes `episodes.csv`.
+
+use crate::minefield::{self, Params, Sensing, State, StepResult};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use s2es_common::records::{CsvWriter, EpisodeRow, RecordError, files};
+use s2es_common::transport::{TransportError, WorldLink};
+use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, WorldMsg, is_valid};
+use std::path::Path;
+use std::time::Instant;
+
+/// Why the world stopped before the end of the run. Every episode row written so far is on disk.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error("{0}")]
+    Transport(#[from] TransportError),
+    #[error("{0}")]
+    Record(#[from] RecordError),
+    #[error("{who}: {what}")]
+    Protocol { who: String, what: String },
+}
+
+/// What the world counted over the run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunTotals {
+    pub episodes: u32,
+    pub steps: u64,
+    pub packets: u64,
+    pub communications: u64,
+    pub coordination: u64,
+    /// Success rate of every episode, in order.
+    pub success_rates: Vec<f64>,
+}
+
+/// The world side of a run: minefield state, its RNG, and the message buffers of one round.
+pub struct WorldDriver {
+    params: Params,
+    episodes: u32,
+    shares: bool,
+    rng: ChaCha8Rng,
+    state: State,
+    sensed: Vec<Option<Sensing>>,
+    msgs: Vec<WorldMsg>,
+    replies: Vec<AgentMsg>,
+    actions: Vec<Option<u8>>,
+    result: StepResult,
+    rounds: u64,
+}
+
+impl WorldDriver {
+    pub fn new(cfg: &Config) -> WorldDriver {
+        let params = Params::from_config(cfg);
+        let mut rng = ChaCha8Rng::seed_from_u64(s2es_common::config::derive_seed(cfg.run.seed, Role::World));
+        let state = minefield::reset(&params, &mut rng);
+        let n = params.agents;
+        WorldDriver {
+            params,
+            episodes: cfg.run.episodes,
+            shares: cfg.transfer().shares(),
+            rng,
+            state,
+            sensed: Vec::with_capacity(n),
+            msgs: Vec::with_capacity(n),
+            replies: Vec::with_capacity(n),
+            actions: vec![None; n],
+            result: StepResult::default(),
+            rounds: 0,
+        }
+    }
+
+    /// Run every episode, writing `episodes.csv` under `run_dir`; `progress` sees each row.
+    pub fn run<L: WorldLink>(
+        &mut self,
+        link: &mut L,
+        run_dir: &Path,
+        progress: &mut dyn FnMut(&EpisodeRow),
+    ) -> Result<RunTotals, WorldError> {
+        let mut out = CsvWriter::create(&run_dir.join(files::EPISODES), EpisodeRow::HEADER)?;
+        let started = Instant::now();
+        let mut totals = RunTotals::default();
+        self.hello(link)?;
+        for episode in 0..self.episodes {
+            let mut row = self.episode(link, episode)?;
+            row.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
+            out.row(&row.csv())?;
+            totals.episodes += 1;
+            totals.steps += row.steps as u64;
+            totals.packets += row.packets;
+            totals.communications += row.communications;
+            totals.coordination += row.coordination;
+            totals.success_rates.push(row.success_rate);
+            progress(&row);
+        }
+        out.flush()?;
+        self.broadcast(link, |_| WorldMsg::new(Phase::Stop, 0, 0))?;
+        Ok(totals)
+    }
+
+    /// Handshake: every agent must speak this protocol version.
+    fn hello<L: WorldLink>(&mut self, link: &mut L) -> Result<(), WorldError> {
+        self.broadcast(link, |_| WorldMsg::new(Phase::Hello, 0, 0))?;
+        for r in &self.replies {
+            if r.version != PROTOCOL_VERSION {
+                return Err(WorldError::Protocol {
+                    who: Role::Agent(r.agent as usize).to_string(),
+                    what: format!("speaks protocol {}, the world speaks {PROTOCOL_VERSION}", r.version),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn episode<L: WorldLink>(&mut self, link: &mut L, episode: u32) -> Result<EpisodeRow, WorldError> {
+        let rounds_before = self.rounds;
+        if episode > 0 {
+            self.state = minefield::reset(&self.params, &mut self.rng);
+        }
+        minefield::sense(&self.params, &mut self.state, &mut self.sensed);
+        let sensed = &self.sensed;
+        fill(&mut self.msgs, self.params.agents, |i| {
+            let mut m = WorldMsg::new(Phase::Act, episode, 0);
+            put_sensing(&mut m, sensed[i].as_ref());
+            m
+        });
+        self.round(link)?;
+        let mut row = EpisodeRow { episode, ..EpisodeRow::default() };
+        loop {
+            self.collect_actions()?;
+            let step = self.state.step;
+            minefield::step_into(&self.params, &mut self.state, &self.actions, &mut self.result);
+            minefield::sense(&self.params, &mut self.state, &mut self.sensed);
+            tally(&mut row, &self.result);
+            let over = self.result.episode_over;
+            let (result, sensed) = (&self.result, &self.sensed);
+            fill(&mut self.msgs, self.params.agents, |i| outcome_msg(episode, step, result, sensed[i].as_ref(), i));
+            self.round(link)?;
+            if self.shares {
+                let sends: u32 = self.replies.iter().map(|r| r.communications).sum();
+                row.communications += sends as u64;
+                row.packets += self.replies.iter().map(|r| r.packets as u64).sum::<u64>();
+                self.broadcast(link, |_| {
+                    let mut m = WorldMsg::new(Phase::Learn, episode, step);
+                    m.knowledge = sends;
+                    m.episode_over = over as u8;
+                    m
+                })?;
+            }
+            if over {
+                row.steps = step + 1;
+                break;
+            }
+        }
+        row.success_rate = row.successes as f64 / self.params.agents as f64;
+        row.coordination = (self.rounds - rounds_before) * 2 * self.params.agents as u64;
+        Ok(row)
+    }
+
+    /// The joint action from the replies: every active tank must choose a valid action, no other may.
+    fn collect_actions(&mut self) -> Result<(), WorldError> {
+        for (i, r) in self.replies.iter().enumerate() {
+            let valid = self.sensed[i].map(|s| s.valid);
+            self.actions[i] = match (valid, r.action) {
+                (None, NO_ACTION) => None,
+                (Some(mask), a) if a != NO_ACTION && is_valid(mask, a as usize) => Some(a),
+                (_, a) => {
+                    return Err(WorldError::Protocol {
+                        who: Role::Agent(i).to_string(),
+                        what: format!("answered action {a}, which its state does not allow"),
+                    });
+                }
+            };
+        }
+        Ok(())
+    }
+
+    /// One barrier round: message `make(i)` to agent i, every reply back.
+    fn broadcast<L: WorldLink>(&mut self, link: &mut L, make: impl Fn(usize) -> WorldMsg) -> Result<(), WorldError> {
+        fill(&mut self.msgs, self.params.agents, make);
+        self.round(link)
+    }
+
+    /// One barrier round of the messages in `self.msgs`.
+    fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<(), WorldError> {
+        link.round(&self.msgs, &mut self.replies)?;
+        self.rounds += 1;
+        Ok(())
+    }
+}
+
+fn fill(msgs: &mut Vec<WorldMsg>, agents: usize, make: impl Fn(usize) -> WorldMsg) {
+    msgs.clear();
+    msgs.extend((0..agents).map(make));
+}
+
+fn put_sensing(m: &mut WorldMsg, s: Option<&Sensing>) {
+    if let Some(s) = s {
+        m.active = 1;
+        m.valid = s.valid;
+        m.obs = s.obs;
+    }
+}
+
+fn outcome_msg(episode: u32, step: u32, result: &StepResult, sensed: Option<&Sensing>, i: usize) -> WorldMsg {
+    let mut m = WorldMsg::new(Phase::Outcome, episode, step);
+    if let Some(o) = &result.outcomes[i] {
+        m.reward = o.reward as f32;
+        m.end = o.end as u8;
+        m.terminated = o.terminated as u8;
+        m.truncated = o.truncated as u8;
+    }
+    put_sensing(&mut m, sensed);
+    m.episode_over = result.episode_over as u8;
+    m
+}
+
+fn tally(row: &mut EpisodeRow, result: &StepResult) {
+    use s2es_common::EndKind::*;
+    for o in result.outcomes.iter().flatten() {
+        match o.end {
+            Success => row.successes += 1,
+            Mine => row.mines += 1,
+            Collision => row.collisions += 1,
+            Timeout => row.timeouts += 1,
+            None => {}
+        }
+    }
+}
