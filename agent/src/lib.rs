@@ -5,3 +5,4 @@ pub mod learner;
 pub mod network;
 pub mod replay;
 pub mod trigger;
+pub mod process;

@@ -1,54 +1,80 @@
 //! The Q network of one learner (spec §5): 18 inputs → 36 sigmoid hidden units → 5 sigmoid outputs, one
-//! `Q ∈ (0,1)` per action, trained by plain SGD on the batch mean of `½(y − Q(o,u))²` where only the taken
-//! action's output receives gradient.
+//! `Q ∈ (0,1)` per action, trained by plain SGD on the batch mean of `½(y − Q(o,u))²` where only the
+//! taken action's output receives gradient.
 //!
 //! # Layout
 //!
-//! The parameters are nalgebra fixed-size matrices, stored in the orientation the hot loops want:
+//! The parameters are nalgebra fixed-size matrices (also the serialized form), stored in the
+//! orientation the hot loops want; the loops themselves are hand-written over the matrices' backing
+//! arrays (`matrix.data.0`), which measured faster than nalgebra's own products (see the benchmark).
 //!
-//! * `w1: SMatrix<f32, 36, 18>` — `w1[(j, i)]` is the weight from input `i` to hidden unit `j`. nalgebra is
-//!   column-major, so column `i` (the 36 weights fed by input `i`) is contiguous: the hidden layer is
-//!   computed as `h = b1 + Σ_i o_i · w1[:, i]`, eighteen 36-wide "axpy"s that vectorize lane-parallel,
-//!   with no horizontal sums, and inputs that are exactly `0` (7 of the 8 one-hot bearing inputs) are
-//!   skipped.
+//! * `w1: SMatrix<f32, 36, 18>` — `w1[(j, i)]` is the weight from input `i` to hidden unit `j`.
+//!   nalgebra is column-major, so column `i` (the 36 weights fed by input `i`) is contiguous: the hidden
+//!   layer is computed as `h = b1 + Σ_i o_i · w1[:, i]` (inputs in order), eighteen 36-wide "axpy"s
+//!   that vectorize lane-parallel with the 36 sums kept in registers and no horizontal sums.
 //! * `b1: SVector<f32, 36>`.
 //! * `w2t: SMatrix<f32, 36, 5>` — the **transpose** of the output weight matrix `W2 (5×36)`:
-//!   `w2t[(j, k)] = W2[k, j]`, the weight from hidden unit `j` to output `k`. Column `k` (all weights into
-//!   output `k`) is contiguous, which is what both the forward dot products and the backward pass (which
-//!   only touches the taken action's row of `W2`) read. [`Network::w2`] returns `W2` itself.
+//!   `w2t[(j, k)] = W2[k, j]`, the weight from hidden unit `j` to output `k`. Column `k` (all weights
+//!   into output `k`) is contiguous, which is what both the forward dot products (four-lane partial
+//!   sums, combined as `(l0 + l1) + (l2 + l3)`) and the backward pass (which only touches the taken
+//!   action's row of `W2`) read. [`Network::w2`] returns `W2` itself.
 //! * `b2: SVector<f32, 5>`.
 //!
 //! # Flat parameter order
 //!
-//! [`Network::params`], [`Network::set_params`], [`Gradient::to_flat`] and the initialization draw order
-//! are all the same, [`N_PARAMS`] = 869 values:
+//! [`Network::params`], [`Network::set_params`], [`Network::from_params`], [`Gradient::to_flat`] and
+//! the initialization draw order are all the same, [`N_PARAMS`] = 869 values:
 //!
 //! 1. `w1` column-major: index `i·36 + j` is `w1[(j, i)]` (input `i` → hidden `j`), 648 values;
 //! 2. `b1`, index `648 + j`, 36 values;
 //! 3. `w2t` column-major: index `684 + k·36 + j` is `W2[k, j]` (hidden `j` → output `k`), 180 values;
 //! 4. `b2`, index `864 + k`, 5 values.
 //!
-//! [`Network::new`] draws every value, in exactly that order, from `Uniform::new_inclusive(−r, r)` of
-//! rand 0.9, one draw per parameter, so a seeded `ChaCha8Rng` fixes the network.
+//! [`Network::new`] draws every value, in exactly that order, one draw each, from
+//! `rand::distr::Uniform::new_inclusive(−r, r)` (rand 0.9), so a seeded `ChaCha8Rng` fixes the network.
+//!
+//! # Learning
+//!
+//! [`Network::sgd_step`] does one forward and one backward pass per sample at the current parameters;
+//! the factor `−lr/|B|` enters each sample's backward pass at its output (everything downstream is
+//! linear in it), and once the whole batch is through, each sample's scaled gradient is added to the
+//! parameters, in batch order. Inputs that are exactly `0` (7 of the 8 one-hot bearing inputs)
+//! contribute exactly nothing to the input-weight gradient and are skipped there. Only the taken
+//! action's row of `W2` and entry of `b2` change. [`Network::gradient`] sums the per-sample gradients,
+//! each scaled by `1/|B|`, in a stack accumulator, in batch order.
 //!
 //! # Determinism
 //!
-//! Everything is plain `f32` arithmetic in a fixed order (Rust never reassociates or fuses float
-//! operations on its own), single-threaded, no `mul_add`: the same binary on the same input gives
-//! bit-identical results on every run and every x86_64 machine.
+//! Everything is plain `f32` addition, multiplication and division in a fixed order (Rust never
+//! reassociates or fuses float operations on its own; no `mul_add`), single-threaded, no
+//! data-dependent algorithm choice: the same binary on the same input gives bit-identical results on
+//! every run and on every x86_64 machine (the code uses baseline SSE2 only, all of it IEEE-exact).
+//!
+//! # Performance
+//!
+//! `cargo bench -p s2es-agent --bench network`, one core of the 2-core development VM (x86_64 baseline,
+//! SSE2): a forward pass ([`Network::q_values`]) ≈ 116 ns, forward+backward+update ≈ 150 ns per sample
+//! for batches of 1, 3 and 32. Measured and rejected: nalgebra's own `W1·o` / `w2tᵀ·h` products
+//! (≈ 142 ns per forward pass), skipping zero inputs in the forward pass (≈ 195 ns, mispredicted
+//! branches), an `f32::exp` sigmoid (≈ 185–306 ns), a zeroed stack accumulator applied after the
+//! batch (+40 ns per sample at batch 3). Building for AVX2 would gain only ≈ 20 % (the pass is
+//! latency-bound), not worth `unsafe` runtime dispatch.
 //!
 //! # Sigmoid
 //!
-//! [`sigmoid`] is `1 / (1 + e^{−x})` with a Cephes-style `e^{−x}` (round-to-nearest range reduction by
-//! `ln 2` in two parts, degree-7 polynomial, `2^n` built from the exponent bits), branch-free so that
-//! LLVM vectorizes it over the 36 hidden units with baseline SSE2. The input is clamped to
-//! [`SIGMOID_MIN_INPUT`]`..=`[`SIGMOID_MAX_INPUT`] = `[−80, 16]`; NaN propagates.
-//! Measured against the exact sigmoid (in f64) over `[−30, 30]`: relative error ≤ 2.4e-7 and
-//! absolute error ≤ 1.2e-7 (see the test `fast_sigmoid_error_bound`). The upper clamp at 16 costs at
-//! most `σ(∞) − σ(16) = 1.13e-7` absolute — below the f32 spacing just under 1 — and guarantees that an
-//! output is **strictly below 1** in f32 (an exact f32 sigmoid returns exactly `1.0` from `x ≈ 16.6`
-//! on); the lower clamp keeps `e^{−x}` finite, so an output is always `≥ σ(−80) ≈ 1.8e-35 > 0`. Hence
-//! every Q value lies in the open interval `(0, 1)`, whatever the weights (unless they are NaN).
+//! [`sigmoid`] is `1 / (1 + e^{−x})` with a branch-free `e^{−x}`, which LLVM vectorizes over the 36
+//! hidden units with baseline SSE2: round-to-nearest range reduction `e^z = 2^n·e^r` (the `1.5·2²³`
+//! trick, no `roundps`), `r = z − n·ln 2` in two parts (Cody–Waite), a degree-6 polynomial for `e^r` on
+//! `|r| ≤ ln2/2` (relative-error minimax, own error 3.4e-8), and `2^n` built from the exponent bits.
+//! The input is clamped to [`SIGMOID_MIN_INPUT`]`..=`[`SIGMOID_MAX_INPUT`] = `[−80, 16]`; NaN
+//! propagates. Against the exact sigmoid (f64) over `[−30, 30]` (3M evenly spaced points plus a dense
+//! sweep of the f32 bit patterns in `[−2, 2]`): relative error ≤ 1.5e-7, absolute error ≤ 1.2e-7,
+//! i.e. a couple of f32 ulps, asserted by the test `fast_sigmoid_error_bound`; ~2.4× faster than
+//! `1/(1 + f32::exp(−x))`. The upper clamp at 16 costs at most `σ(∞) − σ(16) = 1.13e-7` absolute —
+//! below the f32 spacing just under 1 — and guarantees an output **strictly below 1** in f32 (an
+//! exact f32 sigmoid returns exactly `1.0` from `x ≈ 16.6` on); the lower clamp keeps `e^{−x}` finite,
+//! so an output is always `≥ σ(−80) ≈ 1.8e-35 > 0`. Hence every Q value lies in the open interval
+//! `(0, 1)` whatever the weights (unless they are NaN).
 
 use nalgebra::{SMatrix, SVector};
 use rand::distr::{Distribution, Uniform};
@@ -101,12 +127,7 @@ pub struct Gradient {
 impl Gradient {
     /// All zero.
     pub fn zeros() -> Gradient {
-        Gradient {
-            w1: SMatrix::zeros(),
-            b1: SVector::zeros(),
-            w2t: SMatrix::zeros(),
-            b2: SVector::zeros(),
-        }
+        Gradient { w1: SMatrix::zeros(), b1: SVector::zeros(), w2t: SMatrix::zeros(), b2: SVector::zeros() }
     }
 
     /// Flat view, in the order of [`Network::params`].
@@ -123,17 +144,20 @@ pub const SIGMOID_MIN_INPUT: f32 = -80.0;
 /// Inputs above are treated as this value, so that `sigmoid(x) < 1` in f32 (`σ(16) = 1 − 1.13e-7`).
 pub const SIGMOID_MAX_INPUT: f32 = 16.0;
 
-// Cephes `expf`: e^z = 2^n · e^r, n = round(z·log2 e), r = z − n·ln 2 with ln 2 = C1 + C2 (C1 has 9
-// significant bits, so n·C1 is exact), |r| ≤ ln2/2, e^r ≈ 1 + r + r²·P(r).
+// e^z = 2^n · e^r with n = round(z·log2 e) and r = z − n·ln 2, computed Cody–Waite style with
+// ln 2 = LN2_HI + LN2_LO (LN2_HI has 9 significant bits, so n·LN2_HI is exact), |r| ≤ ln2/2; then
+// e^r ≈ 1 + r + r²·(C2 + C3·r + C4·r² + C5·r³ + C6·r⁴), a relative-error minimax fit (Remez, in
+// mpmath) on [−ln2/2, ln2/2] whose own error is 3.4e-8, about half an f32 ulp. The fit's
+// coefficients (0.499999999965, 0.166666665157, 0.0416680497684, 0.00835480784789,
+// 0.00138731267635) are written rounded to f32.
 const LOG2E: f32 = std::f32::consts::LOG2_E;
-const LN2_HI: f32 = 0.693_359_375;
+const LN2_HI: f32 = 355.0 / 512.0;
 const LN2_LO: f32 = -2.121_944_4e-4;
-const P0: f32 = 1.987_569_15e-4;
-const P1: f32 = 1.398_199_950_7e-3;
-const P2: f32 = 8.333_451_907_3e-3;
-const P3: f32 = 4.166_579_589_4e-2;
-const P4: f32 = 1.666_666_545_9e-1;
-const P5: f32 = 5.000_000_120_1e-1;
+const C2: f32 = 0.5;
+const C3: f32 = 0.166_666_67;
+const C4: f32 = 0.041_668_05;
+const C5: f32 = 0.008_354_808;
+const C6: f32 = 0.001_387_312_7;
 /// 1.5·2²³: adding it rounds a float of magnitude < 2²² to the nearest integer (ties to even), which
 /// then sits in the low mantissa bits. Branch-free and SSE2-only (no `roundps`).
 const ROUND_MAGIC: f32 = 12_582_912.0;
@@ -150,7 +174,7 @@ pub fn sigmoid(x: f32) -> f32 {
     let n_bits = t.to_bits().wrapping_sub(ROUND_MAGIC.to_bits()); // the same integer, two's complement
     let r = (z - n * LN2_HI) - n * LN2_LO;
     let r2 = r * r;
-    let p = (((((P0 * r + P1) * r + P2) * r + P3) * r + P4) * r + P5) * r2 + r + 1.0;
+    let p = ((((C6 * r + C5) * r + C4) * r + C3) * r + C2) * r2 + r + 1.0;
     // 2^n: biased exponent n + 127 ∈ [104, 242], always a normal float.
     let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
     1.0 / (1.0 + p * scale)
@@ -185,7 +209,7 @@ fn dot(a: &[f32; HIDDEN], b: &[f32; HIDDEN]) -> f32 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
-const _: () = assert!(HIDDEN % 4 == 0);
+const _: () = assert!(HIDDEN.is_multiple_of(4));
 
 /// `acc += x · v`.
 #[inline(always)]
@@ -210,14 +234,21 @@ fn flatten(
     p
 }
 
-/// Stack accumulator of per-sample gradients (sums, not yet divided by the batch size).
+/// Parameter-shaped arrays that per-sample contributions are added into: the stack accumulator of
+/// [`Network::gradient`], or the network's own storage ([`Network::sgd_step`]).
+struct Target<'a> {
+    w1: &'a mut [[f32; HIDDEN]; OBS_LEN],
+    b1: &'a mut [f32; HIDDEN],
+    w2t: &'a mut [[f32; HIDDEN]; N_ACTIONS],
+    b2: &'a mut [f32; N_ACTIONS],
+}
+
+/// Stack accumulator of scaled per-sample gradients ([`Network::gradient`]).
 struct Accum {
     w1: [[f32; HIDDEN]; OBS_LEN],
     b1: [f32; HIDDEN],
     w2t: [[f32; HIDDEN]; N_ACTIONS],
     b2: [f32; N_ACTIONS],
-    /// Σ ½(y − Q)².
-    loss: f32,
 }
 
 impl Accum {
@@ -228,7 +259,44 @@ impl Accum {
             b1: [0.0; HIDDEN],
             w2t: [[0.0; HIDDEN]; N_ACTIONS],
             b2: [0.0; N_ACTIONS],
-            loss: 0.0,
+        }
+    }
+
+    #[inline(always)]
+    fn target(&mut self) -> Target<'_> {
+        Target { w1: &mut self.w1, b1: &mut self.b1, w2t: &mut self.w2t, b2: &mut self.b2 }
+    }
+}
+
+thread_local! {
+    /// Per-sample backward results of the batch in progress ([`Network::sgd_step`]).
+    static SCRATCH: std::cell::RefCell<Vec<Backward>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// What one forward+backward pass of a sample yields.
+struct Backward {
+    /// ½(y − Q)².
+    loss: f32,
+    /// `scale · ∂½(y−Q)²/∂a` for the output pre-activation `a` of the taken action.
+    d_out: f32,
+    /// Hidden activations.
+    h: [f32; HIDDEN],
+    /// `scale · ∂½(y−Q)²/∂(hidden pre-activations)`.
+    d_h: [f32; HIDDEN],
+}
+
+/// Adds one sample's scaled gradient into `t`: `b2[u] += d_out`, `w2t[u] += d_out·h`, `b1 += d_h`,
+/// `w1[:, i] += o_i·d_h` for every input `o_i ≠ 0` (a zero input contributes exactly nothing).
+#[inline(always)]
+fn add_sample(t: Target<'_>, obs: &Observation, u: usize, bw: &Backward) {
+    t.b2[u] += bw.d_out;
+    axpy(&mut t.w2t[u], bw.d_out, &bw.h);
+    for j in 0..HIDDEN {
+        t.b1[j] += bw.d_h[j];
+    }
+    for (&x, col) in obs.iter().zip(t.w1.iter_mut()) {
+        if x != 0.0 {
+            axpy(col, x, &bw.d_h);
         }
     }
 }
@@ -298,12 +366,8 @@ impl Network {
     fn hidden(&self, o: &Observation) -> [f32; HIDDEN] {
         let cols = &self.w1.data.0;
         let mut h = self.b1.data.0[0];
-        for i in 0..OBS_LEN {
-            let x = o[i];
-            // Exact: adding x·w = ±0 changes nothing but the sign of a zero sum (and σ(±0) agree).
-            if x != 0.0 {
-                axpy(&mut h, x, &cols[i]);
-            }
+        for (&x, col) in o.iter().zip(cols) {
+            axpy(&mut h, x, col);
         }
         sigmoid_in_place(&mut h);
         h
@@ -314,22 +378,24 @@ impl Network {
         let s = self.hidden(o);
         let w = &self.w2t.data.0;
         let b = &self.b2.data.0[0];
-        let mut q = [0.0f32; N_ACTIONS];
-        for k in 0..N_ACTIONS {
-            q[k] = dot(&w[k], &s) + b[k];
+        // Padded to two SSE vectors for the sigmoid.
+        let mut q = [0.0f32; 8];
+        for ((q, w), b) in q.iter_mut().zip(w).zip(b) {
+            *q = dot(w, &s) + b;
         }
         sigmoid_in_place(&mut q);
-        q
+        [q[0], q[1], q[2], q[3], q[4]]
     }
 
-    /// `Q(o, u)` of one action, computing only that output.
-    #[inline]
+    /// `Q(o, u)` of one action, computing only that output; bit-identical to `q_values(o)[action]`.
+    /// Panics if `action ≥ N_ACTIONS`.
     pub fn q_value(&self, o: &Observation, action: usize) -> f32 {
         let s = self.hidden(o);
         sigmoid(dot(&self.w2t.data.0[action], &s) + self.b2.data.0[0][action])
     }
 
-    /// Mean over the batch of `½(y − Q(o, u))²`; 0 for an empty batch.
+    /// Mean over the batch of `½(y − Q(o, u))²`; 0 for an empty batch. Bit-identical to what
+    /// [`Network::sgd_step`] returns for the same batch. Panics if an action is out of range.
     pub fn loss(&self, batch: &[Sample]) -> f32 {
         if batch.is_empty() {
             return 0.0;
@@ -342,101 +408,91 @@ impl Network {
         sum / batch.len() as f32
     }
 
-    /// Forward and backward of one sample in one pass, adding its loss and gradient into `g`.
+    /// Forward and backward pass of one sample, the gradient scaled by `scale`. Panics if the action
+    /// is out of range.
     #[inline(always)]
-    fn accumulate(&self, g: &mut Accum, s: &Sample) {
+    fn backward(&self, s: &Sample, scale: f32) -> Backward {
         let u = s.action;
+        assert!(u < N_ACTIONS, "Sample::action {u} out of range");
         let h = self.hidden(&s.obs);
         let w = &self.w2t.data.0[u];
         let q = sigmoid(dot(w, &h) + self.b2.data.0[0][u]);
         let err = q - s.y;
-        g.loss += 0.5 * err * err;
-        // ∂½(y−Q)²/∂(pre-activation of output u).
-        let d_out = err * (q * (1.0 - q));
-        g.b2[u] += d_out;
-        axpy(&mut g.w2t[u], d_out, &h);
+        // scale · ∂½(y−Q)²/∂a = scale · (Q − y) · Q(1 − Q).
+        let d_out = scale * (err * (q * (1.0 - q)));
         let mut d_h = [0.0f32; HIDDEN];
         for j in 0..HIDDEN {
             d_h[j] = (d_out * w[j]) * (h[j] * (1.0 - h[j]));
         }
-        for j in 0..HIDDEN {
-            g.b1[j] += d_h[j];
-        }
-        for i in 0..OBS_LEN {
-            let x = s.obs[i];
-            if x != 0.0 {
-                axpy(&mut g.w1[i], x, &d_h);
-            }
-        }
+        Backward { loss: 0.5 * err * err, d_out, h, d_h }
     }
 
-    fn accumulate_batch(&self, batch: &[Sample]) -> Accum {
+    /// Σ over the batch of `scale ·` the per-sample gradients, in batch order.
+    fn accumulate(&self, batch: &[Sample], scale: f32) -> Accum {
         let mut g = Accum::zeros();
         for s in batch {
-            assert!(s.action < N_ACTIONS, "Sample::action {} out of range", s.action);
-            self.accumulate(&mut g, s);
+            let bw = self.backward(s, scale);
+            add_sample(g.target(), &s.obs, s.action, &bw);
         }
         g
     }
 
-    /// Gradient of [`Network::loss`] with respect to every parameter (the per-sample sum divided by
-    /// the batch size). All zero for an empty batch.
+    /// Gradient of [`Network::loss`] with respect to every parameter, `Σ_b ∇(½(y_b − Q_b)²/|B|)`
+    /// (each sample's gradient is scaled by `1/|B|` at its output). All zero for an empty batch.
     pub fn gradient(&self, batch: &[Sample]) -> Gradient {
-        let mut out = Gradient::zeros();
         if batch.is_empty() {
-            return out;
+            return Gradient::zeros();
         }
-        let g = self.accumulate_batch(batch);
-        let n = batch.len() as f32;
-        for (o, a) in out.w1.as_mut_slice().iter_mut().zip(g.w1.as_flattened()) {
-            *o = a / n;
+        let g = self.accumulate(batch, 1.0 / batch.len() as f32);
+        Gradient {
+            w1: SMatrix::from_data(nalgebra::ArrayStorage(g.w1)),
+            b1: SVector::from_data(nalgebra::ArrayStorage([g.b1])),
+            w2t: SMatrix::from_data(nalgebra::ArrayStorage(g.w2t)),
+            b2: SVector::from_data(nalgebra::ArrayStorage([g.b2])),
         }
-        for (o, a) in out.b1.as_mut_slice().iter_mut().zip(&g.b1) {
-            *o = a / n;
-        }
-        for (o, a) in out.w2t.as_mut_slice().iter_mut().zip(g.w2t.as_flattened()) {
-            *o = a / n;
-        }
-        for (o, a) in out.b2.as_mut_slice().iter_mut().zip(&g.b2) {
-            *o = a / n;
-        }
-        out
     }
 
-    /// One plain SGD step on the batch mean loss, `θ ← θ − (lr/|B|) · Σ_b ∇½(y_b − Q_b)²`, with one
-    /// forward+backward pass per sample; returns the mean loss measured before the update. An empty
-    /// batch is a no-op returning 0. Panics if an action is out of range.
+    /// One plain SGD step on the batch mean loss, `θ ← θ + Σ_b (−lr/|B|)·∇½(y_b − Q_b)²`. One
+    /// forward+backward pass per sample at the current `θ`, the factor `−lr/|B|` entering at the
+    /// output; the per-sample results are kept in a thread-local scratch buffer and, once the whole
+    /// batch is through, each sample's scaled gradient is added to the parameters in batch order.
+    /// Returns the mean loss measured before the update. An empty batch is a no-op returning 0.
+    /// Panics if an action is out of range (before changing anything).
     pub fn sgd_step(&mut self, batch: &[Sample], lr: f32) -> f32 {
-        if batch.is_empty() {
+        let n = batch.len();
+        if n == 0 {
             return 0.0;
         }
-        let g = self.accumulate_batch(batch);
-        let n = batch.len() as f32;
-        let step = lr / n;
-        sub_scaled(self.w1.as_mut_slice(), g.w1.as_flattened(), step);
-        sub_scaled(self.b1.as_mut_slice(), &g.b1, step);
-        // Only the output rows some sample took have a gradient.
-        let b2 = &mut self.b2.data.0[0];
-        let w2t = &mut self.w2t.data.0;
-        let mut taken = [false; N_ACTIONS];
-        for s in batch {
-            taken[s.action] = true;
+        let scale = -(lr / n as f32);
+        if n == 1 {
+            let s = &batch[0];
+            let bw = self.backward(s, scale);
+            add_sample(self.target(), &s.obs, s.action, &bw);
+            return bw.loss;
         }
-        for k in 0..N_ACTIONS {
-            if taken[k] {
-                sub_scaled(&mut w2t[k], &g.w2t[k], step);
-                b2[k] -= step * g.b2[k];
+        SCRATCH.with_borrow_mut(|bws| {
+            bws.clear();
+            let mut loss = 0.0f32;
+            for s in batch {
+                let bw = self.backward(s, scale);
+                loss += bw.loss;
+                bws.push(bw);
             }
-        }
-        g.loss / n
+            for (s, bw) in batch.iter().zip(bws.iter()) {
+                add_sample(self.target(), &s.obs, s.action, bw);
+            }
+            loss / n as f32
+        })
     }
-}
 
-/// `p ← p − step · g`.
-#[inline(always)]
-fn sub_scaled(p: &mut [f32], g: &[f32], step: f32) {
-    for (p, g) in p.iter_mut().zip(g) {
-        *p -= step * g;
+    #[inline(always)]
+    fn target(&mut self) -> Target<'_> {
+        Target {
+            w1: &mut self.w1.data.0,
+            b1: &mut self.b1.data.0[0],
+            w2t: &mut self.w2t.data.0,
+            b2: &mut self.b2.data.0[0],
+        }
     }
 }
 
@@ -513,10 +569,10 @@ mod tests {
             for _ in 0..20 {
                 let o = if r.random() { random_obs(&mut r) } else { dense_obs(&mut r) };
                 let q = net.q_values(&o);
-                for u in 0..N_ACTIONS {
-                    let e = (q[u] as f64 - ref_q(&p, &o, u)).abs();
+                for (u, &qu) in q.iter().enumerate() {
+                    let e = (qu as f64 - ref_q(&p, &o, u)).abs();
                     assert!(e < 1e-6, "q[{u}] off by {e}");
-                    assert_eq!(q[u], net.q_value(&o, u));
+                    assert_eq!(qu, net.q_value(&o, u));
                 }
             }
         }
@@ -560,7 +616,7 @@ mod tests {
             let batch = random_batch(&mut r, n, false);
             let before = net.loss(&batch);
             let reported = net.sgd_step(&batch, 0.5);
-            assert!((reported - before).abs() <= 1e-7 * before.max(1.0), "{reported} vs {before}");
+            assert_eq!(reported, before);
             let after = net.loss(&batch);
             assert!(after < before, "batch {n}: loss {before} -> {after}");
             // Repeated steps keep lowering it.
@@ -660,6 +716,14 @@ mod tests {
             (net.params().iter().map(|x| x.to_bits()).collect::<Vec<_>>(), losses)
         };
         assert_eq!(run(), run());
+    }
+
+    #[test]
+    #[should_panic(expected = "out of range")]
+    fn invalid_action_panics() {
+        let mut net = Network::new(&mut rng(12), 0.5);
+        let s = Sample { obs: [0.0; OBS_LEN], action: N_ACTIONS, y: 0.0 };
+        net.sgd_step(&[s, s], 0.5);
     }
 
     #[test]

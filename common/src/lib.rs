@@ -6,6 +6,7 @@ pub mod iox;
 pub mod logging;
 pub mod messages;
 pub mod records;
+pub mod signals;
 pub mod transport;
 
 pub use config::{Config, ConfigError, Role};

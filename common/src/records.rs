@@ -1,6 +1,7 @@
 //! What a run leaves behind: episode rows, per-agent traffic rows, the summary, and a CSV writer that
 //! flushes often enough that a killed run keeps nearly everything it wrote.
 
+use crate::config::Config;
 use crate::messages::KnowledgeKind;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
@@ -93,6 +94,27 @@ pub struct EpisodeRow {
 impl EpisodeRow {
     pub const HEADER: &'static str =
         "episode,successes,success_rate,mines,collisions,timeouts,steps,packets,communications,coordination,elapsed_ms";
+
+    /// Read a row back (`None` for the header or a malformed line).
+    pub fn parse(line: &str) -> Option<EpisodeRow> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != Self::HEADER.split(',').count() {
+            return None;
+        }
+        Some(EpisodeRow {
+            episode: f[0].parse().ok()?,
+            successes: f[1].parse().ok()?,
+            success_rate: f[2].parse().ok()?,
+            mines: f[3].parse().ok()?,
+            collisions: f[4].parse().ok()?,
+            timeouts: f[5].parse().ok()?,
+            steps: f[6].parse().ok()?,
+            packets: f[7].parse().ok()?,
+            communications: f[8].parse().ok()?,
+            coordination: f[9].parse().ok()?,
+            elapsed_ms: f[10].parse().ok()?,
+        })
+    }
 
     pub fn csv(&self) -> String {
         format!(
@@ -217,7 +239,61 @@ pub struct Summary {
     pub steps_per_s: f64,
 }
 
+/// What the world counted over a run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunTotals {
+    pub episodes: u32,
+    pub steps: u64,
+    pub packets: u64,
+    pub communications: u64,
+    pub coordination: u64,
+    /// Success rate of every episode, in order.
+    pub success_rates: Vec<f64>,
+}
+
+impl RunTotals {
+    pub fn add(&mut self, row: &EpisodeRow) {
+        self.episodes += 1;
+        self.steps += row.steps as u64;
+        self.packets += row.packets;
+        self.communications += row.communications;
+        self.coordination += row.coordination;
+        self.success_rates.push(row.success_rate);
+    }
+}
+
 impl Summary {
+    /// The summary of a run configured by `cfg` from what the world counted.
+    pub fn new(cfg: &Config, status: RunStatus, error: Option<String>, t: &RunTotals, wall_s: f64) -> Summary {
+        let per_episode = |v: u64| if t.episodes == 0 { 0.0 } else { v as f64 / t.episodes as f64 };
+        let (f500, l500) = first_last_mean(&t.success_rates, 500);
+        let (f1000, l1000) = first_last_mean(&t.success_rates, 1000);
+        Summary {
+            status,
+            error,
+            algo: cfg.run.algo.name().to_string(),
+            agents: cfg.run.agents,
+            bombs: cfg.run.bombs,
+            size: cfg.run.size,
+            seed: cfg.run.seed,
+            transport: format!("{:?}", cfg.transport.kind).to_lowercase(),
+            episodes_planned: cfg.run.episodes,
+            episodes_done: t.episodes,
+            steps: t.steps,
+            packets: t.packets,
+            communications: t.communications,
+            coordination: t.coordination,
+            packets_per_episode: per_episode(t.packets),
+            communications_per_episode: per_episode(t.communications),
+            success_rate_first_500: f500,
+            success_rate_last_500: l500,
+            success_rate_first_1000: f1000,
+            success_rate_last_1000: l1000,
+            wall_s,
+            steps_per_s: if wall_s > 0.0 { t.steps as f64 / wall_s } else { 0.0 },
+        }
+    }
+
     pub fn write(&self, dir: &Path) -> Result<(), RecordError> {
         let path = dir.join(files::SUMMARY);
         let tmp = dir.join(".summary.json.tmp");
@@ -244,6 +320,13 @@ pub fn first_last_mean(rates: &[f64], k: usize) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn episode_rows_read_back() {
+        let row = EpisodeRow { episode: 3, successes: 2, success_rate: 2.0 / 3.0, steps: 9, packets: 5, elapsed_ms: 1.5, ..Default::default() };
+        assert_eq!(EpisodeRow::parse(&row.csv()), Some(row));
+        assert_eq!(EpisodeRow::parse(EpisodeRow::HEADER), None);
+    }
 
     #[test]
     fn traffic_header_matches_row_width() {

@@ -1,7 +1,7 @@
 //! The command line. User mistakes end in one line on stderr and exit code 2; failures of a run that
 //! started end in one line and exit code 1.
 
-use crate::rundir::{RunDir, RunDirError};
+use crate::rundir::{RunDir, RunDirError, RunFailure};
 use clap::{Args, Parser, Subcommand};
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{ConfigError, TransportKind};
@@ -62,6 +62,10 @@ pub struct RunArgs {
     /// Overwrite a run folder that already holds a run.
     #[arg(long)]
     force: bool,
+    /// Only write the run folder's config.toml and print how to start the world and every agent by
+    /// hand, one terminal each (e.g. to put one tank under a debugger).
+    #[arg(long)]
+    prepare_only: bool,
 }
 
 #[derive(Args)]
@@ -78,6 +82,8 @@ struct ShowArgs {
 pub const EXIT_USAGE: i32 = 2;
 /// Exit code of a run that failed.
 pub const EXIT_FAILED: i32 = 1;
+/// Exit code of a run stopped by Ctrl-C or SIGTERM (128 + SIGINT).
+pub const EXIT_INTERRUPTED: i32 = 130;
 
 pub fn main() -> i32 {
     let cli = Cli::parse();
@@ -126,19 +132,38 @@ fn run(args: RunArgs) -> i32 {
         Err(e @ RunDirError::Occupied(_)) => return usage(e),
         Err(e) => return failed(e),
     };
+    if args.prepare_only {
+        return print_hand_start(&cfg, &dir);
+    }
     let result = match cfg.transport.kind {
         TransportKind::Inproc => crate::inproc::run(&cfg, &dir),
-        TransportKind::Processes => {
-            return usage("transport.kind: `processes` is not available in this build; use --transport inproc");
-        }
+        TransportKind::Processes => crate::processes::run(&cfg, &dir),
     };
     match result {
         Ok(summary) => {
             print_summary(&summary, &dir);
             0
         }
+        Err(e @ RunFailure::Interrupted(_)) => {
+            eprintln!("{e}");
+            EXIT_INTERRUPTED
+        }
         Err(e) => failed(e),
     }
+}
+
+fn print_hand_start(cfg: &s2es_common::Config, dir: &RunDir) -> i32 {
+    let (world, agent) = match crate::processes::binaries() {
+        Ok(b) => b,
+        Err(e) => return failed(e),
+    };
+    let run = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
+    println!("prepared {}; start each process in its own terminal:", run.display());
+    println!("  {} --run {}", world.display(), run.display());
+    for i in 0..cfg.run.agents {
+        println!("  {} --run {} --id {i}", agent.display(), run.display());
+    }
+    0
 }
 
 fn print_summary(s: &Summary, dir: &RunDir) {

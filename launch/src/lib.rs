@@ -2,5 +2,6 @@
 
 pub mod cli;
 pub mod inproc;
+pub mod processes;
 pub mod progress;
 pub mod rundir;

@@ -3,7 +3,7 @@
 
 use s2es_common::Config;
 use s2es_common::config::build::to_toml;
-use s2es_common::records::{RecordError, RunStatus, Summary, files, first_last_mean};
+use s2es_common::records::{RecordError, RunStatus, Summary, files};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -14,6 +14,15 @@ pub enum RunDirError {
     Create { path: String, source: std::io::Error },
     #[error("{0}")]
     Record(#[from] RecordError),
+}
+
+/// How a started run ended without completing, as the one line the user sees.
+#[derive(Debug, thiserror::Error)]
+pub enum RunFailure {
+    #[error("run failed: {0}")]
+    Failed(String),
+    #[error("interrupted: {0}")]
+    Interrupted(String),
 }
 
 pub struct RunDir {
@@ -42,49 +51,11 @@ impl RunDir {
         std::fs::write(path.join(files::CONFIG), to_toml(cfg))
             .map_err(|source| RunDirError::Create { path: path.join(files::CONFIG).display().to_string(), source })?;
         let dir = RunDir { path: path.to_path_buf() };
-        dir.summary(cfg, RunStatus::Running, None, &Default::default(), 0.0).write(&dir.path)?;
+        Summary::new(cfg, RunStatus::Running, None, &Default::default(), 0.0).write(&dir.path)?;
         Ok(dir)
     }
 
     pub fn path(&self) -> &Path {
         &self.path
-    }
-
-    /// The summary of a run from what the world counted.
-    pub fn summary(
-        &self,
-        cfg: &Config,
-        status: RunStatus,
-        error: Option<String>,
-        t: &s2es_world::driver::RunTotals,
-        wall_s: f64,
-    ) -> Summary {
-        let per_episode = |v: u64| if t.episodes == 0 { 0.0 } else { v as f64 / t.episodes as f64 };
-        let (f500, l500) = first_last_mean(&t.success_rates, 500);
-        let (f1000, l1000) = first_last_mean(&t.success_rates, 1000);
-        Summary {
-            status,
-            error,
-            algo: cfg.run.algo.name().to_string(),
-            agents: cfg.run.agents,
-            bombs: cfg.run.bombs,
-            size: cfg.run.size,
-            seed: cfg.run.seed,
-            transport: format!("{:?}", cfg.transport.kind).to_lowercase(),
-            episodes_planned: cfg.run.episodes,
-            episodes_done: t.episodes,
-            steps: t.steps,
-            packets: t.packets,
-            communications: t.communications,
-            coordination: t.coordination,
-            packets_per_episode: per_episode(t.packets),
-            communications_per_episode: per_episode(t.communications),
-            success_rate_first_500: f500,
-            success_rate_last_500: l500,
-            success_rate_first_1000: f1000,
-            success_rate_last_1000: l1000,
-            wall_s,
-            steps_per_s: if wall_s > 0.0 { t.steps as f64 / wall_s } else { 0.0 },
-        }
     }
 }

@@ -19,7 +19,14 @@ fn act(rng: &mut ChaCha8Rng, sensed: &[Option<Sensing>], actions: &mut Vec<Optio
     actions.extend(sensed.iter().map(|sn| {
         sn.map(|sn| {
             let mut k = rng.random_range(0..sn.valid.count_ones());
-            (0..5).find(|&a| sn.valid & 1 << a != 0 && { k = k.wrapping_sub(1); k == u32::MAX }).unwrap()
+            (0..5)
+                .find(|&a| {
+                    sn.valid & 1 << a != 0 && {
+                        k = k.wrapping_sub(1);
+                        k == u32::MAX
+                    }
+                })
+                .unwrap()
         })
     }));
 }
@@ -73,7 +80,9 @@ fn bench(name: &str, p: &Params) {
         let (ns, len) = time_step(p, &mut rng, &mut sensed, reset_ns);
         (step_ns, length) = (step_ns.min(ns), len);
     }
-    println!("{name:<26} reset+sense {reset_ns:>6.0} ns   step+sense {step_ns:>6.0} ns   ({length:.1} steps/episode, random valid actions)");
+    println!(
+        "{name:<26} reset+sense {reset_ns:>6.0} ns   step+sense {step_ns:>6.0} ns   ({length:.1} steps/episode, random valid actions)"
+    );
 }
 
 fn main() {

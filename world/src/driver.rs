@@ -4,7 +4,7 @@
 use crate::minefield::{self, Params, Sensing, State, StepResult};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use s2es_common::records::{CsvWriter, EpisodeRow, RecordError, files};
+use s2es_common::records::{CsvWriter, EpisodeRow, RecordError, RunTotals, files};
 use s2es_common::transport::{TransportError, WorldLink};
 use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, WorldMsg, is_valid};
 use std::path::Path;
@@ -19,18 +19,8 @@ pub enum WorldError {
     Record(#[from] RecordError),
     #[error("{who}: {what}")]
     Protocol { who: String, what: String },
-}
-
-/// What the world counted over the run.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct RunTotals {
-    pub episodes: u32,
-    pub steps: u64,
-    pub packets: u64,
-    pub communications: u64,
-    pub coordination: u64,
-    /// Success rate of every episode, in order.
-    pub success_rates: Vec<f64>,
+    #[error("stopped by a termination signal after {0} episodes")]
+    Interrupted(u32),
 }
 
 /// The world side of a run: minefield state, its RNG, and the message buffers of one round.
@@ -41,11 +31,13 @@ pub struct WorldDriver {
     rng: ChaCha8Rng,
     state: State,
     sensed: Vec<Option<Sensing>>,
+    timed_out: Vec<Option<Sensing>>,
     msgs: Vec<WorldMsg>,
     replies: Vec<AgentMsg>,
     actions: Vec<Option<u8>>,
     result: StepResult,
     rounds: u64,
+    totals: RunTotals,
 }
 
 impl WorldDriver {
@@ -61,40 +53,46 @@ impl WorldDriver {
             rng,
             state,
             sensed: Vec::with_capacity(n),
+            timed_out: vec![None; n],
             msgs: Vec::with_capacity(n),
             replies: Vec::with_capacity(n),
             actions: vec![None; n],
             result: StepResult::default(),
             rounds: 0,
+            totals: RunTotals::default(),
         }
     }
 
-    /// Run every episode, writing `episodes.csv` under `run_dir`; `progress` sees each row.
+    /// Run every episode, writing `episodes.csv` under `run_dir`. `progress` sees each row and
+    /// returns false to stop early (a termination signal): the agents are still told to stop.
     pub fn run<L: WorldLink>(
         &mut self,
         link: &mut L,
         run_dir: &Path,
-        progress: &mut dyn FnMut(&EpisodeRow),
-    ) -> Result<RunTotals, WorldError> {
+        progress: &mut dyn FnMut(&EpisodeRow) -> bool,
+    ) -> Result<(), WorldError> {
         let mut out = CsvWriter::create(&run_dir.join(files::EPISODES), EpisodeRow::HEADER)?;
         let started = Instant::now();
-        let mut totals = RunTotals::default();
         self.hello(link)?;
         for episode in 0..self.episodes {
             let mut row = self.episode(link, episode)?;
             row.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
             out.row(&row.csv())?;
-            totals.episodes += 1;
-            totals.steps += row.steps as u64;
-            totals.packets += row.packets;
-            totals.communications += row.communications;
-            totals.coordination += row.coordination;
-            totals.success_rates.push(row.success_rate);
-            progress(&row);
+            self.totals.add(&row);
+            if !progress(&row) {
+                out.flush()?;
+                self.broadcast(link, |_| WorldMsg::new(Phase::Stop, 0, 0))?;
+                return Err(WorldError::Interrupted(self.totals.episodes));
+            }
         }
         out.flush()?;
         self.broadcast(link, |_| WorldMsg::new(Phase::Stop, 0, 0))?;
-        Ok(totals)
+        Ok(())
+    }
+
+    /// What the world counted so far (all of the run once `run` returns Ok).
+    pub fn totals(&self) -> &RunTotals {
+        &self.totals
     }
 
     /// Handshake: every agent must speak this protocol version.
@@ -130,10 +128,13 @@ impl WorldDriver {
             let step = self.state.step;
             minefield::step_into(&self.params, &mut self.state, &self.actions, &mut self.result);
             minefield::sense(&self.params, &mut self.state, &mut self.sensed);
+            self.sense_timed_out();
             tally(&mut row, &self.result);
             let over = self.result.episode_over;
-            let (result, sensed) = (&self.result, &self.sensed);
-            fill(&mut self.msgs, self.params.agents, |i| outcome_msg(episode, step, result, sensed[i].as_ref(), i));
+            let (result, sensed, timed_out) = (&self.result, &self.sensed, &self.timed_out);
+            fill(&mut self.msgs, self.params.agents, |i| {
+                outcome_msg(episode, step, result, sensed[i].as_ref().or(timed_out[i].as_ref()), i)
+            });
             self.round(link)?;
             if self.shares {
                 let sends: u32 = self.replies.iter().map(|r| r.communications).sum();
@@ -154,6 +155,16 @@ impl WorldDriver {
         row.success_rate = row.successes as f64 / self.params.agents as f64;
         row.coordination = (self.rounds - rounds_before) * 2 * self.params.agents as u64;
         Ok(row)
+    }
+
+    /// o′ of the tanks that timed out in this step (they are off the field, so `sense` skips them).
+    fn sense_timed_out(&mut self) {
+        for (i, o) in self.result.outcomes.iter().enumerate() {
+            self.timed_out[i] = match o {
+                Some(o) if o.truncated => Some(minefield::sense_tank(&self.params, &mut self.state, i)),
+                _ => None,
+            };
+        }
     }
 
     /// The joint action from the replies: every active tank must choose a valid action, no other may.
@@ -201,15 +212,24 @@ fn put_sensing(m: &mut WorldMsg, s: Option<&Sensing>) {
     }
 }
 
-fn outcome_msg(episode: u32, step: u32, result: &StepResult, sensed: Option<&Sensing>, i: usize) -> WorldMsg {
+/// The next observation of an outcome: that of an active tank, or the o′ of a tank that just timed out
+/// (inactive, but a learner bootstrapping on timeouts needs it).
+fn put_next(m: &mut WorldMsg, s: Option<&Sensing>, still_active: bool) {
+    put_sensing(m, s);
+    m.active = still_active as u8;
+}
+
+fn outcome_msg(episode: u32, step: u32, result: &StepResult, next: Option<&Sensing>, i: usize) -> WorldMsg {
     let mut m = WorldMsg::new(Phase::Outcome, episode, step);
+    let mut still_active = next.is_some();
     if let Some(o) = &result.outcomes[i] {
         m.reward = o.reward as f32;
         m.end = o.end as u8;
         m.terminated = o.terminated as u8;
         m.truncated = o.truncated as u8;
+        still_active &= o.end == s2es_common::EndKind::None;
     }
-    put_sensing(&mut m, sensed);
+    put_next(&mut m, next, still_active);
     m.episode_over = result.episode_over as u8;
     m
 }

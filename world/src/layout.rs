@@ -141,7 +141,8 @@ pub fn read_layout(text: &str) -> Result<(Params, State), LayoutError> {
         if !(0..8).contains(&t.heading) {
             return Err(LayoutError::Heading { tank: i, heading: t.heading });
         }
-        let status = parse_status(&t.status).ok_or_else(|| LayoutError::Status { tank: i, status: t.status.clone() })?;
+        let status =
+            parse_status(&t.status).ok_or_else(|| LayoutError::Status { tank: i, status: t.status.clone() })?;
         tanks.push(Tank { x, y, heading: t.heading as u8, status });
     }
     let target = cell(&|| "target".to_string(), f.target)?;
@@ -278,7 +279,10 @@ fn grid_rows(p: &Params, s: &State) -> Vec<String> {
             Status::Active | Status::TimedOut => [tank_char(i), ARROWS[t.heading as usize]],
         };
     }
-    cells.chunks(n).map(|row| row.iter().flat_map(|c| [c[0], c[1], ' ']).collect::<String>().trim_end().to_string()).collect()
+    cells
+        .chunks(n)
+        .map(|row| row.iter().flat_map(|c| [c[0], c[1], ' ']).collect::<String>().trim_end().to_string())
+        .collect()
 }
 
 /// The sensing of every tank, on a copy: sensing may turn a cornered tank, and showing must not.
@@ -324,7 +328,14 @@ pub fn render_ascii(p: &Params, s: &State) -> String {
     }
     out.push_str("legend: <id><arrow> tank and heading, x<id> crashed tank (x+ several), T target, * mine\n");
     for (i, (t, sn)) in s.tanks.iter().zip(&sensing).enumerate() {
-        let _ = write!(out, "tank {i}: {} at ({}, {}) heading {}", status_name(t.status), t.x, t.y, HEADING_NAMES[t.heading as usize]);
+        let _ = write!(
+            out,
+            "tank {i}: {} at ({}, {}) heading {}",
+            status_name(t.status),
+            t.x,
+            t.y,
+            HEADING_NAMES[t.heading as usize]
+        );
         if t.status == Status::Crashed {
             out.push_str(if s.mines.contains(&(t.x, t.y)) { ", on a mine" } else { ", collided" });
         }

@@ -1,3 +1,4 @@
 pub mod layout;
 pub mod minefield;
 pub mod driver;
+pub mod process;

@@ -181,7 +181,13 @@ pub fn from_layout(p: &Params, tanks: Vec<Tank>, target: (i32, i32), mines: Vec<
 /// target bearings. Panics if the grid cannot hold them all, which `Config::validate` rules out.
 pub fn reset(p: &Params, rng: &mut impl Rng) -> State {
     let cells = (p.size * p.size) as usize;
-    assert!(p.agents + p.bombs < cells, "{} tanks, {} mines and a target do not fit {} cells", p.agents, p.bombs, cells);
+    assert!(
+        p.agents + p.bombs < cells,
+        "{} tanks, {} mines and a target do not fit {} cells",
+        p.agents,
+        p.bombs,
+        cells
+    );
     let mut s = from_layout(p, Vec::with_capacity(p.agents), (0, 0), Vec::with_capacity(p.bombs), 0);
     let xy = |c: usize| ((c % p.size as usize) as i32, (c / p.size as usize) as i32);
     for _ in 0..p.agents {
@@ -220,28 +226,30 @@ fn draw(rng: &mut impl Rng, cells: usize, free: impl Fn(usize) -> bool) -> usize
 pub fn sense(p: &Params, s: &mut State, out: &mut Vec<Option<Sensing>>) {
     out.clear();
     for i in 0..s.tanks.len() {
-        let t = &mut s.tanks[i];
-        if t.status != Status::Active {
-            out.push(None);
-            continue;
-        }
-        let mut valid = valid_mask(p, t);
-        if valid == 0 {
-            t.heading = (t.heading + 4) % 8;
-            valid = valid_mask(p, t);
-        }
-        let t = *t;
-        let mut obs = [0.0; OBS_LEN];
-        // The five sonars look where the five actions would head: h−2 … h+2.
-        for a in 0..N_ACTIONS {
-            let (mine, tank) = sonar(p, s, t.x, t.y, DIRECTIONS[turned(t.heading, a as u8) as usize]);
-            obs[a] = mine;
-            obs[TANK_SONAR + a] = tank;
-        }
-        let relative = (bearing((t.x, t.y), s.target) + 8 - t.heading) % 8;
-        obs[BEARING + relative as usize] = 1.0;
-        out.push(Some(Sensing { obs, valid }));
+        out.push((s.tanks[i].status == Status::Active).then(|| sense_tank(p, s, i)));
     }
+}
+
+/// Senses tank `i` whatever its status, with the corner rule. The world uses it for a tank that
+/// timed out, whose o′ a learner bootstrapping on timeouts needs.
+pub fn sense_tank(p: &Params, s: &mut State, i: usize) -> Sensing {
+    let t = &mut s.tanks[i];
+    let mut valid = valid_mask(p, t);
+    if valid == 0 {
+        t.heading = (t.heading + 4) % 8;
+        valid = valid_mask(p, t);
+    }
+    let t = *t;
+    let mut obs = [0.0; OBS_LEN];
+    // The five sonars look where the five actions would head: h−2 … h+2.
+    for a in 0..N_ACTIONS {
+        let (mine, tank) = sonar(p, s, t.x, t.y, DIRECTIONS[turned(t.heading, a as u8) as usize]);
+        obs[a] = mine;
+        obs[TANK_SONAR + a] = tank;
+    }
+    let relative = (bearing((t.x, t.y), s.target) + 8 - t.heading) % 8;
+    obs[BEARING + relative as usize] = 1.0;
+    Sensing { obs, valid }
 }
 
 /// Mine and tank sonar along one direction in a single walk (§2): each stops at the first cell that
@@ -344,7 +352,8 @@ pub fn step_into(p: &Params, s: &mut State, actions: &[Option<u8>], out: &mut St
                 let c = (t.y * s.size + t.x) as usize;
                 s.grid[c] -= ACTIVE;
                 // A timeout replaces the step's intermediate reward (§4).
-                out.outcomes[i] = Some(TankOutcome { end: EndKind::Timeout, reward: 0.0, terminated: false, truncated: true });
+                out.outcomes[i] =
+                    Some(TankOutcome { end: EndKind::Timeout, reward: 0.0, terminated: false, truncated: true });
             }
         }
     }

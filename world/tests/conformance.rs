@@ -24,7 +24,15 @@ fn end_name(e: EndKind) -> &'static str {
 }
 
 /// Compares a sensing with the fixture's `observations`, `valid_actions` and `headings_after_sensing`.
-fn check_sensing(what: &str, s: &State, got: &[Option<Sensing>], e: &Value, obs: &str, valid: &str, errs: &mut Vec<String>) {
+fn check_sensing(
+    what: &str,
+    s: &State,
+    got: &[Option<Sensing>],
+    e: &Value,
+    obs: &str,
+    valid: &str,
+    errs: &mut Vec<String>,
+) {
     for (i, g) in got.iter().enumerate() {
         let (want_obs, want_valid, want_h) = (&e[obs][i], &e[valid][i], &e["headings_after_sensing"][i]);
         match g {
@@ -34,12 +42,14 @@ fn check_sensing(what: &str, s: &State, got: &[Option<Sensing>], e: &Value, obs:
                 }
             }
             Some(sn) => {
-                let want: Vec<f64> = want_obs.as_array().map_or(vec![], |a| a.iter().map(|v| v.as_f64().unwrap()).collect());
+                let want: Vec<f64> =
+                    want_obs.as_array().map_or(vec![], |a| a.iter().map(|v| v.as_f64().unwrap()).collect());
                 if want.len() != sn.obs.len() || sn.obs.iter().zip(&want).any(|(&g, &w)| !close(g, w)) {
                     errs.push(format!("{what}: tank {i} observation {:?}, want {want:?}", sn.obs));
                 }
                 let actions: Vec<u64> = (0..5).filter(|a| sn.valid & 1 << a != 0).collect();
-                let want_actions: Vec<u64> = want_valid.as_array().map_or(vec![], |a| a.iter().map(|v| v.as_u64().unwrap()).collect());
+                let want_actions: Vec<u64> =
+                    want_valid.as_array().map_or(vec![], |a| a.iter().map(|v| v.as_u64().unwrap()).collect());
                 if actions != want_actions {
                     errs.push(format!("{what}: tank {i} valid {actions:?}, want {want_actions:?}"));
                 }
@@ -67,7 +77,8 @@ fn run_case(case: &Value) -> Vec<String> {
     check_sensing(&format!("{name} before"), &s, &sensed, &case["expect"], "observations", "valid_actions", &mut errs);
 
     let st = &case["step"];
-    let actions: Vec<Option<u8>> = st["actions"].as_array().unwrap().iter().map(|a| a.as_u64().map(|a| a as u8)).collect();
+    let actions: Vec<Option<u8>> =
+        st["actions"].as_array().unwrap().iter().map(|a| a.as_u64().map(|a| a as u8)).collect();
     let r = minefield::step(&p, &mut s, &actions);
     let e = &st["expect"];
     assert!(!r.episode_over || s.tanks.iter().all(|t| t.status != minefield::Status::Active));

@@ -24,11 +24,23 @@ fn layout(size: i64, tanks: &[String], target: (i64, i64), mines: &[(i64, i64)],
 #[test]
 fn absent_settings_take_the_spec_defaults() {
     let (p, s) = read_layout(&layout(16, &[tank(1, 1, 0, "active")], (5, 5), &[(2, 2)], "")).unwrap();
-    assert_eq!(p, Params { size: 16, agents: 1, bombs: 1, max_steps: 30, crashed_visible: true, reward: RewardMode::Delayed, gamma: 0.9 });
+    assert_eq!(
+        p,
+        Params {
+            size: 16,
+            agents: 1,
+            bombs: 1,
+            max_steps: 30,
+            crashed_visible: true,
+            reward: RewardMode::Delayed,
+            gamma: 0.9
+        }
+    );
     assert_eq!(s.step, 0);
     let (p, _) = read_layout(&layout(25, &[tank(1, 1, 0, "active")], (5, 5), &[], "")).unwrap();
     assert_eq!(p.max_steps, 50);
-    let extra = r#", "max_steps": 7, "crashed_visible": false, "reward": "immediate", "gamma": 0.5, "elapsed_steps": 3"#;
+    let extra =
+        r#", "max_steps": 7, "crashed_visible": false, "reward": "immediate", "gamma": 0.5, "elapsed_steps": 3"#;
     let (p, s) = read_layout(&layout(16, &[tank(1, 1, 0, "active")], (5, 5), &[], extra)).unwrap();
     assert_eq!((p.max_steps, p.crashed_visible, p.reward, p.gamma, s.step), (7, false, RewardMode::Immediate, 0.5, 3));
 }
@@ -47,19 +59,27 @@ fn bad_layouts_are_refused_in_one_line() {
         (layout(16, &[a(16, 1)], (5, 5), &[], ""), |e| matches!(e, LayoutError::OffGrid { x: 16, .. })),
         (layout(16, &[a(1, 1)], (5, -1), &[], ""), |e| matches!(e, LayoutError::OffGrid { y: -1, .. })),
         (layout(16, &[a(1, 1)], (5, 5), &[(0, 99)], ""), |e| matches!(e, LayoutError::OffGrid { y: 99, .. })),
-        (layout(16, &[tank(1, 1, 8, "active")], (5, 5), &[], ""), |e| matches!(e, LayoutError::Heading { heading: 8, .. })),
+        (layout(16, &[tank(1, 1, 8, "active")], (5, 5), &[], ""), |e| {
+            matches!(e, LayoutError::Heading { heading: 8, .. })
+        }),
         (layout(16, &[tank(1, 1, 0, "sleeping")], (5, 5), &[], ""), |e| matches!(e, LayoutError::Status { .. })),
-        (layout(16, &[a(1, 1), a(1, 1)], (5, 5), &[], ""), |e| matches!(e, LayoutError::SharedCell { first: 0, second: 1, .. })),
+        (layout(16, &[a(1, 1), a(1, 1)], (5, 5), &[], ""), |e| {
+            matches!(e, LayoutError::SharedCell { first: 0, second: 1, .. })
+        }),
         (layout(16, &[c(1, 1), a(1, 1)], (5, 5), &[(1, 1)], ""), |e| matches!(e, LayoutError::SharedCell { .. })),
         (layout(16, &[c(1, 1)], (5, 5), &[], ""), |e| matches!(e, LayoutError::CrashWithoutCause { tank: 0, .. })),
         (layout(16, &[a(1, 1)], (5, 5), &[(1, 1)], ""), |e| matches!(e, LayoutError::TankOnMine { tank: 0, .. })),
         (layout(16, &[a(5, 5)], (5, 5), &[], ""), |e| matches!(e, LayoutError::TankOnTarget { tank: 0, .. })),
         (layout(16, &[tank(1, 1, 0, "done")], (5, 5), &[], ""), |e| matches!(e, LayoutError::DoneOffTarget { .. })),
         (layout(16, &[a(1, 1)], (5, 5), &[(5, 5)], ""), |e| matches!(e, LayoutError::MineOnTarget { .. })),
-        (layout(16, &[a(1, 1)], (5, 5), &[(2, 2), (2, 2)], ""), |e| matches!(e, LayoutError::DuplicateMine { x: 2, y: 2 })),
+        (layout(16, &[a(1, 1)], (5, 5), &[(2, 2), (2, 2)], ""), |e| {
+            matches!(e, LayoutError::DuplicateMine { x: 2, y: 2 })
+        }),
         (layout(16, &[a(1, 1)], (5, 5), &[], r#", "gamma": 1.0"#), |e| matches!(e, LayoutError::Gamma(_))),
         (layout(16, &[a(1, 1)], (5, 5), &[], r#", "max_steps": 0"#), |e| matches!(e, LayoutError::MaxSteps)),
-        (layout(16, &[a(1, 1)], (5, 5), &[], r#", "max_steps": 4, "elapsed_steps": 4"#), |e| matches!(e, LayoutError::Elapsed { .. })),
+        (layout(16, &[a(1, 1)], (5, 5), &[], r#", "max_steps": 4, "elapsed_steps": 4"#), |e| {
+            matches!(e, LayoutError::Elapsed { .. })
+        }),
     ];
     for (text, is_expected) in cases {
         let e = read_layout(&text).expect_err(&text);
@@ -79,7 +99,15 @@ fn crashed_tanks_may_share_a_cell_and_a_mine() {
 
 #[test]
 fn written_layouts_read_back_the_same() {
-    let p = Params { size: 12, agents: 6, bombs: 9, max_steps: 20, crashed_visible: false, reward: RewardMode::Immediate, gamma: 0.95 };
+    let p = Params {
+        size: 12,
+        agents: 6,
+        bombs: 9,
+        max_steps: 20,
+        crashed_visible: false,
+        reward: RewardMode::Immediate,
+        gamma: 0.95,
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut s = minefield::reset(&p, &mut rng);
     let mut sensed = vec![];
@@ -147,7 +175,8 @@ fn json_carries_the_same_content() {
             assert!(t["sensing"].is_null());
             continue;
         };
-        let obs: Vec<f32> = t["sensing"]["observation"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect();
+        let obs: Vec<f32> =
+            t["sensing"]["observation"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect();
         assert_eq!(obs, sn.obs.to_vec());
         assert_eq!(t["sensing"]["heading"], sensed_state.tanks[i].heading);
     }

@@ -7,16 +7,17 @@ use rand_chacha::ChaCha8Rng;
 use s2es_common::config::RewardMode;
 use s2es_world::minefield::{self, BEARING, Params, Sensing, State, Status, StepResult};
 
-
 /// Grid, tank and mine counts that fit: sizes from 2 (all-corner) to 25, crowded grids included.
 fn scenario() -> impl Strategy<Value = Params> {
-    (2i32..=25, 1usize..=30, 0usize..=30, any::<bool>(), any::<bool>()).prop_map(|(size, agents, bombs, imm, crashed_visible)| {
-        let cells = (size * size) as usize;
-        let agents = agents.min(cells - 1);
-        let bombs = bombs.min(cells - 1 - agents);
-        let reward = if imm { RewardMode::Immediate } else { RewardMode::Delayed };
-        Params { size, agents, bombs, max_steps: 2 * size as u32, crashed_visible, reward, gamma: 0.9 }
-    })
+    (2i32..=25, 1usize..=30, 0usize..=30, any::<bool>(), any::<bool>()).prop_map(
+        |(size, agents, bombs, imm, crashed_visible)| {
+            let cells = (size * size) as usize;
+            let agents = agents.min(cells - 1);
+            let bombs = bombs.min(cells - 1 - agents);
+            let reward = if imm { RewardMode::Immediate } else { RewardMode::Delayed };
+            Params { size, agents, bombs, max_steps: 2 * size as u32, crashed_visible, reward, gamma: 0.9 }
+        },
+    )
 }
 
 /// Every state of one episode and every sensing, the actions picked by `choices` among the valid ones.

@@ -38,7 +38,15 @@ fn going_on(reward: f64) -> Option<TankOutcome> {
 #[test]
 fn params_come_from_the_config() {
     let p = Params::from_config(&Config::default());
-    let want = Params { size: 16, agents: 3, bombs: 5, max_steps: 30, crashed_visible: true, reward: RewardMode::Delayed, gamma: 0.9 };
+    let want = Params {
+        size: 16,
+        agents: 3,
+        bombs: 5,
+        max_steps: 30,
+        crashed_visible: true,
+        reward: RewardMode::Delayed,
+        gamma: 0.9,
+    };
     assert_eq!(p, want);
     let mut cfg = Config::default();
     cfg.run.size = 25;
@@ -88,7 +96,9 @@ fn sonar_readings_match_the_hand_count() {
 
 #[test]
 fn a_tank_on_the_edge_facing_out_reads_one_and_cannot_go_forward() {
-    let (p, mut s) = world(r#"{"size": 16, "tanks": [{"x": 7, "y": 0, "heading": 0, "status": "active"}], "target": [7, 9], "mines": []}"#);
+    let (p, mut s) = world(
+        r#"{"size": 16, "tanks": [{"x": 7, "y": 0, "heading": 0, "status": "active"}], "target": [7, 9], "mines": []}"#,
+    );
     let sn = sense(&p, &mut s)[0].unwrap();
     assert_eq!(&sn.obs[..5], &[inv(8), 1.0, 1.0, 1.0, inv(9)]);
     assert_eq!(sn.valid, 0b10001, "only L and R stay on the grid");
@@ -132,7 +142,10 @@ fn collisions_involve_every_tank_on_the_cell_and_crashed_tanks() {
     sense(&p, &mut s);
     let r = minefield::step(&p, &mut s, &[Some(2), Some(2), Some(2)]);
     // Tank 2 goes on to (5,6): Chebyshev distance 7 to the target.
-    assert_eq!(r.outcomes, vec![ended(EndKind::Collision, 0.0), ended(EndKind::Collision, 0.0), going_on((1.0 - 0.9) / 8.0)]);
+    assert_eq!(
+        r.outcomes,
+        vec![ended(EndKind::Collision, 0.0), ended(EndKind::Collision, 0.0), going_on((1.0 - 0.9) / 8.0)]
+    );
     assert_eq!(s.tanks.iter().map(|t| (t.x, t.y, t.status)).collect::<Vec<_>>()[..2], [(5, 5, Status::Crashed); 2]);
     sense(&p, &mut s);
     let r = minefield::step(&p, &mut s, &[None, None, Some(2)]);
@@ -231,7 +244,9 @@ fn cornered_tanks_turn_around_when_sensed() {
 
 #[test]
 fn a_corner_facing_out_straight_keeps_one_move_and_its_heading() {
-    let (p, mut s) = world(r#"{"size": 16, "tanks": [{"x": 0, "y": 0, "heading": 0, "status": "active"}], "target": [7, 7], "mines": []}"#);
+    let (p, mut s) = world(
+        r#"{"size": 16, "tanks": [{"x": 0, "y": 0, "heading": 0, "status": "active"}], "target": [7, 7], "mines": []}"#,
+    );
     let sn = sense(&p, &mut s)[0].unwrap();
     assert_eq!((s.tanks[0].heading, sn.valid), (0, 0b10000));
 }

@@ -1,0 +1,54 @@
+//! A tank as its own process: read the run folder's configuration, join the run's iceoryx2
+//! namespace, answer the world until it says stop.
+
+use crate::driver::{AgentDriver, AgentError, serve};
+use s2es_common::config::ConfigError;
+use s2es_common::config::build::from_toml;
+use s2es_common::iox::{IoxAgent, IoxConfig, cleanup_namespace, namespace_for};
+use s2es_common::records::files;
+use s2es_common::transport::TransportError;
+use s2es_common::{Role, logging, signals};
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum AgentProcessError {
+    #[error("cannot read {path}: {source} (prepare the folder with `s2es run ... --prepare-only`)")]
+    NoConfig { path: String, source: std::io::Error },
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error("agent id {id} is out of range: the run has {agents} tanks (ids 0..{agents})")]
+    BadId { id: usize, agents: u32 },
+    #[error("{0}")]
+    Transport(#[from] TransportError),
+    #[error("{0}")]
+    Agent(#[from] AgentError),
+}
+
+/// Run tank `id` of the run in `run_dir`.
+pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), AgentProcessError> {
+    let path = run_dir.join(files::CONFIG);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|source| AgentProcessError::NoConfig { path: path.display().to_string(), source })?;
+    let cfg = from_toml(&text, &path.display().to_string())?;
+    if id >= cfg.run.agents as usize {
+        return Err(AgentProcessError::BadId { id, agents: cfg.run.agents });
+    }
+    let me = Role::Agent(id).to_string();
+    logging::init(run_dir, &me);
+    // An agent leaves when its world says stop, or when the world is gone: not on a terminal's Ctrl-C.
+    signals::ignore_interrupt();
+    let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
+    let result = (|| {
+        let mut iox = IoxAgent::create(&IoxConfig::from_run(&cfg, namespace.as_str()), id)?;
+        let mut driver = AgentDriver::new(&cfg, id, run_dir)?;
+        let (link, bus) = iox.split();
+        serve(&mut driver, link, bus)?;
+        Ok(())
+    })();
+    match &result {
+        Ok(()) => tracing::info!("{me} done"),
+        Err(e) => tracing::error!("{me}: {e}"),
+    }
+    cleanup_namespace(&namespace);
+    result
+}

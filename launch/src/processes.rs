@@ -1,0 +1,221 @@
+//! The multi-process runner: spawn one world and N agent processes over iceoryx2, show progress,
+//! reap them, and turn any crash into one line naming the process, with no shared memory left.
+
+use crate::progress::Progress;
+use crate::rundir::{RunDir, RunFailure};
+use s2es_common::Config;
+use s2es_common::iox::{cleanup_namespace, namespace_for};
+use s2es_common::records::{EpisodeRow, RunStatus, Summary, files};
+use s2es_common::signals;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// How a multi-process run failed, as the one line the user sees.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessRunError {
+    #[error("cannot find the {name} binary at {path} (build the workspace: cargo build --release --workspace)")]
+    MissingBinary { name: &'static str, path: String },
+    #[error("run folder {0} is in use by live processes of another run")]
+    InUse(String),
+    #[error("cannot start {who}: {source}")]
+    Spawn { who: String, source: std::io::Error },
+}
+
+impl From<ProcessRunError> for RunFailure {
+    fn from(e: ProcessRunError) -> RunFailure {
+        RunFailure::Failed(e.to_string())
+    }
+}
+
+/// The `world` and `agent` binaries, expected beside the running launcher.
+pub fn binaries() -> Result<(PathBuf, PathBuf), ProcessRunError> {
+    let exe = std::env::current_exe().unwrap_or_default();
+    let dir = exe.parent().unwrap_or(Path::new("."));
+    let find = |name: &'static str| {
+        let path = dir.join(name);
+        if path.is_file() { Ok(path) } else { Err(ProcessRunError::MissingBinary { name, path: path.display().to_string() }) }
+    };
+    Ok((find("world")?, find("agent")?))
+}
+
+struct Proc {
+    who: String,
+    child: Child,
+    exit: Option<ExitStatus>,
+}
+
+impl Proc {
+    fn poll(&mut self) -> Option<ExitStatus> {
+        if self.exit.is_none() {
+            self.exit = self.child.try_wait().ok().flatten();
+        }
+        self.exit
+    }
+    fn kill(&mut self) {
+        if self.poll().is_none() {
+            let _ = self.child.kill();
+            self.exit = self.child.wait().ok();
+        }
+    }
+    fn describe(&self) -> Option<String> {
+        let st = self.exit?;
+        if st.success() {
+            return None;
+        }
+        Some(match (st.code(), st.signal()) {
+            (_, Some(sig)) => format!("{} was killed by signal {sig}", self.who),
+            (Some(code), _) => format!("{} exited with code {code}", self.who),
+            _ => format!("{} ended abnormally", self.who),
+        })
+    }
+}
+
+fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path) -> Result<Proc, ProcessRunError> {
+    let err_log = File::create(dir.join(files::LOGS_DIR).join(format!("{who}.stderr")))
+        .map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
+    let child = Command::new(bin)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(err_log)
+        .spawn()
+        .map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
+    Ok(Proc { who: who.to_string(), child, exit: None })
+}
+
+/// Run to the end; the summary in the folder says how it ended in every case.
+pub fn run(cfg: &Config, dir: &RunDir) -> Result<Summary, RunFailure> {
+    let (world_bin, agent_bin) = binaries()?;
+    let started = Instant::now();
+    let run_dir = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
+    let namespace = namespace_for(&run_dir);
+    // Stale resources of a crashed earlier run of this folder go first.
+    if cleanup_namespace(&namespace).alive_nodes > 0 {
+        return Err(ProcessRunError::InUse(run_dir.display().to_string()).into());
+    }
+    signals::catch_termination();
+    let run_arg = run_dir.display().to_string();
+    let mut procs = Vec::with_capacity(cfg.run.agents as usize + 1);
+    let spawned = (|| -> Result<(), ProcessRunError> {
+        procs.push(spawn(&world_bin, "world", &["--run".into(), run_arg.clone()], &run_dir)?);
+        for i in 0..cfg.run.agents as usize {
+            let args = ["--run".into(), run_arg.clone(), "--id".into(), i.to_string()];
+            procs.push(spawn(&agent_bin, &format!("agent_{i}"), &args, &run_dir)?);
+        }
+        Ok(())
+    })();
+    if let Err(e) = spawned {
+        procs.iter_mut().for_each(Proc::kill);
+        cleanup_namespace(&namespace);
+        return Err(e.into());
+    }
+    let outcome = supervise(cfg, &run_dir, &mut procs);
+    procs.iter_mut().for_each(Proc::kill);
+    cleanup_namespace(&namespace);
+    finish(cfg, &run_dir, &procs, outcome, started.elapsed().as_secs_f64())
+}
+
+/// What ended the supervision.
+enum Ended {
+    Normally,
+    Interrupted,
+}
+
+/// Watch the processes until the world and every agent have exited, or a bound runs out.
+fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc]) -> Ended {
+    let grace = Duration::from_millis(cfg.transport.timeout_ms) * 2 + Duration::from_secs(2);
+    let mut progress = Progress::new(cfg.run.episodes);
+    let mut tail = Tail::new(run_dir.join(files::EPISODES));
+    let mut deadline: Option<Instant> = None;
+    let mut interrupted = false;
+    loop {
+        std::thread::sleep(Duration::from_millis(20));
+        tail.read(&mut |row| progress.episode(row));
+        if signals::stop_requested() && !interrupted {
+            interrupted = true;
+            // The world flushes, tells the agents to stop, and exits.
+            unsafe { libc::kill(procs[0].child.id() as libc::pid_t, libc::SIGINT) };
+            deadline.get_or_insert(Instant::now() + grace);
+        }
+        let alive = procs.iter_mut().map(|p| p.poll().is_none() as usize).sum::<usize>();
+        if alive == 0 {
+            break;
+        }
+        // Someone is gone: the rest must follow within the bound, or be stopped.
+        if procs.iter().any(|p| p.exit.is_some()) {
+            deadline.get_or_insert(Instant::now() + grace);
+        }
+        if deadline.is_some_and(|d| Instant::now() > d) {
+            break;
+        }
+    }
+    tail.read(&mut |row| progress.episode(row));
+    progress.finish();
+    if interrupted { Ended::Interrupted } else { Ended::Normally }
+}
+
+fn finish(cfg: &Config, run_dir: &Path, procs: &[Proc], ended: Ended, wall_s: f64) -> Result<Summary, RunFailure> {
+    let world_summary = Summary::read(run_dir);
+    let causes: Vec<String> = procs.iter().filter_map(Proc::describe).collect();
+    let mut summary = world_summary
+        .clone()
+        .unwrap_or_else(|| Summary::new(cfg, RunStatus::Failed, None, &Default::default(), wall_s));
+    summary.wall_s = wall_s;
+    summary.steps_per_s = if wall_s > 0.0 { summary.steps as f64 / wall_s } else { 0.0 };
+    let complete = causes.is_empty() && summary.status == RunStatus::Complete && matches!(ended, Ended::Normally);
+    if complete {
+        summary.write(run_dir).map_err(|e| RunFailure::Failed(e.to_string()))?;
+        return Ok(summary);
+    }
+    summary.status = RunStatus::Failed;
+    let world_error = world_summary.and_then(|s| s.error);
+    let line = match (&world_error, causes.is_empty()) {
+        (Some(e), true) => e.clone(),
+        (Some(e), false) => format!("{e} ({})", causes.join("; ")),
+        (None, false) => causes.join("; "),
+        (None, true) => "the world ended without a summary".to_string(),
+    };
+    summary.error = Some(line.clone());
+    let _ = summary.write(run_dir);
+    match ended {
+        Ended::Interrupted => Err(RunFailure::Interrupted(format!(
+            "every process stopped; records kept for {} episodes",
+            summary.episodes_done
+        ))),
+        Ended::Normally => Err(RunFailure::Failed(line)),
+    }
+}
+
+/// Reads the rows the world appends to `episodes.csv`, for progress.
+struct Tail {
+    path: PathBuf,
+    offset: u64,
+    partial: String,
+}
+
+impl Tail {
+    fn new(path: PathBuf) -> Tail {
+        Tail { path, offset: 0, partial: String::new() }
+    }
+
+    fn read(&mut self, each: &mut dyn FnMut(&EpisodeRow)) {
+        let Ok(mut f) = File::open(&self.path) else { return };
+        if f.seek(SeekFrom::Start(self.offset)).is_err() {
+            return;
+        }
+        let mut buf = String::new();
+        let Ok(n) = f.read_to_string(&mut buf) else { return };
+        self.offset += n as u64;
+        self.partial.push_str(&buf);
+        while let Some(end) = self.partial.find('\n') {
+            let line: String = self.partial.drain(..=end).collect();
+            if let Some(row) = EpisodeRow::parse(line.trim_end()) {
+                each(&row);
+            }
+        }
+    }
+}

@@ -1,0 +1,57 @@
+//! The world as its own process: read the run folder's configuration, wait for the agents over
+//! iceoryx2, run the driver, write the summary, leave no shared memory behind.
+
+use crate::driver::{WorldDriver, WorldError};
+use s2es_common::config::ConfigError;
+use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for};
+use s2es_common::records::{RecordError, RunStatus, Summary, files};
+use s2es_common::transport::TransportError;
+use s2es_common::{Config, config::build::from_toml, logging, signals};
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+pub enum WorldProcessError {
+    #[error("cannot read {path}: {source} (prepare the folder with `s2es run ... --prepare-only`)")]
+    NoConfig { path: String, source: std::io::Error },
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error("{0}")]
+    Transport(#[from] TransportError),
+    #[error("{0}")]
+    World(#[from] WorldError),
+    #[error("{0}")]
+    Record(#[from] RecordError),
+}
+
+/// The resolved configuration stored in a run folder.
+pub fn read_run_config(run_dir: &Path) -> Result<Config, WorldProcessError> {
+    let path = run_dir.join(files::CONFIG);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|source| WorldProcessError::NoConfig { path: path.display().to_string(), source })?;
+    Ok(from_toml(&text, &path.display().to_string())?)
+}
+
+/// Run the world of the run in `run_dir`; the summary says how it ended, whatever the result.
+pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldProcessError> {
+    let cfg = read_run_config(run_dir)?;
+    logging::init(run_dir, "world");
+    signals::catch_termination();
+    let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
+    tracing::info!(%namespace, agents = cfg.run.agents, "world starting");
+    let started = Instant::now();
+    let mut world = WorldDriver::new(&cfg);
+    let result = IoxWorld::create(&IoxConfig::from_run(&cfg, namespace.as_str()))
+        .map_err(WorldError::from)
+        .and_then(|mut link| world.run(&mut link, run_dir, &mut |_| !signals::stop_requested()));
+    let (status, error) = match &result {
+        Ok(()) => (RunStatus::Complete, None),
+        Err(e) => (RunStatus::Failed, Some(e.to_string())),
+    };
+    let summary = Summary::new(&cfg, status, error, world.totals(), started.elapsed().as_secs_f64());
+    summary.write(run_dir)?;
+    let cleaned = cleanup_namespace(&namespace);
+    tracing::info!(?status, ?cleaned, "world done");
+    result?;
+    Ok(summary)
+}
