@@ -75,3 +75,23 @@ fn knowledge_is_counted_consistently() {
     let iql = run_inproc(&dir, "iql", &["--algo", "iql", "--agents", "4", "--bombs", "3", "--episodes", "30"]);
     assert_eq!(column(&csv_without_timing(&iql.join("episodes.csv")), "packets").iter().sum::<f64>(), 0.0);
 }
+
+/// Mean success rate of episodes `range` of a run folder.
+fn mean_success(run: &std::path::Path, range: std::ops::Range<usize>) -> f64 {
+    let rates = column(&csv_without_timing(&run.join("episodes.csv")), "success_rate");
+    rates[range.clone()].iter().sum::<f64>() / range.len() as f64
+}
+
+/// Measured over seeds 1–6 at 3 000 episodes: the gap between the first 200 episodes (untrained,
+/// ε ≈ 0.5) and the last 500 was at least 0.50 for iql and 0.68 for s2es-q; 0.3 leaves room.
+#[test]
+fn iql_and_s2es_q_learn_to_cross_the_minefield() {
+    let dir = Scratch::new("learning");
+    for algo in ["iql", "s2es-q"] {
+        for seed in ["1", "2", "3"] {
+            let run = run_inproc(&dir, &format!("{algo}-{seed}"), &["--algo", algo, "--agents", "3", "--bombs", "5", "--episodes", "3000", "--seed", seed]);
+            let (untrained, trained) = (mean_success(&run, 0..200), mean_success(&run, 2500..3000));
+            assert!(trained > untrained + 0.3, "{algo} seed {seed}: success {untrained:.3} → {trained:.3}");
+        }
+    }
+}

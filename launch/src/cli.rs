@@ -22,6 +22,28 @@ enum Command {
     Run(RunArgs),
     /// Print a minefield layout file as an ASCII grid with every tank's observation and valid actions.
     Show(ShowArgs),
+    /// Wall time of the multi-process system against the in-process runner on the same work.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Tank counts to compare, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "3,5,10,15,30")]
+    agents: Vec<u32>,
+    /// Wait modes of the processes, comma-separated (spin, yield, event, hybrid).
+    #[arg(long, value_delimiter = ',', default_value = "yield,hybrid")]
+    wait: Vec<String>,
+    #[arg(long, default_value = "s2es-q")]
+    algo: String,
+    #[arg(long, default_value_t = 5)]
+    bombs: u32,
+    #[arg(long, default_value_t = 16)]
+    size: u32,
+    #[arg(long, default_value_t = 300)]
+    episodes: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(Args)]
@@ -90,6 +112,7 @@ pub fn main() -> i32 {
     match cli.command {
         Command::Run(args) => run(args),
         Command::Show(args) => show(args),
+        Command::Bench(args) => bench(args),
     }
 }
 
@@ -136,8 +159,8 @@ fn run(args: RunArgs) -> i32 {
         return print_hand_start(&cfg, &dir);
     }
     let result = match cfg.transport.kind {
-        TransportKind::Inproc => crate::inproc::run(&cfg, &dir),
-        TransportKind::Processes => crate::processes::run(&cfg, &dir),
+        TransportKind::Inproc => crate::inproc::run(&cfg, &dir, true),
+        TransportKind::Processes => crate::processes::run(&cfg, &dir, true),
     };
     match result {
         Ok(summary) => {
@@ -195,6 +218,29 @@ fn show(args: ShowArgs) -> i32 {
             0
         }
         Err(e) => usage(format!("{}: {e}", args.layout.display())),
+    }
+}
+
+fn bench(args: BenchArgs) -> i32 {
+    let mut waits = Vec::new();
+    for w in &args.wait {
+        match toml::Value::String(w.clone()).try_into() {
+            Ok(mode) => waits.push(mode),
+            Err(_) => return usage(format!("--wait: unknown wait mode `{w}` (spin, yield, event, hybrid)")),
+        }
+    }
+    let plan = crate::bench::BenchPlan {
+        algo: args.algo,
+        agents: args.agents,
+        bombs: args.bombs,
+        size: args.size,
+        episodes: args.episodes,
+        seed: args.seed,
+        waits,
+    };
+    match crate::bench::run(&plan) {
+        Ok(()) => 0,
+        Err(e) => failed(e),
     }
 }
 

@@ -11,7 +11,7 @@ use s2es_world::driver::{WorldDriver, WorldError};
 use std::time::Instant;
 
 /// Run to the end and mark the summary; on failure the summary says `failed` with the reason.
-pub fn run(cfg: &Config, dir: &RunDir) -> Result<Summary, RunFailure> {
+pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, RunFailure> {
     let started = Instant::now();
     s2es_common::logging::init(dir.path(), "s2es");
     tracing::info!(algo = %cfg.run.algo, agents = cfg.run.agents, episodes = cfg.run.episodes, "in-process run");
@@ -21,7 +21,7 @@ pub fn run(cfg: &Config, dir: &RunDir) -> Result<Summary, RunFailure> {
         .map_err(|e| RunFailure::Failed(e.to_string()))?;
     let mut link = InProcess::new(agents);
     let mut world = WorldDriver::new(cfg);
-    let mut progress = Progress::new(cfg.run.episodes);
+    let mut progress = Progress::new(cfg.run.episodes, show_progress);
     s2es_common::signals::catch_termination();
     let result = world.run(&mut link, dir.path(), &mut |row| {
         progress.episode(row);

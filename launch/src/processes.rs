@@ -88,7 +88,7 @@ fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path) -> Result<Proc, Pro
 }
 
 /// Run to the end; the summary in the folder says how it ended in every case.
-pub fn run(cfg: &Config, dir: &RunDir) -> Result<Summary, RunFailure> {
+pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, RunFailure> {
     let (world_bin, agent_bin) = binaries()?;
     let started = Instant::now();
     let run_dir = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
@@ -113,7 +113,7 @@ pub fn run(cfg: &Config, dir: &RunDir) -> Result<Summary, RunFailure> {
         cleanup_namespace(&namespace);
         return Err(e.into());
     }
-    let outcome = supervise(cfg, &run_dir, &mut procs);
+    let outcome = supervise(cfg, &run_dir, &mut procs, show_progress);
     procs.iter_mut().for_each(Proc::kill);
     cleanup_namespace(&namespace);
     finish(cfg, &run_dir, &procs, outcome, started.elapsed().as_secs_f64())
@@ -126,9 +126,9 @@ enum Ended {
 }
 
 /// Watch the processes until the world and every agent have exited, or a bound runs out.
-fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc]) -> Ended {
+fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc], show_progress: bool) -> Ended {
     let grace = Duration::from_millis(cfg.transport.timeout_ms) * 2 + Duration::from_secs(2);
-    let mut progress = Progress::new(cfg.run.episodes);
+    let mut progress = Progress::new(cfg.run.episodes, show_progress);
     let mut tail = Tail::new(run_dir.join(files::EPISODES));
     let mut deadline: Option<Instant> = None;
     let mut interrupted = false;

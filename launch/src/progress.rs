@@ -17,7 +17,8 @@ pub struct Progress {
 }
 
 impl Progress {
-    pub fn new(total: u32) -> Progress {
+    /// `show`: draw on stderr when it is a terminal (runs inside a sweep or benchmark pass false).
+    pub fn new(total: u32, show: bool) -> Progress {
         let now = Instant::now();
         Progress {
             total,
@@ -26,7 +27,7 @@ impl Progress {
             recent: VecDeque::with_capacity(100),
             started: now,
             last_draw: now,
-            on_terminal: std::io::stderr().is_terminal(),
+            on_terminal: show && std::io::stderr().is_terminal(),
         }
     }
 
