@@ -2,14 +2,14 @@
 //! traits, with its own traffic log. The same code serves the in-process runner and the agent process.
 
 use crate::learner::{Decision, Experience, Learner, Target};
-use s2es_common::config::Shared;
+use s2es_common::config::{EtlConfig, Shared};
 use s2es_common::records::{CsvWriter, RecordError, TrafficRow, files};
 use s2es_common::transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
 use s2es_common::{
-    AgentMsg, AugmentedExperience, Config, Knowledge, NO_ACTION, Observation, PROTOCOL_VERSION, Phase,
-    RegularExperience, Role, WorldMsg,
+    AgentMsg, Answer, AugmentedExperience, Config, EndKind, Inquiry, Knowledge, KnowledgeKind, NO_ACTION, Observation,
+    PROTOCOL_VERSION, Phase, RegularExperience, Role, WorldMsg,
 };
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Why an agent stopped.
 #[derive(Debug, thiserror::Error)]
@@ -29,19 +29,45 @@ pub struct AgentDriver {
     me: usize,
     learner: Learner,
     shared: Shared,
+    /// eTL settings, when the run advises.
+    advice: Option<EtlConfig>,
+    episode_sharing: bool,
     /// The observation acted on and its decision, until the outcome completes the transition.
     pending: Option<(Observation, Decision)>,
     /// The observation to act on once this step's learning is done.
     next: Option<(Observation, u8)>,
+    /// eTL: the observation this tank asked about; its action waits for the Decide phase.
+    asking: Option<(Observation, u8)>,
     /// This step's own experience, waiting for the learn phase.
     own: Option<Experience>,
     sent_this_phase: u32,
     episode_over: bool,
+    /// Episode sharing: this episode's own transitions, and whether the tank reached the target.
+    episode_log: Vec<RegularExperience>,
+    succeeded: bool,
     inbox: Vec<Knowledge>,
     batch: Vec<(usize, Experience)>,
     sorted: Vec<Experience>,
     row: TrafficRow,
     log: CsvWriter,
+    /// This tank's checkpoint folder and the episodes after which it saves its network.
+    checkpoints: (PathBuf, Vec<u32>),
+}
+
+/// Where tank `agent` of the run in `run_dir` keeps its network as it was after `episode` episodes.
+pub fn checkpoint_path(run_dir: &Path, agent: usize, episode: u32) -> PathBuf {
+    run_dir.join("checkpoints").join(format!("agent_{agent}")).join(format!("episode_{episode}.bin"))
+}
+
+/// A network as a checkpoint file holds it: serde + bincode (standard configuration).
+pub fn encode_network(net: &crate::network::Network) -> Vec<u8> {
+    bincode::serde::encode_to_vec(net, bincode::config::standard()).expect("a network serializes")
+}
+
+/// The network of a checkpoint file's bytes.
+pub fn decode_network(bytes: &[u8]) -> Result<crate::network::Network, String> {
+    let (net, used) = bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| e.to_string())?;
+    if used != bytes.len() { Err(format!("{} trailing bytes after the network", bytes.len() - used)) } else { Ok(net) }
 }
 
 impl AgentDriver {
@@ -53,16 +79,22 @@ impl AgentDriver {
             me,
             shared: learner.transfer().shared,
             learner,
+            advice: cfg.advising().then(|| cfg.etl.clone()),
+            episode_sharing: cfg.episode_sharing(),
             pending: None,
             next: None,
+            asking: None,
             own: None,
             sent_this_phase: 0,
             episode_over: false,
+            episode_log: Vec::new(),
+            succeeded: false,
             inbox: Vec::new(),
             batch: Vec::new(),
             sorted: Vec::new(),
             row: TrafficRow::default(),
             log,
+            checkpoints: (checkpoint_path(run_dir, me, 0).parent().expect("a folder").to_path_buf(), cfg.checkpoint_episodes()),
         })
     }
 
@@ -82,18 +114,23 @@ impl AgentDriver {
         let phase = msg.phase().ok_or_else(|| self.protocol(format!("unknown phase {}", msg.phase)))?;
         let mut close = false;
         match phase {
-            Phase::Hello => reply.version = PROTOCOL_VERSION,
-            Phase::Act => {
+            Phase::Hello => {
+                reply.version = PROTOCOL_VERSION;
+                self.save_checkpoint(0)?;
+            }
+            Phase::Start => {
                 self.row.episode = msg.episode;
                 self.episode_over = false;
+                self.succeeded = false;
+                self.episode_log.clear();
                 self.next = (msg.active != 0).then_some((msg.obs, msg.valid));
-                reply.action = self.act(msg.episode);
+                self.ready(msg, 0, bus, &mut reply)?;
             }
             Phase::Outcome => {
                 let decision = self.outcome(msg);
                 if self.shared == Shared::Nothing {
                     self.learn_own_only();
-                    (reply.action, close) = self.act_or_close(msg.episode);
+                    close = self.ready(msg, msg.step + 1, bus, &mut reply)?;
                 } else {
                     self.sent_this_phase = match decision {
                         Some(d) => self.share(msg, d, bus)?,
@@ -105,37 +142,148 @@ impl AgentDriver {
             }
             Phase::Learn => {
                 self.learn_with_peers(msg, bus)?;
-                (reply.action, close) = self.act_or_close(msg.episode);
+                close = self.ready(msg, msg.step + 1, bus, &mut reply)?;
+            }
+            Phase::Advise => self.answer(msg, bus, &mut reply)?,
+            Phase::Decide => reply.action = self.decide_with_advice(msg, bus)?,
+            Phase::EpisodeEnd => {
+                self.replay_episodes(msg, bus)?;
+                close = true;
             }
             Phase::Stop => self.log.flush()?,
         }
         self.row.coord_sent += 1;
         self.row.coord_bytes_sent += size_of::<AgentMsg>() as u64;
         if close {
+            self.save_checkpoint(self.row.episode + 1)?;
             self.log.row(&self.row.csv())?;
             self.row = TrafficRow::default();
         }
         Ok(reply)
     }
 
+    /// Save the network as it is after `episodes` episodes, if that is a checkpoint (written aside
+    /// and renamed, so a checkpoint file is never half written).
+    fn save_checkpoint(&self, episodes: u32) -> Result<(), RecordError> {
+        let (dir, at) = &self.checkpoints;
+        if at.binary_search(&episodes).is_err() {
+            return Ok(());
+        }
+        let path = dir.join(format!("episode_{episodes}.bin"));
+        let tmp = dir.join(format!(".episode_{episodes}.bin.tmp"));
+        std::fs::create_dir_all(dir)
+            .and_then(|_| std::fs::write(&tmp, encode_network(self.learner.network())))
+            .and_then(|_| std::fs::rename(&tmp, &path))
+            .map_err(|source| RecordError { path, source })
+    }
+
     fn protocol(&self, what: String) -> AgentError {
         AgentError::Protocol { who: self.who(), what }
     }
 
-    fn act(&mut self, episode: u32) -> u8 {
-        match self.next.take() {
-            Some((obs, valid)) => {
-                let d = self.learner.decide(&obs, valid, episode);
-                self.pending = Some((obs, d));
-                d.action
+    /// The tank is ready for step `step`: act on the next observation, or ask for advice first
+    /// (eTL), or, once the episode is over, share it (episode sharing) or close it. Returns whether
+    /// the episode's traffic row closes now.
+    fn ready<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        step: u32,
+        bus: &mut B,
+        reply: &mut AgentMsg,
+    ) -> Result<bool, AgentError> {
+        if self.episode_over {
+            if !self.episode_sharing {
+                return Ok(true);
             }
-            None => NO_ACTION,
+            if self.succeeded {
+                let episode = Knowledge::Episode(std::mem::take(&mut self.episode_log));
+                self.publish(&episode, bus)?;
+                reply.communications = 1;
+                reply.packets = episode.packets();
+                self.sent_this_phase = 1;
+            }
+            // The row closes once the shared episodes are replayed.
+            return Ok(false);
         }
+        let Some((obs, valid)) = self.next.take() else { return Ok(false) };
+        if let Some(p_ask) = self.advice.as_ref().map(|a| a.p_ask)
+            && self.learner.chance(p_ask)
+        {
+            let inquiry = Knowledge::Inquiry(Inquiry {
+                sender: self.me as u32,
+                episode: msg.episode,
+                step,
+                valid,
+                _pad: [0; 3],
+                obs,
+            });
+            self.publish(&inquiry, bus)?;
+            self.asking = Some((obs, valid));
+            self.sent_this_phase = 1;
+            reply.communications = 1;
+            reply.packets = 1;
+        } else {
+            let d = self.learner.decide(&obs, valid, msg.episode);
+            self.pending = Some((obs, d));
+            reply.action = d.action;
+        }
+        Ok(false)
     }
 
-    /// After learning: act on the next observation, or close the episode's traffic row.
-    fn act_or_close(&mut self, episode: u32) -> (u8, bool) {
-        if self.episode_over { (NO_ACTION, true) } else { (self.act(episode), false) }
+    /// Publish to every peer and count it.
+    fn publish<B: KnowledgeBus + ?Sized>(&mut self, k: &Knowledge, bus: &mut B) -> Result<(), AgentError> {
+        let reached = bus.publish(k)?;
+        self.count_sent(k, reached);
+        Ok(())
+    }
+
+    fn count_sent(&mut self, k: &Knowledge, reached: usize) {
+        let c = self.row.kind_mut(k.kind());
+        c.sent += 1;
+        c.packets += k.packets() as u64;
+        c.deliveries += reached as u64;
+        c.bytes_sent += k.bytes() as u64;
+    }
+
+    /// Drain the bus's `kind` messages into `inbox` and check it holds exactly `expected` of them,
+    /// all of `msg`'s episode (and of `step`, unless None), counting what was received.
+    fn drain_checked<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        kind: KnowledgeKind,
+        expected: u32,
+        step: Option<u32>,
+        bus: &mut B,
+    ) -> Result<(), AgentError> {
+        self.inbox.clear();
+        bus.drain(kind, &mut self.inbox)?;
+        if self.inbox.len() != expected as usize {
+            return Err(AgentError::Shortfall {
+                who: self.who(),
+                episode: msg.episode,
+                step: msg.step,
+                expected,
+                got: self.inbox.len(),
+            });
+        }
+        for k in &self.inbox {
+            let (episode, at) = k.stamp();
+            if episode != msg.episode || step.is_some_and(|s| s != at) {
+                return Err(self.protocol(format!(
+                    "received agent_{}'s {:?} of episode {episode} step {at} during episode {} step {}",
+                    k.sender(),
+                    k.kind(),
+                    msg.episode,
+                    msg.step
+                )));
+            }
+            let c = self.row.kind_mut(k.kind());
+            c.received += 1;
+            c.bytes_received += k.bytes() as u64;
+        }
+        // Sender order makes what follows independent of arrival order.
+        self.inbox.sort_by_key(Knowledge::sender);
+        Ok(())
     }
 
     /// Complete the pending transition with the world's outcome; returns the decision it was made from.
@@ -144,6 +292,10 @@ impl AgentDriver {
         self.next = (msg.active != 0).then_some((msg.obs, msg.valid));
         let (obs, d) = self.pending.take()?;
         let e = self.learner.own_experience(&d, &obs, msg.reward, (&msg.obs, msg.valid), msg.terminated != 0, msg.truncated != 0);
+        if self.episode_sharing {
+            self.succeeded |= msg.end == EndKind::Success as u8;
+            self.episode_log.push(self.regular(msg, &e));
+        }
         self.own = Some(if self.shared == Shared::Augmented {
             // Augmented: own y is fixed now, exactly what peers receive.
             Experience { target: Target::Fixed(self.learner.target(&e.target)), ..e }
@@ -151,6 +303,25 @@ impl AgentDriver {
             e
         });
         Some(d)
+    }
+
+    /// This tank's transition of `msg`'s step as regular experience.
+    fn regular(&self, msg: &WorldMsg, own: &Experience) -> RegularExperience {
+        let Target::Bootstrap { reward, next_obs, next_valid, terminal } = own.target else {
+            unreachable!("own transitions bootstrap until they are shared as augmented experience")
+        };
+        RegularExperience {
+            sender: self.me as u32,
+            episode: msg.episode,
+            step: msg.step,
+            reward,
+            action: own.action,
+            next_valid,
+            terminal: terminal as u8,
+            _pad: 0,
+            obs: own.obs,
+            next_obs,
+        }
     }
 
     /// The share phase: publish this step's experience if the trigger fires; returns sends made.
@@ -171,28 +342,10 @@ impl AgentDriver {
                 _pad: [0; 2],
                 obs: own.obs,
             }),
-            (Shared::Regular, Target::Bootstrap { reward, next_obs, next_valid, terminal }) => {
-                Knowledge::Regular(RegularExperience {
-                    sender: self.me as u32,
-                    episode: msg.episode,
-                    step: msg.step,
-                    reward,
-                    action: own.action,
-                    next_valid,
-                    terminal: terminal as u8,
-                    _pad: 0,
-                    obs: own.obs,
-                    next_obs,
-                })
-            }
+            (Shared::Regular, _) => Knowledge::Regular(self.regular(msg, &own)),
             _ => unreachable!("own experiences take the form of what is shared"),
         };
-        let reached = bus.publish(&knowledge)?;
-        let c = self.row.kind_mut(knowledge.kind());
-        c.sent += 1;
-        c.packets += knowledge.packets() as u64;
-        c.deliveries += reached as u64;
-        c.bytes_sent += knowledge.bytes() as u64;
+        self.publish(&knowledge, bus)?;
         Ok(1)
     }
 
@@ -204,50 +357,92 @@ impl AgentDriver {
     /// The learn phase: drain every peer's experience of this step, check the count the world
     /// announced, order the batch by sender id and take one learning step.
     fn learn_with_peers<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B) -> Result<(), AgentError> {
-        self.inbox.clear();
-        bus.drain(&mut self.inbox)?;
         let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
-        if self.inbox.len() != expected as usize {
-            return Err(AgentError::Shortfall {
-                who: self.who(),
-                episode: msg.episode,
-                step: msg.step,
-                expected,
-                got: self.inbox.len(),
-            });
-        }
+        let kind = if self.shared == Shared::Regular { KnowledgeKind::Regular } else { KnowledgeKind::Augmented };
+        self.drain_checked(msg, kind, expected, Some(msg.step), bus)?;
         self.batch.clear();
         self.batch.extend(self.own.take().map(|e| (self.me, e)));
         for k in &self.inbox {
-            let (episode, step) = match k {
-                Knowledge::Augmented(m) => (m.episode, m.step),
-                Knowledge::Regular(m) => (m.episode, m.step),
-            };
-            if (episode, step) != (msg.episode, msg.step) {
-                return Err(self.protocol(format!(
-                    "received agent_{}'s experience of episode {episode} step {step} during episode {} step {}",
-                    k.sender(),
-                    msg.episode,
-                    msg.step
-                )));
+            if let Knowledge::Augmented(m) = k
+                && m.has_q != 0
+            {
+                self.learner.note_peer_q(k.sender(), m.q);
             }
-            let c = self.row.kind_mut(k.kind());
-            c.received += 1;
-            c.bytes_received += k.bytes() as u64;
-            self.batch.push((k.sender(), Experience::from_knowledge(k)));
+            let e = Experience::from_knowledge(k)
+                .ok_or_else(|| AgentError::Protocol { who: Role::Agent(self.me).to_string(), what: format!("a {:?} message in the learn phase", k.kind()) })?;
+            self.batch.push((k.sender(), e));
         }
-        // Sender order makes the batch, and so the result, independent of arrival order.
         self.batch.sort_by_key(|(sender, _)| *sender);
-        for k in &self.inbox {
-            if let Knowledge::Augmented(m) = k {
-                if m.has_q != 0 {
-                    self.learner.note_peer_q(k.sender(), m.q);
-                }
-            }
-        }
         self.sorted.clear();
         self.sorted.extend(self.batch.iter().map(|(_, e)| *e));
         self.learner.learn(&self.sorted);
+        Ok(())
+    }
+
+    /// eTL advise phase: answer each inquiry with probability p_ans, to its asker only.
+    fn answer<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B, reply: &mut AgentMsg) -> Result<(), AgentError> {
+        let p_ans = self.advice.as_ref().ok_or_else(|| self.protocol("an advise phase in a run without advice".into()))?.p_ans;
+        let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
+        self.drain_checked(msg, KnowledgeKind::Inquiry, expected, Some(msg.step), bus)?;
+        for i in 0..self.inbox.len() {
+            let Knowledge::Inquiry(q) = self.inbox[i] else {
+                return Err(self.protocol(format!("a {:?} message in the advise phase", self.inbox[i].kind())));
+            };
+            if !self.learner.chance(p_ans) {
+                continue;
+            }
+            let (action, value) = self.learner.advise(&q.obs, q.valid);
+            self.row.forward_passes_for_others += 1;
+            let answer = Knowledge::Answer(Answer {
+                sender: self.me as u32,
+                asker: q.sender,
+                episode: q.episode,
+                step: q.step,
+                q: value,
+                action,
+                _pad: [0; 3],
+            });
+            bus.send_to(q.sender as usize, &answer)?;
+            self.count_sent(&answer, 1);
+            reply.communications += 1;
+            reply.packets += 1;
+            reply.answered |= 1 << q.sender;
+        }
+        Ok(())
+    }
+
+    /// eTL decide phase: an asker reads its answers and acts; the others acted already.
+    fn decide_with_advice<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B) -> Result<u8, AgentError> {
+        self.drain_checked(msg, KnowledgeKind::Answer, msg.knowledge, Some(msg.step), bus)?;
+        let Some((obs, valid)) = self.asking.take() else { return Ok(NO_ACTION) };
+        // The most confident advisor; on a tie the lowest id (the inbox is in sender order).
+        let best = self
+            .inbox
+            .iter()
+            .filter_map(|k| match k {
+                Knowledge::Answer(a) => Some((a.action, a.q)),
+                _ => None,
+            })
+            .fold(None, |best: Option<(u8, f32)>, a| if best.is_some_and(|b| b.1 >= a.1) { best } else { Some(a) });
+        let kappa = self.advice.as_ref().map_or(1.0, |a| a.kappa);
+        let d = self.learner.decide_advised(&obs, valid, msg.episode, best, kappa);
+        self.pending = Some((obs, d));
+        Ok(d.action)
+    }
+
+    /// Episode sharing: replay every shared episode of this episode, in sender then step order, one
+    /// SGD step per transition with targets from this tank's own network.
+    fn replay_episodes<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B) -> Result<(), AgentError> {
+        let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
+        self.drain_checked(msg, KnowledgeKind::Episode, expected, None, bus)?;
+        for k in std::mem::take(&mut self.inbox) {
+            let Knowledge::Episode(transitions) = k else {
+                return Err(self.protocol(format!("a {:?} message at the end of an episode", k.kind())));
+            };
+            for t in &transitions {
+                self.learner.learn(&[Experience::from_regular(t)]);
+            }
+        }
         Ok(())
     }
 }

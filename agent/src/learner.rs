@@ -7,7 +7,7 @@ use crate::trigger::{ModifyingFunction, entropy_trigger, q_trigger};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use s2es_common::config::{Learned, Shared, Transfer, When};
-use s2es_common::{Config, Knowledge, N_ACTIONS, Observation, Role, is_valid};
+use s2es_common::{Config, Knowledge, N_ACTIONS, Observation, RegularExperience, Role, is_valid};
 
 /// How the target y of an experience is obtained.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,18 +27,24 @@ pub struct Experience {
 }
 
 impl Experience {
-    pub fn from_knowledge(k: &Knowledge) -> Experience {
+    /// The experience an experience message carries (None for advice and episodes).
+    pub fn from_knowledge(k: &Knowledge) -> Option<Experience> {
         match k {
-            Knowledge::Augmented(m) => Experience { obs: m.obs, action: m.action, target: Target::Fixed(m.y) },
-            Knowledge::Regular(m) => Experience {
-                obs: m.obs,
-                action: m.action,
-                target: Target::Bootstrap {
-                    reward: m.reward,
-                    next_obs: m.next_obs,
-                    next_valid: m.next_valid,
-                    terminal: m.terminal != 0,
-                },
+            Knowledge::Augmented(m) => Some(Experience { obs: m.obs, action: m.action, target: Target::Fixed(m.y) }),
+            Knowledge::Regular(m) => Some(Experience::from_regular(m)),
+            _ => None,
+        }
+    }
+
+    pub fn from_regular(m: &RegularExperience) -> Experience {
+        Experience {
+            obs: m.obs,
+            action: m.action,
+            target: Target::Bootstrap {
+                reward: m.reward,
+                next_obs: m.next_obs,
+                next_valid: m.next_valid,
+                terminal: m.terminal != 0,
             },
         }
     }
@@ -114,8 +120,12 @@ impl Learner {
 
     /// ε-greedy over the valid actions, ties broken at random (spec §5).
     pub fn decide(&mut self, obs: &Observation, valid: u8, episode: u32) -> Decision {
-        debug_assert!(valid != 0, "the world never leaves a tank without a valid action");
         let q = self.net.q_values(obs);
+        self.epsilon_greedy(q, valid, episode)
+    }
+
+    fn epsilon_greedy(&mut self, q: QValues, valid: u8, episode: u32) -> Decision {
+        debug_assert!(valid != 0, "the world never leaves a tank without a valid action");
         let explore = self.rng.random::<f64>() < self.epsilon(episode);
         let action = if explore {
             let n = valid.count_ones() as usize;
@@ -127,6 +137,48 @@ impl Learner {
             (0..N_ACTIONS).filter(|&a| is_valid(valid, a) && q[a] == best).nth(pick).expect("a best action")
         };
         Decision { action: action as u8, q }
+    }
+
+    /// True with probability `p`; draws from the stream only when the outcome is uncertain, so
+    /// p = 0 leaves the stream exactly as a learner that never asks (eTL with p_ask = 0 is IQL).
+    pub fn chance(&mut self, p: f64) -> bool {
+        if p <= 0.0 {
+            false
+        } else if p >= 1.0 {
+            true
+        } else {
+            self.rng.random::<f64>() < p
+        }
+    }
+
+    /// eTL advisor: the greedy valid action for another tank's observation and its Q (lowest action
+    /// on a tie). One forward pass, the work advising costs the advisor.
+    pub fn advise(&self, obs: &Observation, valid: u8) -> (u8, f32) {
+        let q = self.net.q_values(obs);
+        let best = max_valid(&q, valid);
+        let a = (0..N_ACTIONS).find(|&a| is_valid(valid, a) && q[a] == best).expect("a valid action");
+        (a as u8, best)
+    }
+
+    /// eTL asker: follow the best advice (action, Q_adv) with probability
+    /// 1 / (1 + exp(−(Q_adv − Q_own)/κ)), Q_own the own greedy Q; otherwise act ε-greedily.
+    pub fn decide_advised(
+        &mut self,
+        obs: &Observation,
+        valid: u8,
+        episode: u32,
+        advice: Option<(u8, f32)>,
+        kappa: f64,
+    ) -> Decision {
+        let q = self.net.q_values(obs);
+        if let Some((action, q_adv)) = advice {
+            let q_own = max_valid(&q, valid);
+            let follow = 1.0 / (1.0 + (-(q_adv as f64 - q_own as f64) / kappa).exp());
+            if self.rng.random::<f64>() < follow {
+                return Decision { action, q };
+            }
+        }
+        self.epsilon_greedy(q, valid, episode)
     }
 
     /// The tank's own transition as it learns from it; a timeout is terminal unless bootstrapping is on.
@@ -300,6 +352,23 @@ mod tests {
         l.learn(&[e, e, e, e, e]);
         assert_eq!(l.replay_len(), 6);
         assert_ne!(l.network(), &before);
+    }
+
+    #[test]
+    fn advice_is_greedy_and_followed_by_confidence() {
+        let mut l = Learner::new(&cfg(&["run.algo=etl", "learner.epsilon_start=0.0", "learner.epsilon_floor=0.0"]), 0);
+        let o = obs(4);
+        let (a, q) = l.advise(&o, 0b01110);
+        let own = l.network().q_values(&o);
+        assert_eq!(q, max_valid(&own, 0b01110));
+        assert!((1..4).contains(&(a as usize)) && own[a as usize] == q);
+        // Advice far better than own knowledge is followed; far worse is not (κ = 0.1).
+        let bad = (0..N_ACTIONS).find(|&b| b != a as usize && is_valid(0b01110, b)).unwrap() as u8;
+        let followed = (0..200).filter(|_| l.decide_advised(&o, 0b01110, 0, Some((bad, 5.0)), 0.1).action == bad).count();
+        assert_eq!(followed, 200);
+        let followed = (0..200).filter(|_| l.decide_advised(&o, 0b01110, 0, Some((bad, -5.0)), 0.1).action == bad).count();
+        assert_eq!(followed, 0, "ε = 0 and the greedy action is not `bad`");
+        assert!(!l.chance(0.0) && l.chance(1.0));
     }
 
     #[test]

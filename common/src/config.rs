@@ -24,7 +24,26 @@ pub struct Config {
     pub world: WorldConfig,
     pub learner: LearnerConfig,
     pub transfer: TransferConfig,
+    pub etl: EtlConfig,
     pub transport: TransportConfig,
+}
+
+/// eTL action advising (spec §6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EtlConfig {
+    /// Probability that an active tank asks its peers before acting.
+    pub p_ask: f64,
+    /// Probability that a peer answers an inquiry (one forward pass on the asker's observation).
+    pub p_ans: f64,
+    /// Temperature κ of following advice: P = 1 / (1 + exp(−(Q_adv − Q_own)/κ)).
+    pub kappa: f64,
+}
+
+impl Default for EtlConfig {
+    fn default() -> Self {
+        EtlConfig { p_ask: 0.2, p_ans: 1.0, kappa: 0.1 }
+    }
 }
 
 /// What is run: algorithm, scenario, length, seed.
@@ -45,11 +64,24 @@ pub struct RunConfig {
     pub episodes: u32,
     /// Run seed; the world and every agent derive their own seed from it (`derive_seed`).
     pub seed: u64,
+    /// Episodes after which every tank saves its network to `checkpoints/agent_<i>/episode_<k>.bin`
+    /// (0 = the untrained network); entries beyond `episodes` are ignored, and the final network
+    /// (after `episodes`) is always saved too.
+    pub checkpoints: Vec<u32>,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
-        RunConfig { algo: Algorithm::S2esQ, agents: 3, bombs: 5, size: 16, max_steps: 0, episodes: 30_000, seed: 1 }
+        RunConfig {
+            algo: Algorithm::S2esQ,
+            agents: 3,
+            bombs: 5,
+            size: 16,
+            max_steps: 0,
+            episodes: 30_000,
+            seed: 1,
+            checkpoints: vec![0, 5_000, 10_000, 30_000],
+        }
     }
 }
 
@@ -207,10 +239,14 @@ pub enum Algorithm {
     EsAexpEr,
     #[serde(rename = "es-exp-er")]
     EsExpEr,
+    #[serde(rename = "etl")]
+    Etl,
+    #[serde(rename = "episode-sharing")]
+    EpisodeSharing,
 }
 
 impl Algorithm {
-    pub const ALL: [Algorithm; 7] = [
+    pub const ALL: [Algorithm; 9] = [
         Algorithm::Iql,
         Algorithm::S2esQ,
         Algorithm::S2esH,
@@ -218,6 +254,8 @@ impl Algorithm {
         Algorithm::EsExpSync,
         Algorithm::EsAexpEr,
         Algorithm::EsExpEr,
+        Algorithm::Etl,
+        Algorithm::EpisodeSharing,
     ];
 
     pub fn name(self) -> &'static str {
@@ -229,6 +267,8 @@ impl Algorithm {
             Algorithm::EsExpSync => "es-exp-sync",
             Algorithm::EsAexpEr => "es-aexp-er",
             Algorithm::EsExpEr => "es-exp-er",
+            Algorithm::Etl => "etl",
+            Algorithm::EpisodeSharing => "episode-sharing",
         }
     }
 
@@ -243,6 +283,9 @@ impl Algorithm {
             Algorithm::EsExpSync => (Regular, Synchronized, Always),
             Algorithm::EsAexpEr => (Augmented, Replay, Always),
             Algorithm::EsExpEr => (Regular, Replay, Always),
+            // The two separate strategies learn online from their own transitions; what they share
+            // travels apart (advice, episodes).
+            Algorithm::Etl | Algorithm::EpisodeSharing => (Nothing, Synchronized, Always),
         };
         Transfer { shared, learned, when }
     }
@@ -325,6 +368,16 @@ impl Config {
         }
     }
 
+    /// eTL: tanks ask for and give action advice before acting.
+    pub fn advising(&self) -> bool {
+        self.run.algo == Algorithm::Etl
+    }
+
+    /// Episode sharing: successful tanks publish their episode at its end.
+    pub fn episode_sharing(&self) -> bool {
+        self.run.algo == Algorithm::EpisodeSharing
+    }
+
     /// `max_steps` with the spec default applied.
     pub fn max_steps(&self) -> u32 {
         match self.run.max_steps {
@@ -332,6 +385,16 @@ impl Config {
             0 => 30,
             m => m,
         }
+    }
+
+    /// The episodes after which policies are saved: `run.checkpoints` within the run, plus the last,
+    /// sorted and without repeats.
+    pub fn checkpoint_episodes(&self) -> Vec<u32> {
+        let mut k: Vec<u32> = self.run.checkpoints.iter().copied().filter(|&k| k <= self.run.episodes).collect();
+        k.push(self.run.episodes);
+        k.sort_unstable();
+        k.dedup();
+        k
     }
 
     /// Fill in derived defaults so `config.toml` states everything the run used.
@@ -405,6 +468,14 @@ impl Config {
         }
         if tr.when == When::QTrigger && tr.shared != Shared::Augmented {
             return Err(err("transfer.when", "the Q trigger compares the Q carried by augmented experience; set transfer.shared = \"augmented\""));
+        }
+        unit("etl.p_ask", self.etl.p_ask)?;
+        unit("etl.p_ans", self.etl.p_ans)?;
+        if !(self.etl.kappa > 0.0 && self.etl.kappa.is_finite()) {
+            return Err(err("etl.kappa", format!("must be > 0, got {}", self.etl.kappa)));
+        }
+        if (self.advising() || self.episode_sharing()) && tr != self.run.algo.transfer() {
+            return Err(err("transfer", format!("{} is a strategy of its own; transfer.shared/learned/when cannot be combined with it", self.run.algo)));
         }
         if self.transport.timeout_ms == 0 {
             return Err(err("transport.timeout_ms", "must be at least 1"));
@@ -594,6 +665,8 @@ mod tests {
             ("transfer.b=-1", "transfer.b"),
             ("transfer.h_t=0", "transfer.h_t"),
             ("transfer.h_t=1.1", "transfer.h_t"),
+            ("etl.p_ask=2", "etl.p_ask"),
+            ("etl.kappa=0", "etl.kappa"),
             ("run.algo=bogus", "run.algo"),
             ("learner.bogus=1", "learner.bogus"),
             ("bogus.key=1", "bogus.key"),
@@ -614,6 +687,18 @@ mod tests {
         let back = from_toml(&to_toml(&c), "config.toml").unwrap();
         assert_eq!(c, back);
         assert_eq!(c.transfer().learned, Learned::Replay);
+    }
+
+    #[test]
+    fn checkpoints_default_to_the_paper_and_the_last_episode() {
+        assert_eq!(with(&[]).unwrap().checkpoint_episodes(), vec![0, 5_000, 10_000, 30_000]);
+        assert_eq!(with(&["run.episodes=12000"]).unwrap().checkpoint_episodes(), vec![0, 5_000, 10_000, 12_000]);
+        let c = with(&["run.episodes=50", "run.checkpoints=[20, 10, 10, 99]"]).unwrap();
+        assert_eq!(c.checkpoint_episodes(), vec![10, 20, 50]);
+        assert_eq!(from_toml(&to_toml(&c), "config.toml").unwrap(), c);
+        assert_eq!(with(&["run.checkpoints=[]"]).unwrap().checkpoint_episodes(), vec![30_000]);
+        assert_eq!(with(&["run.checkpoints=5"]).unwrap_err().field, "run.checkpoints");
+        assert_eq!(with(&["run.checkpoints=[\"a\"]"]).unwrap_err().field, "run.checkpoints");
     }
 
     #[test]

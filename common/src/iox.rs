@@ -76,11 +76,17 @@ use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, P
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as ps_factory};
 
 use crate::config::WaitMode;
-use crate::messages::{AgentMsg, AugmentedExperience, Knowledge, PROTOCOL_VERSION, RegularExperience, WorldMsg};
+use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, WorldMsg};
 use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink};
 
+mod knowledge;
 #[cfg(test)]
 mod tests;
+
+pub use knowledge::{
+    AUGMENTED_SERVICE, EPISODE_SERVICE, INQUIRY_SERVICE, KnowledgeServices, REGULAR_SERVICE, answers_service,
+};
+use knowledge::{AgentKnowledge, Counted};
 
 type Ipc = ipc::Service;
 type PubSub<T> = ps_factory::PortFactory<Ipc, T, ()>;
@@ -93,9 +99,9 @@ pub const WORLD_NODE: &str = "world";
 /// Agents → world: the reply service (N → 1).
 pub const REPLIES_SERVICE: &str = "coord/replies";
 /// Augmented experiences, every agent to every agent.
-pub const AUGMENTED_SERVICE: &str = "knowledge/augmented";
+
 /// Regular experiences, every agent to every agent.
-pub const REGULAR_SERVICE: &str = "knowledge/regular";
+
 /// The service attribute that carries [`PROTOCOL_VERSION`].
 pub const PROTOCOL_ATTRIBUTE: &str = "s2es.protocol";
 /// Messages one coordination connection can hold (lockstep keeps at most one in flight).
@@ -147,6 +153,8 @@ pub struct IoxConfig {
     /// Most knowledge messages one publisher can put in one subscriber's queue within one phase; the
     /// knowledge queues hold exactly this many per connection.
     pub knowledge_per_phase: usize,
+    /// The knowledge services the run opens (only those its algorithm uses).
+    pub services: KnowledgeServices,
 }
 
 impl IoxConfig {
@@ -158,6 +166,7 @@ impl IoxConfig {
             wait: WaitMode::Yield,
             timeout: Duration::from_secs(5),
             knowledge_per_phase: DEFAULT_KNOWLEDGE_PER_PHASE,
+            services: KnowledgeServices::experience(),
         }
     }
 
@@ -166,6 +175,7 @@ impl IoxConfig {
         IoxConfig {
             wait: config.transport.wait,
             timeout: Duration::from_millis(config.transport.timeout_ms),
+            services: KnowledgeServices::of_run(config),
             ..IoxConfig::new(namespace, config.run.agents as usize)
         }
     }
@@ -361,35 +371,49 @@ struct Size {
     buffer: usize,
 }
 
-fn open_pubsub<T: Debug + ZeroCopySend>(
+/// The builder chain of every pub-sub service, for a sized payload or a slice (iceoryx2 builds the two
+/// through separate impls, so one generic function cannot serve both).
+macro_rules! open_pubsub_of {
+    ($payload:ty, $node:expr, $name:expr, $size:expr, $version:expr) => {{
+        let (node, name, size, version): (&Node<Ipc>, &str, Size, u32) = ($node, $name, $size, $version);
+        node.service_builder(&service_name(name)?)
+            .publish_subscribe::<$payload>()
+            .max_publishers(size.senders)
+            .max_subscribers(size.receivers)
+            .max_nodes(size.nodes)
+            .subscriber_max_buffer_size(size.buffer)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            // Never overwrite a queued sample: a full queue makes the sender retry (then fail), not lose.
+            .enable_safe_overflow(false)
+            .open_or_create_with_attributes(&version_verifier(version)?)
+            .map_err(|e| open_failure(node, name, version, std::any::type_name::<$payload>(), e))
+    }};
+}
+pub(crate) use open_pubsub_of;
+
+fn open_failure(node: &Node<Ipc>, name: &str, version: u32, payload: &str, e: PublishSubscribeOpenOrCreateError) -> TransportError {
+    match e {
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::IncompatibleAttributes) => {
+            version_mismatch(node.config(), name, MessagingPattern::PublishSubscribe, version)
+        }
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::IncompatibleTypes) => {
+            TransportError::Protocol(format!(
+                "service {name} carries another payload layout than {payload} of this build (world and agents \
+                 come from different builds)"
+            ))
+        }
+        e => mw(format!("cannot open service {name}: {e:?}")),
+    }
+}
+
+fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     name: &str,
     size: Size,
     version: u32,
 ) -> Result<PubSub<T>, TransportError> {
-    node.service_builder(&service_name(name)?)
-        .publish_subscribe::<T>()
-        .max_publishers(size.senders)
-        .max_subscribers(size.receivers)
-        .max_nodes(size.nodes)
-        .subscriber_max_buffer_size(size.buffer)
-        .subscriber_max_borrowed_samples(2)
-        .history_size(0)
-        .enable_safe_overflow(false)
-        .open_or_create_with_attributes(&version_verifier(version)?)
-        .map_err(|e| match e {
-            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                PublishSubscribeOpenError::IncompatibleAttributes,
-            ) => version_mismatch(node.config(), name, MessagingPattern::PublishSubscribe, version),
-            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                PublishSubscribeOpenError::IncompatibleTypes,
-            ) => TransportError::Protocol(format!(
-                "service {name} carries another payload layout than {} of this build (world and agents \
-                     come from different builds)",
-                std::any::type_name::<T>()
-            )),
-            e => mw(format!("cannot open service {name}: {e:?}")),
-        })
+    open_pubsub_of!(T, node, name, size, version)
 }
 
 fn open_events(node: &Node<Ipc>, name: &str, size: Size, version: u32) -> Result<Events, TransportError> {
@@ -553,8 +577,7 @@ pub struct IoxWorld {
     replies_listener: Listener<Ipc>,
     replies: PubSub<AgentMsg>,
     replies_events: Events,
-    augmented: PubSub<AugmentedExperience>,
-    regular: PubSub<RegularExperience>,
+    knowledge: Vec<Counted>,
     slots: Vec<Option<AgentMsg>>,
     node: Node<Ipc>,
 }
@@ -586,12 +609,10 @@ impl IoxWorld {
         }
         let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
-        let ksize = knowledge_size(n, cfg.knowledge_per_phase);
         let world = IoxWorld {
             replies_sub: subscriber(&replies, REPLIES_SERVICE, COORD_BUFFER)?,
             replies_listener: listener(&replies_events, REPLIES_SERVICE)?,
-            augmented: open_pubsub(&node, AUGMENTED_SERVICE, ksize, version)?,
-            regular: open_pubsub(&node, REGULAR_SERVICE, ksize, version)?,
+            knowledge: knowledge::open_counted(&node, cfg.services, n, cfg.knowledge_per_phase, version)?,
             cfg: cfg.clone(),
             coord,
             replies,
@@ -623,10 +644,11 @@ impl IoxWorld {
         }
         count(self.replies.dynamic_config().number_of_publishers(), n);
         count(self.replies_events.dynamic_config().number_of_notifiers(), n);
-        count(self.augmented.dynamic_config().number_of_publishers(), n);
-        count(self.augmented.dynamic_config().number_of_subscribers(), n);
-        count(self.regular.dynamic_config().number_of_publishers(), n);
-        count(self.regular.dynamic_config().number_of_subscribers(), n);
+        for k in &self.knowledge {
+            let (publishers, subscribers) = k.connected();
+            count(publishers, k.publishers);
+            count(subscribers, k.subscribers);
+        }
         (have, ready)
     }
 
@@ -686,21 +708,13 @@ impl IoxWorld {
             note(&d.node_id);
             CallbackProgression::Continue
         });
-        for dc in [self.augmented.dynamic_config(), self.regular.dynamic_config()] {
-            dc.list_publishers(|d| {
-                note(&d.node_id);
-                CallbackProgression::Continue
-            });
+        for k in &self.knowledge {
+            k.port_nodes(&mut note);
         }
-        for dc in [self.augmented.dynamic_config(), self.regular.dynamic_config()] {
-            dc.list_subscribers(|d| {
-                note(&d.node_id);
-                CallbackProgression::Continue
-            });
-        }
-        // Every agent has 2 coordination-in, 2 reply and 4 knowledge ports.
+        // Every agent has 2 coordination-in and 2 reply ports, and its knowledge ports.
+        let ports = 4 + knowledge::ports_per_agent(self.cfg.services, self.cfg.agents);
         let missing: Vec<usize> =
-            (0..self.cfg.agents).filter(|&i| connected.get(&agent_name(i)).copied().unwrap_or(0) < 8).collect();
+            (0..self.cfg.agents).filter(|&i| connected.get(&agent_name(i)).copied().unwrap_or(0) < ports).collect();
         if let Some(&dead) = missing.iter().find(|&&i| is_dead(&states, &agent_name(i), false)) {
             return TransportError::PeerDead { who: agent_name(dead) };
         }
@@ -827,15 +841,7 @@ pub struct IoxLink {
 
 /// Agent `id`'s view of the knowledge bus (`KnowledgeBus`).
 pub struct IoxBus {
-    id: usize,
-    agents: usize,
-    icfg: IceConfig,
-    augmented_pub: Pub<AugmentedExperience>,
-    augmented_sub: Sub<AugmentedExperience>,
-    regular_pub: Pub<RegularExperience>,
-    regular_sub: Sub<RegularExperience>,
-    _augmented: PubSub<AugmentedExperience>,
-    _regular: PubSub<RegularExperience>,
+    ports: AgentKnowledge,
 }
 
 /// One agent process's transport: both its [`IoxLink`] and its [`IoxBus`], over one node. It implements
@@ -867,9 +873,6 @@ impl IoxAgent {
         let coord_events = open_events(&node, &name, coord_size(), version)?;
         let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
-        let ksize = knowledge_size(n, cfg.knowledge_per_phase);
-        let augmented = open_pubsub::<AugmentedExperience>(&node, AUGMENTED_SERVICE, ksize, version)?;
-        let regular = open_pubsub::<RegularExperience>(&node, REGULAR_SERVICE, ksize, version)?;
         let link = IoxLink {
             id,
             wait: cfg.wait,
@@ -885,17 +888,9 @@ impl IoxAgent {
             _replies_events: replies_events,
             world_seen: false,
         };
-        let bus = IoxBus {
-            id,
-            agents: n,
-            icfg,
-            augmented_pub: publisher(&augmented, AUGMENTED_SERVICE, cfg.timeout)?,
-            augmented_sub: subscriber(&augmented, AUGMENTED_SERVICE, cfg.knowledge_per_phase)?,
-            regular_pub: publisher(&regular, REGULAR_SERVICE, cfg.timeout)?,
-            regular_sub: subscriber(&regular, REGULAR_SERVICE, cfg.knowledge_per_phase)?,
-            _augmented: augmented,
-            _regular: regular,
-        };
+        let ports =
+            AgentKnowledge::open(&node, &icfg, cfg.services, id, n, cfg.knowledge_per_phase, version, cfg.timeout)?;
+        let bus = IoxBus { ports };
         Ok(IoxAgent { link, bus, _node: node })
     }
 
@@ -922,8 +917,11 @@ impl KnowledgeBus for IoxAgent {
     fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
         self.bus.publish(msg)
     }
-    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        self.bus.drain(out)
+    fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
+        self.bus.send_to(peer, msg)
+    }
+    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        self.bus.drain(kind, out)
     }
 }
 
@@ -1000,69 +998,14 @@ impl AgentLink for IoxLink {
     }
 }
 
-impl IoxBus {
-    fn undelivered(&self, what: &str, reached: usize) -> TransportError {
-        if let Some((states, _)) = node_states(&self.icfg)
-            && let Some(dead) =
-                (0..self.agents).filter(|&j| j != self.id).find(|&j| is_dead(&states, &agent_name(j), true))
-        {
-            return TransportError::PeerDead { who: agent_name(dead) };
-        }
-        TransportError::Undelivered {
-            what: format!("{}'s {what}", agent_name(self.id)),
-            reached,
-            expected: self.agents - 1,
-        }
-    }
-}
-
 impl KnowledgeBus for IoxBus {
-    /// Publish to every peer; `send` also reaches this agent's own subscriber, so N receivers means all
-    /// N − 1 peers.
     fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
-        if msg.sender() != self.id {
-            return Err(TransportError::Protocol(format!(
-                "{} publishes in the name of agent_{}",
-                agent_name(self.id),
-                msg.sender()
-            )));
-        }
-        let (what, sent) = match msg {
-            Knowledge::Augmented(m) => ("augmented experience", self.augmented_pub.send_copy(*m)),
-            Knowledge::Regular(m) => ("regular experience", self.regular_pub.send_copy(*m)),
-        };
-        let reached = sent.unwrap_or(0);
-        if reached != self.agents {
-            return Err(self.undelivered(what, reached.saturating_sub(1)));
-        }
-        Ok(reached - 1)
+        self.ports.publish(msg)
     }
-
-    /// Everything queued on both knowledge services, own publications skipped; never blocks.
-    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        let before = out.len();
-        let own = self.augmented_pub.id();
-        while let Some(s) =
-            self.augmented_sub.receive().map_err(|e| mw(format!("receive on {AUGMENTED_SERVICE}: {e:?}")))?
-        {
-            if s.header().publisher_id() != own {
-                out.push(Knowledge::Augmented(*s));
-            }
-        }
-        let own = self.regular_pub.id();
-        while let Some(s) =
-            self.regular_sub.receive().map_err(|e| mw(format!("receive on {REGULAR_SERVICE}: {e:?}")))?
-        {
-            if s.header().publisher_id() != own {
-                out.push(Knowledge::Regular(*s));
-            }
-        }
-        if let Some(k) = out[before..].iter().find(|k| k.sender() == self.id) {
-            return Err(TransportError::Protocol(format!(
-                "a peer published in the name of {}",
-                agent_name(k.sender())
-            )));
-        }
-        Ok(())
+    fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
+        self.ports.send_to(peer, msg)
+    }
+    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        self.ports.drain(kind, out)
     }
 }

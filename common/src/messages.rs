@@ -10,35 +10,47 @@ pub const N_ACTIONS: usize = 5;
 /// One observation as the network reads it.
 pub type Observation = [f32; OBS_LEN];
 /// Bumped whenever a payload or the phase protocol changes; world and agents refuse a mismatch.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
-/// Which phase a world message opens (architecture.md, "One time step, in phases").
+/// Which phase a world message opens (architecture.md, "One time step, in phases"). After every
+/// phase that ends with a tank ready to act (Start, Outcome without sharing, Learn) the tank either
+/// acts at once or, with action advising, asks first (then Advise and Decide follow).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Phase {
     /// Handshake: the agent answers with its protocol version.
     Hello = 0,
-    /// First step of an episode: act on `obs`.
-    Act = 1,
+    /// First step of an episode: `obs` is the observation to act on.
+    Start = 1,
     /// Outcome of the joint action; `obs` is the next observation. Agents form their experience and
-    /// publish it (sharing algorithms) or learn and act at once (no sharing).
+    /// publish it (experience sharing) or learn and act at once (no sharing).
     Outcome = 2,
     /// Every agent has published: drain peers, learn, act on the observation of the last outcome.
     Learn = 3,
+    /// Action advising: every inquiry is queued; answer the ones you hold.
+    Advise = 4,
+    /// Action advising: every answer is queued; askers read theirs and act.
+    Decide = 5,
+    /// Episode sharing: every successful episode is published; replay them and close the episode.
+    EpisodeEnd = 6,
     /// The run is over: flush records and exit.
-    Stop = 4,
+    Stop = 7,
 }
 
 impl Phase {
+    pub const ALL: [Phase; 8] = [
+        Phase::Hello,
+        Phase::Start,
+        Phase::Outcome,
+        Phase::Learn,
+        Phase::Advise,
+        Phase::Decide,
+        Phase::EpisodeEnd,
+        Phase::Stop,
+    ];
+
     pub fn from_u8(v: u8) -> Option<Phase> {
-        Some(match v {
-            0 => Phase::Hello,
-            1 => Phase::Act,
-            2 => Phase::Outcome,
-            3 => Phase::Learn,
-            4 => Phase::Stop,
-            _ => return None,
-        })
+        Phase::ALL.get(v as usize).copied()
     }
 }
 
@@ -76,8 +88,9 @@ pub struct WorldMsg {
     pub episode: u32,
     /// Step index within the episode, from 0.
     pub step: u32,
-    /// Knowledge messages published by all agents in the phase this message closes; a receiver that
-    /// drains fewer (minus its own) fails loudly instead of learning from a partial batch.
+    /// Knowledge messages this agent must find in its queues: those all agents published in the phase
+    /// this message closes (its own included, for broadcasts), or the answers addressed to it
+    /// (Decide). A receiver that drains another number fails loudly instead of learning from a part.
     pub knowledge: u32,
     /// The reward of the step this outcome reports (Outcome only).
     pub reward: f32,
@@ -96,7 +109,7 @@ pub struct WorldMsg {
     /// The whole episode ends with this step (no tank active, or `max_steps` reached).
     pub episode_over: u8,
     pub _pad: u8,
-    /// The observation to act on (Act) or the next observation (Outcome).
+    /// The observation to act on (Start) or the next observation (Outcome).
     pub obs: Observation,
 }
 
@@ -137,6 +150,9 @@ pub struct AgentMsg {
     pub communications: u32,
     /// Knowledge packets (transitions' worth of payload) this agent sent in this phase.
     pub packets: u32,
+    /// Advise: bit `i` set when this agent answered agent `i` (the world tells each asker how many
+    /// answers to expect). `MAX_AGENTS` ≤ 64 keeps it one word.
+    pub answered: u64,
     /// `Phase` this answers, as u8.
     pub phase: u8,
     /// The chosen action, or `NO_ACTION` when the agent does not act in this phase.
@@ -156,6 +172,7 @@ impl AgentMsg {
             version: 0,
             communications: 0,
             packets: 0,
+            answered: 0,
             phase: msg.phase,
             action: NO_ACTION,
             _pad: [0; 2],
@@ -200,11 +217,46 @@ pub struct RegularExperience {
     pub next_obs: Observation,
 }
 
+/// eTL: an active tank asks its peers what they would do in its place.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("s2es::Inquiry")]
+#[repr(C)]
+pub struct Inquiry {
+    pub sender: u32,
+    pub episode: u32,
+    pub step: u32,
+    /// Valid actions of `obs`: the advice is the advisor's greedy *valid* action.
+    pub valid: u8,
+    pub _pad: [u8; 3],
+    pub obs: Observation,
+}
+
+/// eTL: an advisor's greedy valid action for an asker's observation and its Q; sent to the asker only.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("s2es::Answer")]
+#[repr(C)]
+pub struct Answer {
+    /// The advisor.
+    pub sender: u32,
+    /// The tank that asked.
+    pub asker: u32,
+    pub episode: u32,
+    pub step: u32,
+    pub q: f32,
+    pub action: u8,
+    pub _pad: [u8; 3],
+}
+
 /// A knowledge-transfer message as a driver sees it, whatever service carried it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Knowledge {
     Augmented(AugmentedExperience),
     Regular(RegularExperience),
+    Inquiry(Inquiry),
+    Answer(Answer),
+    /// Episode sharing: a successful tank's whole episode, its transitions in order (travels as one
+    /// slice sample of at most `max_steps` transitions).
+    Episode(Vec<RegularExperience>),
 }
 
 /// Knowledge kinds, the column groups of a traffic log.
@@ -212,6 +264,9 @@ pub enum Knowledge {
 pub enum KnowledgeKind {
     Augmented,
     Regular,
+    Inquiry,
+    Answer,
+    Episode,
 }
 
 impl Knowledge {
@@ -219,23 +274,45 @@ impl Knowledge {
         match self {
             Knowledge::Augmented(m) => m.sender as usize,
             Knowledge::Regular(m) => m.sender as usize,
+            Knowledge::Inquiry(m) => m.sender as usize,
+            Knowledge::Answer(m) => m.sender as usize,
+            Knowledge::Episode(e) => e.first().map_or(usize::MAX, |m| m.sender as usize),
+        }
+    }
+    /// (episode, step) the message belongs to; an episode is stamped by its last transition.
+    pub fn stamp(&self) -> (u32, u32) {
+        match self {
+            Knowledge::Augmented(m) => (m.episode, m.step),
+            Knowledge::Regular(m) => (m.episode, m.step),
+            Knowledge::Inquiry(m) => (m.episode, m.step),
+            Knowledge::Answer(m) => (m.episode, m.step),
+            Knowledge::Episode(e) => e.last().map_or((u32::MAX, u32::MAX), |m| (m.episode, m.step)),
         }
     }
     pub fn kind(&self) -> KnowledgeKind {
         match self {
             Knowledge::Augmented(_) => KnowledgeKind::Augmented,
             Knowledge::Regular(_) => KnowledgeKind::Regular,
+            Knowledge::Inquiry(_) => KnowledgeKind::Inquiry,
+            Knowledge::Answer(_) => KnowledgeKind::Answer,
+            Knowledge::Episode(_) => KnowledgeKind::Episode,
         }
     }
-    /// Transitions' worth of payload (spec §7).
+    /// Transitions' worth of payload (spec §7): an inquiry or answer is one, an episode its length.
     pub fn packets(&self) -> u32 {
-        1
+        match self {
+            Knowledge::Episode(e) => e.len() as u32,
+            _ => 1,
+        }
     }
     /// Payload bytes as they travel.
     pub fn bytes(&self) -> usize {
         match self {
             Knowledge::Augmented(_) => size_of::<AugmentedExperience>(),
             Knowledge::Regular(_) => size_of::<RegularExperience>(),
+            Knowledge::Inquiry(_) => size_of::<Inquiry>(),
+            Knowledge::Answer(_) => size_of::<Answer>(),
+            Knowledge::Episode(e) => e.len() * size_of::<RegularExperience>(),
         }
     }
 }
@@ -252,14 +329,16 @@ mod tests {
     #[test]
     fn payload_sizes_are_stable() {
         assert_eq!(size_of::<WorldMsg>(), 16 + 8 + 72);
-        assert_eq!(size_of::<AgentMsg>(), 28);
+        assert_eq!(size_of::<AgentMsg>(), 40);
+        assert_eq!(size_of::<Inquiry>(), 16 + 72);
+        assert_eq!(size_of::<Answer>(), 24);
         assert_eq!(size_of::<AugmentedExperience>(), 24 + 72);
         assert_eq!(size_of::<RegularExperience>(), 20 + 144);
     }
 
     #[test]
     fn phases_round_trip() {
-        for p in [Phase::Hello, Phase::Act, Phase::Outcome, Phase::Learn, Phase::Stop] {
+        for p in Phase::ALL {
             assert_eq!(Phase::from_u8(p as u8), Some(p));
         }
         assert_eq!(Phase::from_u8(9), None);

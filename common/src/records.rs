@@ -5,7 +5,7 @@ use crate::config::Config;
 use crate::messages::KnowledgeKind;
 use serde::{Deserialize, Serialize};
 use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -30,10 +30,12 @@ pub struct RecordError {
     pub source: io::Error,
 }
 
-/// A CSV file written row by row, flushed at most every half second and on `finish`.
+/// A CSV file written row by row, flushed at most every half second and on `finish`. Rows are
+/// collected whole and written at row boundaries, so a killed writer never leaves half a row.
 pub struct CsvWriter {
     path: PathBuf,
-    out: BufWriter<File>,
+    file: File,
+    pending: String,
     last_flush: Instant,
 }
 
@@ -44,30 +46,34 @@ impl CsvWriter {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(wrap)?;
         }
-        let mut out = BufWriter::new(File::create(path).map_err(wrap)?);
-        writeln!(out, "{header}").map_err(wrap)?;
-        Ok(CsvWriter { path: path.to_path_buf(), out, last_flush: Instant::now() })
+        let file = File::create(path).map_err(wrap)?;
+        let mut w = CsvWriter { path: path.to_path_buf(), file, pending: String::new(), last_flush: Instant::now() };
+        w.row(header)?;
+        w.flush()?;
+        Ok(w)
     }
 
     pub fn row(&mut self, line: &str) -> Result<(), RecordError> {
-        let wrap = |source| RecordError { path: self.path.clone(), source };
-        writeln!(self.out, "{line}").map_err(wrap)?;
-        if self.last_flush.elapsed() > Duration::from_millis(500) {
-            self.out.flush().map_err(wrap)?;
-            self.last_flush = Instant::now();
+        self.pending.push_str(line);
+        self.pending.push('\n');
+        if self.pending.len() > 1 << 16 || self.last_flush.elapsed() > Duration::from_millis(500) {
+            self.flush()?;
         }
         Ok(())
     }
 
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        self.out.flush().map_err(|source| RecordError { path: self.path.clone(), source })
+        self.last_flush = Instant::now();
+        let result = self.file.write_all(self.pending.as_bytes());
+        self.pending.clear();
+        result.map_err(|source| RecordError { path: self.path.clone(), source })
     }
 }
 
 impl Drop for CsvWriter {
     /// A driver that fails still leaves every row it produced on disk.
     fn drop(&mut self) {
-        let _ = self.out.flush();
+        let _ = self.flush();
     }
 }
 
@@ -150,8 +156,13 @@ pub struct KindCounts {
 }
 
 /// Knowledge kinds in column order of a traffic log.
-pub const KINDS: [(KnowledgeKind, &str); 2] =
-    [(KnowledgeKind::Augmented, "augmented"), (KnowledgeKind::Regular, "regular")];
+pub const KINDS: [(KnowledgeKind, &str); 5] = [
+    (KnowledgeKind::Augmented, "augmented"),
+    (KnowledgeKind::Regular, "regular"),
+    (KnowledgeKind::Inquiry, "inquiry"),
+    (KnowledgeKind::Answer, "answer"),
+    (KnowledgeKind::Episode, "episode"),
+];
 
 fn kind_index(kind: KnowledgeKind) -> usize {
     KINDS.iter().position(|(k, _)| *k == kind).expect("every kind has columns")
@@ -166,6 +177,8 @@ pub struct TrafficRow {
     pub coord_sent: u64,
     pub coord_bytes_sent: u64,
     pub kinds: [KindCounts; KINDS.len()],
+    /// eTL: forward passes this tank ran on other tanks' observations (the O(n²) work of advising).
+    pub forward_passes_for_others: u64,
 }
 
 impl TrafficRow {
@@ -183,6 +196,7 @@ impl TrafficRow {
                 h.push_str(&format!(",{name}_{col}"));
             }
         }
+        h.push_str(",forward_passes_for_others");
         h
     }
 
@@ -197,6 +211,7 @@ impl TrafficRow {
                 k.sent, k.packets, k.deliveries, k.bytes_sent, k.received, k.bytes_received
             ));
         }
+        s.push_str(&format!(",{}", self.forward_passes_for_others));
         s
     }
 }

@@ -4,7 +4,7 @@
 //! every agent's answer back. Knowledge (agent → agents) is a bus each agent publishes to and drains.
 //! A driver sees only these traits, so the in-process runner and the processes run the same code.
 
-use crate::messages::{AgentMsg, Knowledge, WorldMsg};
+use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
 
 /// Why a transport operation failed.
 #[derive(Debug, thiserror::Error)]
@@ -50,8 +50,12 @@ pub trait AgentLink {
 pub trait KnowledgeBus {
     /// Publish to every peer; returns how many peers it reached (always all of them, or an error).
     fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError>;
-    /// Move every message peers published since the last drain into `out` (own messages excluded).
-    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
+    /// Send to one peer only (an eTL answer goes to its asker, not to everyone).
+    fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError>;
+    /// Move every message of `kind` that peers published since the last drain of that kind into
+    /// `out` (own messages excluded). A phase drains only the kind it expects, so messages already
+    /// sent for the next phase (an eTL answer while inquiries are read) wait for their own phase.
+    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
 }
 
 /// An agent as the in-process transport drives it: one world message in, one answer out.
@@ -86,13 +90,22 @@ impl KnowledgeBus for MemoryPort<'_> {
         let me = self.me;
         for (i, inbox) in self.bus.inboxes.iter_mut().enumerate() {
             if i != me {
-                inbox.push(*msg);
+                inbox.push(msg.clone());
             }
         }
         Ok(self.bus.inboxes.len() - 1)
     }
-    fn drain(&mut self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        out.append(&mut self.bus.inboxes[self.me]);
+    fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
+        match self.bus.inboxes.get_mut(peer) {
+            Some(inbox) if peer != self.me => {
+                inbox.push(msg.clone());
+                Ok(())
+            }
+            _ => Err(TransportError::Protocol(format!("agent_{} cannot send to agent_{peer}", self.me))),
+        }
+    }
+    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        out.extend(self.bus.inboxes[self.me].extract_if(.., |k| k.kind() == kind));
         Ok(())
     }
 }
@@ -148,12 +161,21 @@ mod tests {
         let mut bus = MemoryBus::new(3);
         assert_eq!(bus.port(1).publish(&exp(1)).unwrap(), 2);
         let mut got = Vec::new();
-        bus.port(1).drain(&mut got).unwrap();
+        bus.port(1).drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert!(got.is_empty());
-        bus.port(0).drain(&mut got).unwrap();
-        bus.port(2).drain(&mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Regular, &mut got).unwrap();
+        assert!(got.is_empty(), "a drain takes only the kind asked for");
+        bus.port(0).drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        bus.port(2).drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![1, 1]);
-        bus.port(0).drain(&mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert_eq!(got.len(), 2, "a drain empties the inbox");
+        bus.port(2).send_to(0, &exp(2)).unwrap();
+        let mut only = Vec::new();
+        bus.port(1).drain(KnowledgeKind::Augmented, &mut only).unwrap();
+        assert!(only.is_empty(), "a direct send reaches its addressee only");
+        bus.port(0).drain(KnowledgeKind::Augmented, &mut only).unwrap();
+        assert_eq!(only, vec![exp(2)]);
+        assert!(bus.port(1).send_to(1, &exp(1)).is_err());
     }
 }

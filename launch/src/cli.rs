@@ -20,8 +20,13 @@ struct Cli {
 enum Command {
     /// Train the tanks of one run and write its run folder.
     Run(RunArgs),
-    /// Print a minefield layout file as an ASCII grid with every tank's observation and valid actions.
+    /// Print a minefield layout file as an ASCII grid with every tank's observation and valid actions;
+    /// or, with --run and --episode, draw one greedy episode of a run's saved policies.
     Show(ShowArgs),
+    /// Run the grid of one experiment of spec §8 (resumable, shardable).
+    Experiment(crate::sweep::ExperimentArgs),
+    /// Aggregate run folders over seeds into curves.csv, figures (PNG, SVG), tables and report.md.
+    Report(crate::report::ReportArgs),
     /// Wall time of the multi-process system against the in-process runner on the same work.
     Bench(BenchArgs),
 }
@@ -91,13 +96,26 @@ pub struct RunArgs {
 }
 
 #[derive(Args)]
-struct ShowArgs {
+#[command(group = clap::ArgGroup::new("what").required(true).args(["layout", "run"]))]
+pub struct ShowArgs {
     /// Layout file (JSON: size, tanks with heading and status, target, mines).
     #[arg(long)]
-    layout: PathBuf,
+    layout: Option<PathBuf>,
     /// Print JSON instead of the ASCII grid.
-    #[arg(long)]
+    #[arg(long, requires = "layout")]
     json: bool,
+    /// A run folder with checkpoints: play one greedy episode (epsilon 0) of its saved policies.
+    #[arg(long, requires = "episode")]
+    pub run: Option<PathBuf>,
+    /// With --run: the checkpoint, i.e. the policies after this many training episodes.
+    #[arg(long, requires = "run")]
+    pub episode: Option<u32>,
+    /// With --run: the seed of the minefield layout (default: the run's seed, i.e. its first episode's layout).
+    #[arg(long, requires = "run")]
+    pub seed: Option<u64>,
+    /// With --run: also draw the trajectories into this PNG file.
+    #[arg(long, requires = "run")]
+    pub png: Option<PathBuf>,
 }
 
 /// Exit code of a user mistake.
@@ -108,10 +126,22 @@ pub const EXIT_FAILED: i32 = 1;
 pub const EXIT_INTERRUPTED: i32 = 130;
 
 pub fn main() -> i32 {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // A usage mistake is one line; help and version print as usual.
+        Err(e) if e.use_stderr() && e.kind() != clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let text = e.render().to_string();
+            eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+            return EXIT_USAGE;
+        }
+        Err(e) => e.exit(),
+    };
     match cli.command {
         Command::Run(args) => run(args),
+        Command::Show(args) if args.run.is_some() => crate::trajectory::show_main(args),
         Command::Show(args) => show(args),
+        Command::Experiment(args) => crate::sweep::experiment_main(args),
+        Command::Report(args) => crate::report::report_main(args),
         Command::Bench(args) => bench(args),
     }
 }
@@ -203,9 +233,10 @@ fn print_summary(s: &Summary, dir: &RunDir) {
 }
 
 fn show(args: ShowArgs) -> i32 {
-    let text = match std::fs::read_to_string(&args.layout) {
+    let Some(layout) = args.layout else { return usage("give --layout FILE, or --run DIR --episode K") };
+    let text = match std::fs::read_to_string(&layout) {
         Ok(t) => t,
-        Err(e) => return usage(format!("{}: {e}", args.layout.display())),
+        Err(e) => return usage(format!("{}: {e}", layout.display())),
     };
     match s2es_world::layout::read_layout(&text) {
         Ok((params, state)) => {
@@ -217,7 +248,7 @@ fn show(args: ShowArgs) -> i32 {
             }
             0
         }
-        Err(e) => usage(format!("{}: {e}", args.layout.display())),
+        Err(e) => usage(format!("{}: {e}", layout.display())),
     }
 }
 

@@ -2,6 +2,11 @@
 
 pub mod bench;
 pub mod cli;
+pub mod experiment;
+pub mod plot;
+pub mod report;
+pub mod sweep;
+pub mod trajectory;
 pub mod inproc;
 pub mod processes;
 pub mod progress;

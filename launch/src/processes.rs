@@ -5,7 +5,7 @@ use crate::progress::Progress;
 use crate::rundir::{RunDir, RunFailure};
 use s2es_common::Config;
 use s2es_common::iox::{cleanup_namespace, namespace_for};
-use s2es_common::records::{EpisodeRow, RunStatus, Summary, files};
+use s2es_common::records::{EpisodeRow, RunStatus, RunTotals, Summary, files};
 use s2es_common::signals;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
@@ -113,10 +113,10 @@ pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, R
         cleanup_namespace(&namespace);
         return Err(e.into());
     }
-    let outcome = supervise(cfg, &run_dir, &mut procs, show_progress);
+    let (outcome, seen) = supervise(cfg, &run_dir, &mut procs, show_progress);
     procs.iter_mut().for_each(Proc::kill);
     cleanup_namespace(&namespace);
-    finish(cfg, &run_dir, &procs, outcome, started.elapsed().as_secs_f64())
+    finish(cfg, &run_dir, &procs, outcome, &seen, started.elapsed().as_secs_f64())
 }
 
 /// What ended the supervision.
@@ -125,16 +125,21 @@ enum Ended {
     Interrupted,
 }
 
-/// Watch the processes until the world and every agent have exited, or a bound runs out.
-fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc], show_progress: bool) -> Ended {
+/// Watch the processes until the world and every agent have exited, or a bound runs out. Also
+/// returns the totals of the rows seen in `episodes.csv`, for a world that dies without a summary.
+fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc], show_progress: bool) -> (Ended, RunTotals) {
     let grace = Duration::from_millis(cfg.transport.timeout_ms) * 2 + Duration::from_secs(2);
     let mut progress = Progress::new(cfg.run.episodes, show_progress);
     let mut tail = Tail::new(run_dir.join(files::EPISODES));
     let mut deadline: Option<Instant> = None;
     let mut interrupted = false;
+    let mut seen = RunTotals::default();
     loop {
         std::thread::sleep(Duration::from_millis(20));
-        tail.read(&mut |row| progress.episode(row));
+        tail.read(&mut |row| {
+            progress.episode(row);
+            seen.add(row);
+        });
         if signals::stop_requested() && !interrupted {
             interrupted = true;
             // The world flushes, tells the agents to stop, and exits.
@@ -153,17 +158,28 @@ fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc], show_progress: bo
             break;
         }
     }
-    tail.read(&mut |row| progress.episode(row));
+    tail.read(&mut |row| {
+        progress.episode(row);
+        seen.add(row);
+    });
     progress.finish();
-    if interrupted { Ended::Interrupted } else { Ended::Normally }
+    (if interrupted { Ended::Interrupted } else { Ended::Normally }, seen)
 }
 
-fn finish(cfg: &Config, run_dir: &Path, procs: &[Proc], ended: Ended, wall_s: f64) -> Result<Summary, RunFailure> {
-    let world_summary = Summary::read(run_dir);
+fn finish(
+    cfg: &Config,
+    run_dir: &Path,
+    procs: &[Proc],
+    ended: Ended,
+    seen: &RunTotals,
+    wall_s: f64,
+) -> Result<Summary, RunFailure> {
+    // A `running` summary is the launcher's own from before the start: the world wrote none.
+    let world_summary = Summary::read(run_dir).filter(|s| s.status != RunStatus::Running);
     let causes: Vec<String> = procs.iter().filter_map(Proc::describe).collect();
     let mut summary = world_summary
         .clone()
-        .unwrap_or_else(|| Summary::new(cfg, RunStatus::Failed, None, &Default::default(), wall_s));
+        .unwrap_or_else(|| Summary::new(cfg, RunStatus::Failed, None, seen, wall_s));
     summary.wall_s = wall_s;
     summary.steps_per_s = if wall_s > 0.0 { summary.steps as f64 / wall_s } else { 0.0 };
     let complete = causes.is_empty() && summary.status == RunStatus::Complete && matches!(ended, Ended::Normally);

@@ -45,6 +45,7 @@ impl RunDir {
                 let _ = std::fs::remove_file(path.join(f));
             }
             let _ = std::fs::remove_dir_all(path.join(files::TRAFFIC_DIR));
+            let _ = std::fs::remove_dir_all(path.join("checkpoints"));
         }
         create(&path.join(files::TRAFFIC_DIR))?;
         create(&path.join(files::LOGS_DIR))?;

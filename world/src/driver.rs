@@ -38,6 +38,12 @@ pub struct WorldDriver {
     result: StepResult,
     rounds: u64,
     totals: RunTotals,
+    advising: bool,
+    episode_sharing: bool,
+    /// The row of the episode under way.
+    row: EpisodeRow,
+    /// Each tank's action of the step under way (NO_ACTION: none, or not yet).
+    chosen: Vec<u8>,
 }
 
 impl WorldDriver {
@@ -60,6 +66,10 @@ impl WorldDriver {
             result: StepResult::default(),
             rounds: 0,
             totals: RunTotals::default(),
+            advising: cfg.advising(),
+            episode_sharing: cfg.episode_sharing(),
+            row: EpisodeRow::default(),
+            chosen: Vec::with_capacity(n),
         }
     }
 
@@ -109,52 +119,92 @@ impl WorldDriver {
         Ok(())
     }
 
+    /// One episode. Every round that leaves the tanks ready to act (start, outcome without sharing,
+    /// learn) answers with actions, or, with advising, with inquiries first (`advise`).
     fn episode<L: WorldLink>(&mut self, link: &mut L, episode: u32) -> Result<EpisodeRow, WorldError> {
         let rounds_before = self.rounds;
+        self.row = EpisodeRow { episode, ..EpisodeRow::default() };
         if episode > 0 {
             self.state = minefield::reset(&self.params, &mut self.rng);
         }
         minefield::sense(&self.params, &mut self.state, &mut self.sensed);
         let sensed = &self.sensed;
         fill(&mut self.msgs, self.params.agents, |i| {
-            let mut m = WorldMsg::new(Phase::Act, episode, 0);
+            let mut m = WorldMsg::new(Phase::Start, episode, 0);
             put_sensing(&mut m, sensed[i].as_ref());
             m
         });
-        self.round(link)?;
-        let mut row = EpisodeRow { episode, ..EpisodeRow::default() };
+        let mut sent = self.round(link)?;
         loop {
-            self.collect_actions()?;
             let step = self.state.step;
+            self.take_actions();
+            if self.advising && sent > 0 {
+                self.advise(link, episode, step, sent)?;
+            }
+            self.collect_actions()?;
             minefield::step_into(&self.params, &mut self.state, &self.actions, &mut self.result);
             minefield::sense(&self.params, &mut self.state, &mut self.sensed);
             self.sense_timed_out();
-            tally(&mut row, &self.result);
+            tally(&mut self.row, &self.result);
             let over = self.result.episode_over;
             let (result, sensed, timed_out) = (&self.result, &self.sensed, &self.timed_out);
             fill(&mut self.msgs, self.params.agents, |i| {
                 outcome_msg(episode, step, result, sensed[i].as_ref().or(timed_out[i].as_ref()), i)
             });
-            self.round(link)?;
+            sent = self.round(link)?;
             if self.shares {
-                let sends: u32 = self.replies.iter().map(|r| r.communications).sum();
-                row.communications += sends as u64;
-                row.packets += self.replies.iter().map(|r| r.packets as u64).sum::<u64>();
-                self.broadcast(link, |_| {
+                sent = self.broadcast(link, |_| {
                     let mut m = WorldMsg::new(Phase::Learn, episode, step);
-                    m.knowledge = sends;
+                    m.knowledge = sent;
                     m.episode_over = over as u8;
                     m
                 })?;
             }
             if over {
-                row.steps = step + 1;
+                if self.episode_sharing {
+                    self.broadcast(link, |_| {
+                        let mut m = WorldMsg::new(Phase::EpisodeEnd, episode, step);
+                        m.knowledge = sent;
+                        m
+                    })?;
+                }
+                self.row.steps = step + 1;
                 break;
             }
         }
+        let mut row = std::mem::take(&mut self.row);
         row.success_rate = row.successes as f64 / self.params.agents as f64;
         row.coordination = (self.rounds - rounds_before) * 2 * self.params.agents as u64;
         Ok(row)
+    }
+
+    /// The actions of the round that made the tanks ready (NO_ACTION for askers and inactive tanks).
+    fn take_actions(&mut self) {
+        self.chosen.clear();
+        self.chosen.extend(self.replies.iter().map(|r| r.action));
+    }
+
+    /// eTL: `asked` inquiries are out; let every tank answer, then every asker decide.
+    fn advise<L: WorldLink>(&mut self, link: &mut L, episode: u32, step: u32, asked: u32) -> Result<(), WorldError> {
+        self.broadcast(link, |_| {
+            let mut m = WorldMsg::new(Phase::Advise, episode, step);
+            m.knowledge = asked;
+            m
+        })?;
+        // Each asker learns how many answers are addressed to it.
+        let replies = &self.replies;
+        fill(&mut self.msgs, self.params.agents, |i| {
+            let mut m = WorldMsg::new(Phase::Decide, episode, step);
+            m.knowledge = replies.iter().filter(|r| r.answered & (1 << i) != 0).count() as u32;
+            m
+        });
+        self.round(link)?;
+        for (chosen, r) in self.chosen.iter_mut().zip(&self.replies) {
+            if r.action != NO_ACTION {
+                *chosen = r.action;
+            }
+        }
+        Ok(())
     }
 
     /// o′ of the tanks that timed out in this step (they are off the field, so `sense` skips them).
@@ -167,11 +217,11 @@ impl WorldDriver {
         }
     }
 
-    /// The joint action from the replies: every active tank must choose a valid action, no other may.
+    /// The joint action of the chosen actions: every active tank must choose a valid action, no other may.
     fn collect_actions(&mut self) -> Result<(), WorldError> {
-        for (i, r) in self.replies.iter().enumerate() {
+        for (i, &action) in self.chosen.iter().enumerate() {
             let valid = self.sensed[i].map(|s| s.valid);
-            self.actions[i] = match (valid, r.action) {
+            self.actions[i] = match (valid, action) {
                 (None, NO_ACTION) => None,
                 (Some(mask), a) if a != NO_ACTION && is_valid(mask, a as usize) => Some(a),
                 (_, a) => {
@@ -186,16 +236,20 @@ impl WorldDriver {
     }
 
     /// One barrier round: message `make(i)` to agent i, every reply back.
-    fn broadcast<L: WorldLink>(&mut self, link: &mut L, make: impl Fn(usize) -> WorldMsg) -> Result<(), WorldError> {
+    fn broadcast<L: WorldLink>(&mut self, link: &mut L, make: impl Fn(usize) -> WorldMsg) -> Result<u32, WorldError> {
         fill(&mut self.msgs, self.params.agents, make);
         self.round(link)
     }
 
-    /// One barrier round of the messages in `self.msgs`.
-    fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<(), WorldError> {
+    /// One barrier round of the messages in `self.msgs`; returns the knowledge sends the agents made
+    /// in it, which also count into the episode's row.
+    fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<u32, WorldError> {
         link.round(&self.msgs, &mut self.replies)?;
         self.rounds += 1;
-        Ok(())
+        let sends: u32 = self.replies.iter().map(|r| r.communications).sum();
+        self.row.communications += sends as u64;
+        self.row.packets += self.replies.iter().map(|r| r.packets as u64).sum::<u64>();
+        Ok(sends)
     }
 }
 

@@ -3,7 +3,7 @@
 //! that role. After every test nothing of its namespace may remain in `/dev/shm` or the iceoryx2 root.
 
 use super::*;
-use crate::messages::{NO_ACTION, OBS_LEN, Phase};
+use crate::messages::{AugmentedExperience, NO_ACTION, OBS_LEN, Phase};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
 
@@ -151,6 +151,7 @@ fn child_process() {
         wait: mode_of(f[4]),
         timeout: Duration::from_millis(f[5].parse().unwrap()),
         knowledge_per_phase: DEFAULT_KNOWLEDGE_PER_PHASE,
+        services: KnowledgeServices::experience(),
     };
     let id: usize = f[3].parse().unwrap();
     let extra: u64 = f[6].parse().unwrap();
@@ -202,7 +203,8 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
         let mut reply = AgentMsg::reply_to(id, &msg);
         match msg.phase() {
             Some(Phase::Hello) => reply.version = PROTOCOL_VERSION,
-            Some(Phase::Act) => reply.action = 0,
+            Some(Phase::Start) => reply.action = 0,
+            Some(Phase::Advise | Phase::Decide | Phase::EpisodeEnd) => {}
             Some(Phase::Outcome) => {
                 if msg.reward != id as f32 {
                     return Err(TransportError::Protocol(format!("agent_{id} got agent_{}'s message", msg.reward)));
@@ -216,14 +218,14 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
             }
             Some(Phase::Learn) => {
                 inbox.clear();
-                agent.drain(&mut inbox)?;
+                agent.drain(KnowledgeKind::Augmented, &mut inbox)?;
                 let expected = msg.knowledge as usize - 1;
                 let mut senders: Vec<usize> = inbox.iter().map(Knowledge::sender).collect();
                 senders.sort_unstable();
                 senders.dedup();
                 let this_step = inbox.iter().all(|k| match k {
                     Knowledge::Augmented(m) => (m.episode, m.step, m.y) == (msg.episode, msg.step, m.sender as f32),
-                    Knowledge::Regular(_) => false,
+                    _ => false,
                 });
                 if inbox.len() != expected || senders.len() != expected || senders.contains(&id) || !this_step {
                     return Err(TransportError::Protocol(format!(
@@ -248,7 +250,7 @@ fn world_forever(cfg: &IoxConfig) -> Result<(), TransportError> {
     let mut world = IoxWorld::create(cfg)?;
     let mut replies = Vec::new();
     for step in 0.. {
-        let msgs = vec![WorldMsg::new(Phase::Act, 0, step); cfg.agents];
+        let msgs = vec![WorldMsg::new(Phase::Start, 0, step); cfg.agents];
         world.round(&msgs, &mut replies)?;
     }
     Ok(())
@@ -363,7 +365,7 @@ fn stalled_agent(tag: &str, kill: bool) -> (TransportError, Duration, Procs, Iox
     let mut world = IoxWorld::create(&cfg).expect("world");
     let mut replies = Vec::new();
     for step in 0..20 {
-        world.round(&vec![WorldMsg::new(Phase::Act, 0, step); 3], &mut replies).expect("rounds before the stall");
+        world.round(&vec![WorldMsg::new(Phase::Start, 0, step); 3], &mut replies).expect("rounds before the stall");
     }
     let pid = procs.children[1].id();
     let killer = kill.then(|| {
@@ -375,7 +377,7 @@ fn stalled_agent(tag: &str, kill: bool) -> (TransportError, Duration, Procs, Iox
     });
     let started = Instant::now();
     let err =
-        world.round(&vec![WorldMsg::new(Phase::Act, 0, 20); 3], &mut replies).expect_err("the stalled round fails");
+        world.round(&vec![WorldMsg::new(Phase::Start, 0, 20); 3], &mut replies).expect_err("the stalled round fails");
     let took = started.elapsed();
     if let Some(k) = killer {
         k.join().unwrap();
@@ -563,12 +565,12 @@ fn knowledge_bus_in_one_process() {
         assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
         assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
         let mut got = Vec::new();
-        a0.drain(&mut got).unwrap();
+        a0.drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert!(got.is_empty(), "own publications are skipped");
-        a1.drain(&mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0, 0]);
         got.clear();
-        a1.drain(&mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert!(got.is_empty(), "a drain empties the queue");
         // A publication in someone else's name is refused.
         assert!(matches!(a1.publish(&experience(0, &msg)), Err(TransportError::Protocol(_))));
@@ -634,7 +636,7 @@ fn bench_rounds() {
             world.round(&msgs, &mut replies).unwrap();
             let total = Instant::now();
             for step in 0..rounds {
-                let msgs = vec![WorldMsg::new(Phase::Act, 0, step); n];
+                let msgs = vec![WorldMsg::new(Phase::Start, 0, step); n];
                 let t = Instant::now();
                 world.round(&msgs, &mut replies).unwrap();
                 times.push(t.elapsed().as_secs_f64() * 1e6);

@@ -1,0 +1,193 @@
+//! The experiments of spec §8 as grids of runs, where each run lives (architecture.md, "Records"),
+//! and the fixed partition of a grid into shards (architecture.md, "Beyond one machine").
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// One experiment of spec §8.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Experiment {
+    Comparison,
+    Ablations,
+    Scalability,
+}
+
+/// One minefield setting: grid side, steps per episode, tanks, mines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Scenario {
+    pub size: u32,
+    pub max_steps: u32,
+    pub agents: u32,
+    pub bombs: u32,
+}
+
+impl Scenario {
+    /// `<grid>x<grid>_a<agents>_b<bombs>`, as in run folder names.
+    pub fn label(&self) -> String {
+        format!("{0}x{0}_a{1}_b{2}", self.size, self.agents, self.bombs)
+    }
+}
+
+/// One run of a sweep: an algorithm on a scenario with one seed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunSpec {
+    pub algo: String,
+    pub scenario: Scenario,
+    pub seed: u64,
+    pub episodes: u32,
+}
+
+impl RunSpec {
+    /// `<algorithm>__<grid>x<grid>_a<agents>_b<bombs>/seed_<k>`, relative to the sweep folder.
+    pub fn rel_dir(&self) -> PathBuf {
+        PathBuf::from(format!("{}__{}", self.algo, self.scenario.label())).join(format!("seed_{}", self.seed))
+    }
+
+    /// Relative cost, for progress and ordering: tank-episodes.
+    pub fn cost(&self) -> f64 {
+        self.episodes as f64 * self.scenario.agents as f64
+    }
+}
+
+impl fmt::Display for RunSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.rel_dir().display())
+    }
+}
+
+impl Experiment {
+    pub const ALL: [Experiment; 3] = [Experiment::Comparison, Experiment::Ablations, Experiment::Scalability];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Experiment::Comparison => "comparison",
+            Experiment::Ablations => "ablations",
+            Experiment::Scalability => "scalability",
+        }
+    }
+
+    /// By name; the error is one line listing the known names.
+    pub fn parse(s: &str) -> Result<Experiment, String> {
+        Self::ALL.into_iter().find(|e| e.name() == s).ok_or_else(|| {
+            let known: Vec<_> = Self::ALL.iter().map(|e| e.name()).collect();
+            format!("unknown experiment `{s}` (known: {})", known.join(", "))
+        })
+    }
+
+    /// Training episodes of every run (spec §8).
+    pub fn default_episodes(self) -> u32 {
+        match self {
+            Experiment::Comparison | Experiment::Ablations => 30_000,
+            Experiment::Scalability => 15_000,
+        }
+    }
+
+    /// The algorithms compared (spec §8), in the paper's order.
+    pub fn algorithms(self) -> &'static [&'static str] {
+        match self {
+            Experiment::Comparison => &["s2es-q", "s2es-h", "iql", "etl", "episode-sharing"],
+            Experiment::Ablations => {
+                &["iql", "es-exp-er", "es-aexp-er", "es-exp-sync", "es-aexp-sync-all", "s2es-q", "s2es-h", "etl"]
+            }
+            Experiment::Scalability => &["s2es-q", "etl"],
+        }
+    }
+
+    /// The scenarios (spec §8).
+    pub fn scenarios(self) -> Vec<Scenario> {
+        let small = |agents, bombs| Scenario { size: 16, max_steps: 30, agents, bombs };
+        match self {
+            Experiment::Comparison => vec![small(3, 5), small(5, 10), small(10, 5), small(15, 3)],
+            Experiment::Ablations => vec![small(5, 10)],
+            Experiment::Scalability => {
+                (1..=6).map(|k| Scenario { size: 25, max_steps: 50, agents: 5 * k, bombs: 10 }).collect()
+            }
+        }
+    }
+
+    /// Every run of the grid with seeds `1..=seeds`, in the sweep's canonical order: sorted by
+    /// (algorithm, scenario, seed). Shards partition this list.
+    pub fn runs(self, seeds: u32, episodes: u32) -> Vec<RunSpec> {
+        let mut runs = Vec::new();
+        for algo in self.algorithms() {
+            for scenario in self.scenarios() {
+                for seed in 1..=seeds as u64 {
+                    runs.push(RunSpec { algo: algo.to_string(), scenario, seed, episodes });
+                }
+            }
+        }
+        runs.sort_by(|a, b| (&a.algo, a.scenario, a.seed).cmp(&(&b.algo, b.scenario, b.seed)));
+        runs
+    }
+}
+
+/// `k/m`: the k-th (1-based) of m disjoint parts of a sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub const WHOLE: Shard = Shard { index: 1, count: 1 };
+
+    /// Parse `k/m` with `1 ≤ k ≤ m`.
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let bad = || format!("--shard `{s}`: expected k/m with 1 <= k <= m, e.g. 2/8");
+        let (k, m) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) = (k.trim().parse().map_err(|_| bad())?, m.trim().parse().map_err(|_| bad())?);
+        if count == 0 || index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The runs of this shard: every m-th run of the canonical list, starting at the k-th. Round
+    /// robin keeps the shards' costs alike; it depends on the list alone, never on what is done.
+    pub fn select(self, runs: Vec<RunSpec>) -> Vec<RunSpec> {
+        runs.into_iter().enumerate().filter(|(i, _)| i % self.count == self.index - 1).map(|(_, r)| r).collect()
+    }
+}
+
+impl fmt::Display for Shard {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn grids_are_those_of_the_spec() {
+        let c = Experiment::Comparison.runs(50, 30_000);
+        assert_eq!(c.len(), 5 * 4 * 50);
+        assert_eq!(Experiment::Ablations.runs(50, 1).len(), 8 * 50);
+        let s = Experiment::Scalability.runs(2, 15_000);
+        assert_eq!(s.len(), 2 * 6 * 2);
+        assert!(s.iter().all(|r| r.scenario.size == 25 && r.scenario.max_steps == 50 && r.scenario.bombs == 10));
+        let dirs: HashSet<_> = c.iter().map(RunSpec::rel_dir).collect();
+        assert_eq!(dirs.len(), c.len(), "one folder per run");
+        assert_eq!(c[0].rel_dir(), PathBuf::from("episode-sharing__16x16_a3_b5/seed_1"));
+    }
+
+    #[test]
+    fn shards_partition_the_grid() {
+        let all = Experiment::Comparison.runs(7, 10);
+        for m in [1, 2, 3, 8, 1000] {
+            let mut seen = Vec::new();
+            for k in 1..=m {
+                seen.extend(Shard { index: k, count: m }.select(all.clone()));
+            }
+            assert_eq!(seen.len(), all.len());
+            let set: HashSet<_> = seen.iter().map(RunSpec::rel_dir).collect();
+            assert_eq!(set.len(), all.len(), "m = {m}: a run in two shards");
+        }
+        assert_eq!(Shard::parse("2/8"), Ok(Shard { index: 2, count: 8 }));
+        for bad in ["0/3", "4/3", "1/0", "x/2", "3", "1/2/3"] {
+            assert!(Shard::parse(bad).is_err(), "{bad}");
+        }
+    }
+}

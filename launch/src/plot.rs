@@ -1,0 +1,500 @@
+//! Figures with plotters, written as PNG (plotters' RGB buffer, encoded by `png`) and SVG. Text is
+//! drawn with the bundled DejaVu Sans through plotters' pure-Rust `ab_glyph` path, so a fresh machine
+//! needs no fontconfig, FreeType or system fonts (licence: `launch/assets/DejaVuSans-LICENSE.txt`).
+
+use plotters::coord::Shift;
+use plotters::coord::combinators::IntoLogRange;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+/// DejaVu Sans 2.37 (Bitstream Vera licence, which allows bundling it with software).
+static DEJAVU_SANS: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+/// The family every figure asks for.
+pub const FONT: &str = "sans-serif";
+
+/// Why a figure could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("drawing {what}: {reason}")]
+    Draw { what: String, reason: String },
+    #[error("cannot write {path}: {source}")]
+    Write { path: String, source: std::io::Error },
+}
+
+/// Turns any plotters error into a [`PlotError`] (their error types differ per backend).
+pub trait OrPlot<T> {
+    fn p(self) -> Result<T, PlotError>;
+}
+
+impl<T, E: std::fmt::Debug> OrPlot<T> for Result<T, E> {
+    fn p(self) -> Result<T, PlotError> {
+        self.map_err(|e| PlotError::Draw { what: "figure".into(), reason: format!("{e:?}") })
+    }
+}
+
+/// Register the bundled font with plotters (once per process).
+pub fn init_fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        for style in [FontStyle::Normal, FontStyle::Bold] {
+            if plotters::style::register_font(FONT, style, DEJAVU_SANS).is_err() {
+                panic!("the bundled DejaVu Sans does not parse");
+            }
+        }
+    });
+}
+
+/// A figure drawable on any plotters backend.
+pub trait Figure {
+    /// Pixels (PNG) or user units (SVG).
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError>;
+}
+
+/// Write the figure as a PNG file.
+pub fn save_png(fig: &impl Figure, path: &Path) -> Result<(), PlotError> {
+    init_fonts();
+    let (w, h) = fig.size();
+    let mut buf = vec![255u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).p()?;
+        fig.draw(&root).map_err(|e| named(e, path))?;
+        root.present().p()?;
+    }
+    let write = |source| PlotError::Write { path: path.display().to_string(), source };
+    let file = std::io::BufWriter::new(std::fs::File::create(path).map_err(write)?);
+    let mut enc = png::Encoder::new(file, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Best);
+    enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+    let mut w = enc.write_header().map_err(|e| write(std::io::Error::other(e)))?;
+    w.write_image_data(&buf).map_err(|e| write(std::io::Error::other(e)))?;
+    w.finish().map_err(|e| write(std::io::Error::other(e)))
+}
+
+/// Write the figure as an SVG file.
+pub fn save_svg(fig: &impl Figure, path: &Path) -> Result<(), PlotError> {
+    init_fonts();
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, fig.size()).into_drawing_area();
+        root.fill(&WHITE).p()?;
+        fig.draw(&root).map_err(|e| named(e, path))?;
+        root.present().p()?;
+    }
+    std::fs::write(path, text).map_err(|source| PlotError::Write { path: path.display().to_string(), source })
+}
+
+/// Write `<stem>.png` and `<stem>.svg`; returns both paths.
+pub fn save_both(fig: &impl Figure, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    save_png(fig, &png)?;
+    save_svg(fig, &svg)?;
+    Ok([png, svg])
+}
+
+fn named(e: PlotError, path: &Path) -> PlotError {
+    match e {
+        PlotError::Draw { reason, .. } => PlotError::Draw { what: path.display().to_string(), reason },
+        e => e,
+    }
+}
+
+/// A stable colour per algorithm, so one algorithm looks the same in every figure.
+pub fn algo_color(algo: &str) -> RGBColor {
+    const KNOWN: [&str; 9] = [
+        "s2es-q",
+        "s2es-h",
+        "iql",
+        "etl",
+        "episode-sharing",
+        "es-exp-er",
+        "es-aexp-er",
+        "es-exp-sync",
+        "es-aexp-sync-all",
+    ];
+    let i = KNOWN.iter().position(|k| *k == algo).unwrap_or_else(|| {
+        KNOWN.len() + algo.bytes().fold(0usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize))
+    });
+    palette(i)
+}
+
+/// A qualitative palette (Tableau 10).
+pub fn palette(i: usize) -> RGBColor {
+    const P: [(u8, u8, u8); 10] = [
+        (31, 119, 180),
+        (214, 39, 40),
+        (127, 127, 127),
+        (44, 160, 44),
+        (148, 103, 189),
+        (255, 127, 14),
+        (140, 86, 75),
+        (227, 119, 194),
+        (23, 190, 207),
+        (188, 189, 34),
+    ];
+    let (r, g, b) = P[i % P.len()];
+    RGBColor(r, g, b)
+}
+
+/// One line with an optional ±band.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub label: String,
+    pub color: RGBColor,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    /// Half-width of the band around `y` (e.g. one standard deviation); NaN draws no band there.
+    pub band: Option<Vec<f64>>,
+}
+
+/// One panel of line series.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    pub series: Vec<Series>,
+}
+
+/// Panels of line plots on a grid, sharing axis names: success curves, communications per episode.
+#[derive(Debug, Clone)]
+pub struct CurveFigure {
+    pub title: String,
+    pub x_desc: String,
+    pub y_desc: String,
+    /// Fixed y range (e.g. success rate 0..1); otherwise from the data.
+    pub y_range: Option<(f64, f64)>,
+    pub panels: Vec<Panel>,
+}
+
+const PANEL_W: u32 = 560;
+const PANEL_H: u32 = 400;
+const TITLE_H: u32 = 44;
+
+fn grid_shape(n: usize) -> (usize, usize) {
+    let cols = if n <= 1 { 1 } else { 2 };
+    (n.max(1).div_ceil(cols), cols)
+}
+
+impl Figure for CurveFigure {
+    fn size(&self) -> (u32, u32) {
+        let (rows, cols) = grid_shape(self.panels.len());
+        (PANEL_W * cols as u32, PANEL_H * rows as u32 + TITLE_H)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let (top, body) = root.split_vertically(TITLE_H);
+        top.titled(&self.title, (FONT, 22)).p()?;
+        let (rows, cols) = grid_shape(self.panels.len());
+        for (panel, area) in self.panels.iter().zip(body.split_evenly((rows, cols))) {
+            draw_curves(self, panel, &area)?;
+        }
+        Ok(())
+    }
+}
+
+fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    values.filter(|v| v.is_finite()).fold(None, |r, v| match r {
+        None => Some((v, v)),
+        Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+    })
+}
+
+fn draw_curves<DB: DrawingBackend>(fig: &CurveFigure, panel: &Panel, area: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+    let (x0, x1) = finite_range(panel.series.iter().flat_map(|s| s.x.iter().copied())).unwrap_or((0.0, 1.0));
+    let x0 = x0.min(0.0);
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    let (y0, y1) = fig.y_range.unwrap_or_else(|| {
+        let vals = panel.series.iter().flat_map(|s| {
+            let band = s.band.clone().unwrap_or_else(|| vec![0.0; s.y.len()]);
+            s.y.iter()
+                .zip(band)
+                .flat_map(|(y, b)| {
+                    let b = if b.is_finite() { b } else { 0.0 };
+                    [y - b, y + b]
+                })
+                .collect::<Vec<_>>()
+        });
+        let (lo, hi) = finite_range(vals).unwrap_or((0.0, 1.0));
+        let lo = lo.min(0.0);
+        let hi = if hi > lo { hi * 1.05 } else { lo + 1.0 };
+        (lo, hi)
+    });
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FONT, 17))
+        .margin(12)
+        .x_label_area_size(38)
+        .y_label_area_size(58)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .p()?;
+    chart
+        .configure_mesh()
+        .x_desc(&fig.x_desc)
+        .y_desc(&fig.y_desc)
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .p()?;
+    for s in &panel.series {
+        if let Some(band) = &s.band {
+            let clamp = |v: f64| v.clamp(y0, y1);
+            let upper: Vec<(f64, f64)> = s.x.iter().zip(&s.y).zip(band).map(|((x, y), b)| (*x, clamp(y + b.max(0.0).min(f64::MAX)))).filter(|p| p.1.is_finite()).collect();
+            let lower: Vec<(f64, f64)> = s.x.iter().zip(&s.y).zip(band).rev().map(|((x, y), b)| (*x, clamp(y - b.max(0.0).min(f64::MAX)))).filter(|p| p.1.is_finite()).collect();
+            let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
+            if poly.len() >= 3 {
+                chart.draw_series(std::iter::once(Polygon::new(poly, s.color.mix(0.18).filled()))).p()?;
+            }
+        }
+    }
+    for s in &panel.series {
+        let color = s.color;
+        let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).filter(|p| p.1.is_finite()).collect();
+        chart
+            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+            .p()?
+            .label(&s.label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(3)));
+        // Few points: mark them, so a curve of one block is still visible.
+        if s.x.len() <= 30 {
+            let dots = s.x.iter().zip(&s.y).filter(|p| p.1.is_finite()).map(|(x, y)| Circle::new((*x, *y), 3, color.filled()));
+            chart.draw_series(dots).p()?;
+        }
+    }
+    if !panel.series.is_empty() {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font((FONT, 13))
+            .draw()
+            .p()?;
+    }
+    Ok(())
+}
+
+/// One group of values per x (e.g. the seeds' success rates at one tank count) for one algorithm.
+#[derive(Debug, Clone)]
+pub struct BoxGroup {
+    pub x: f64,
+    pub values: Vec<f64>,
+}
+
+/// Quartiles by linear interpolation between order statistics (the common "type 7" definition).
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let h = (sorted.len() - 1) as f64 * q;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+/// Box plots per x for several algorithms, side by side: box from the first to the third quartile,
+/// median line, whiskers to the minimum and maximum.
+#[derive(Debug, Clone)]
+pub struct BoxPanel {
+    pub title: String,
+    pub x_desc: String,
+    pub y_desc: String,
+    pub y_range: (f64, f64),
+    /// (label, colour, groups).
+    pub algos: Vec<(String, RGBColor, Vec<BoxGroup>)>,
+}
+
+/// Points (mean over seeds) with ±std error bars on log-log axes, and the fitted power law.
+#[derive(Debug, Clone)]
+pub struct PowerPanel {
+    pub title: String,
+    pub x_desc: String,
+    pub y_desc: String,
+    /// (label with the exponent, colour, (x, mean, std) points, fit (a, b) of y = a·x^b).
+    pub algos: Vec<(String, RGBColor, Vec<(f64, f64, f64)>, Option<(f64, f64)>)>,
+}
+
+/// The scalability figure: success per n (box plots), time vs n and communications vs n.
+#[derive(Debug, Clone)]
+pub struct ScalingFigure {
+    pub title: String,
+    pub success: BoxPanel,
+    pub others: Vec<PowerPanel>,
+}
+
+impl Figure for ScalingFigure {
+    fn size(&self) -> (u32, u32) {
+        (PANEL_W * (1 + self.others.len() as u32), PANEL_H + TITLE_H)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let (top, body) = root.split_vertically(TITLE_H);
+        top.titled(&self.title, (FONT, 22)).p()?;
+        let areas = body.split_evenly((1, 1 + self.others.len()));
+        draw_boxes(&self.success, &areas[0])?;
+        for (p, a) in self.others.iter().zip(&areas[1..]) {
+            draw_power(p, a)?;
+        }
+        Ok(())
+    }
+}
+
+fn draw_boxes<DB: DrawingBackend>(p: &BoxPanel, area: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+    let xs: Vec<f64> = p.algos.iter().flat_map(|(_, _, g)| g.iter().map(|g| g.x)).collect();
+    let (x0, x1) = finite_range(xs.iter().copied()).unwrap_or((0.0, 1.0));
+    let mut distinct: Vec<f64> = xs.clone();
+    distinct.sort_by(f64::total_cmp);
+    distinct.dedup();
+    let step = distinct.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min);
+    let step = if step.is_finite() && step > 0.0 { step } else { 1.0 };
+    let pad = step * 0.6;
+    let mut chart = ChartBuilder::on(area)
+        .caption(&p.title, (FONT, 17))
+        .margin(12)
+        .x_label_area_size(38)
+        .y_label_area_size(58)
+        .build_cartesian_2d((x0 - pad)..(x1 + pad), p.y_range.0..p.y_range.1)
+        .p()?;
+    chart
+        .configure_mesh()
+        .x_desc(&p.x_desc)
+        .y_desc(&p.y_desc)
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .p()?;
+    let k = p.algos.len().max(1) as f64;
+    let width = step * 0.7 / k;
+    for (j, (label, color, groups)) in p.algos.iter().enumerate() {
+        let color = *color;
+        let offset = (j as f64 - (k - 1.0) / 2.0) * width;
+        let mut elements: Vec<DynElement<'static, DB, (f64, f64)>> = Vec::new();
+        for g in groups {
+            let mut v: Vec<f64> = g.values.iter().copied().filter(|v| v.is_finite()).collect();
+            if v.is_empty() {
+                continue;
+            }
+            v.sort_by(f64::total_cmp);
+            let (q1, med, q3) = (quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75));
+            let (lo, hi) = (v[0], v[v.len() - 1]);
+            let c = g.x + offset;
+            let (l, r) = (c - width * 0.4, c + width * 0.4);
+            elements.push(Rectangle::new([(l, q1), (r, q3)], color.mix(0.3).filled()).into_dyn());
+            elements.push(Rectangle::new([(l, q1), (r, q3)], color.stroke_width(1)).into_dyn());
+            elements.push(PathElement::new(vec![(l, med), (r, med)], color.stroke_width(2)).into_dyn());
+            elements.push(PathElement::new(vec![(c, q3), (c, hi)], color.stroke_width(1)).into_dyn());
+            elements.push(PathElement::new(vec![(c, q1), (c, lo)], color.stroke_width(1)).into_dyn());
+            elements.push(PathElement::new(vec![(c - width * 0.2, hi), (c + width * 0.2, hi)], color.stroke_width(1)).into_dyn());
+            elements.push(PathElement::new(vec![(c - width * 0.2, lo), (c + width * 0.2, lo)], color.stroke_width(1)).into_dyn());
+        }
+        chart
+            .draw_series(elements)
+            .p()?
+            .label(label)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.mix(0.5).filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 13))
+        .draw()
+        .p()?;
+    Ok(())
+}
+
+fn draw_power<DB: DrawingBackend>(p: &PowerPanel, area: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+    let pts = || p.algos.iter().flat_map(|(_, _, v, _)| v.iter().copied()).filter(|&(x, y, _)| x > 0.0 && y > 0.0);
+    let (x0, x1) = finite_range(pts().map(|(x, _, _)| x)).unwrap_or((1.0, 10.0));
+    let (y0, y1) = finite_range(pts().flat_map(|(_, y, s)| [y, (y - s).max(y * 0.5), y + s])).unwrap_or((1.0, 10.0));
+    let (x0, x1) = (x0 / 1.25, x1 * 1.25);
+    let (y0, y1) = (y0 / 1.6, y1 * 1.6);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&p.title, (FONT, 17))
+        .margin(12)
+        .x_label_area_size(38)
+        .y_label_area_size(64)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .p()?;
+    chart
+        .configure_mesh()
+        .x_desc(&p.x_desc)
+        .y_desc(&p.y_desc)
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .p()?;
+    for (label, color, points, fit) in &p.algos {
+        let color = *color;
+        let points: Vec<(f64, f64, f64)> = points.iter().copied().filter(|&(x, y, _)| x > 0.0 && y > 0.0).collect();
+        let bars: Vec<PathElement<(f64, f64)>> = points
+            .iter()
+            .filter(|(_, _, s)| s.is_finite() && *s > 0.0)
+            .map(|&(x, y, s)| PathElement::new(vec![(x, (y - s).max(y0)), (x, y + s)], color.stroke_width(1)))
+            .collect();
+        chart.draw_series(bars).p()?;
+        chart
+            .draw_series(points.iter().map(|&(x, y, _)| Circle::new((x, y), 4, color.filled())))
+            .p()?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
+        if let Some((a, b)) = fit {
+            let line: Vec<(f64, f64)> = (0..=40).map(|i| x0 * (x1 / x0).powf(i as f64 / 40.0)).map(|x| (x, a * x.powf(*b))).filter(|&(_, y)| y >= y0 && y <= y1).collect();
+            chart.draw_series(LineSeries::new(line, color.mix(0.7).stroke_width(1))).p()?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 13))
+        .draw()
+        .p()?;
+    Ok(())
+}
+
+/// Least-squares fit of `ln y = ln a + b ln x` over the points with `x, y > 0`: `(a, b)`, or `None`
+/// with fewer than two distinct x.
+pub fn power_fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let logs: Vec<(f64, f64)> = points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0).map(|(x, y)| (x.ln(), y.ln())).collect();
+    let n = logs.len() as f64;
+    if logs.len() < 2 {
+        return None;
+    }
+    let mx = logs.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = logs.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = logs.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let sxy: f64 = logs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let b = sxy / sxx;
+    Some(((my - b * mx).exp(), b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn power_fit_recovers_an_exponent() {
+        let pts: Vec<(f64, f64)> = [5.0, 10.0, 20.0, 40.0].iter().map(|&x: &f64| (x, 3.0 * x.powf(1.5))).collect();
+        let (a, b) = power_fit(&pts).unwrap();
+        assert!((a - 3.0).abs() < 1e-9 && (b - 1.5).abs() < 1e-12, "{a} {b}");
+        assert_eq!(power_fit(&[(2.0, 1.0), (2.0, 3.0)]), None);
+    }
+
+    #[test]
+    fn quartiles_interpolate() {
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(quantile(&v, 0.5), 2.5);
+        assert_eq!(quantile(&v, 0.25), 1.75);
+        assert_eq!(quantile(&v, 1.0), 4.0);
+    }
+}

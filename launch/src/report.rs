@@ -1,0 +1,620 @@
+//! `s2es report DIR`: every complete run folder under DIR, aggregated over seeds per algorithm and
+//! scenario into `report/curves.csv`, the figures of spec §8 (PNG and SVG), markdown tables, and a
+//! `report.md` that links them all.
+//!
+//! Statistics, over the runs (seeds) of one algorithm and scenario: `mean`; `std` the *sample*
+//! standard deviation (n − 1 in the denominator; NaN for one run); the 95 % confidence interval of
+//! the mean `mean ± t(0.975, n − 1) · std / √n` with Student's t (NaN for one run). A run's value for
+//! a block is the mean over that block's episodes (blocks of 100 by default).
+
+use crate::plot::{BoxGroup, BoxPanel, CurveFigure, Panel, PlotError, PowerPanel, ScalingFigure, Series, algo_color, power_fit, save_both};
+use s2es_common::records::{EpisodeRow, RunStatus, Summary, files};
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+/// `s2es report`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// A folder holding run folders at any depth (a sweep folder, several merged shards, or a single run).
+    dir: PathBuf,
+    /// Where to write the report (default: DIR/report).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Episodes per block of the curves.
+    #[arg(long, default_value_t = 100)]
+    block: u32,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("no complete run under {dir} ({incomplete} incomplete or failed run folders found)")]
+    NoRuns { dir: String, incomplete: usize },
+    #[error("cannot read {path}: {reason}")]
+    Read { path: String, reason: String },
+    #[error("cannot write {path}: {source}")]
+    Write { path: String, source: std::io::Error },
+    #[error("{0}")]
+    Plot(#[from] PlotError),
+}
+
+/// One complete run: its summary and episode rows.
+#[derive(Debug, Clone)]
+pub struct RunRecord {
+    pub dir: PathBuf,
+    pub summary: Summary,
+    pub episodes: Vec<EpisodeRow>,
+}
+
+/// Algorithm and scenario: what the runs of a group share.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct GroupKey {
+    pub scenario: ScenarioKey,
+    pub algo: String,
+}
+
+/// Grid side, tanks, mines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct ScenarioKey {
+    pub size: u32,
+    pub agents: u32,
+    pub bombs: u32,
+}
+
+impl ScenarioKey {
+    pub fn title(&self) -> String {
+        format!("{0}x{0}, {1} tanks, {2} mines", self.size, self.agents, self.bombs)
+    }
+    pub fn label(&self) -> String {
+        format!("{0}x{0}_a{1}_b{2}", self.size, self.agents, self.bombs)
+    }
+}
+
+/// Mean, sample standard deviation and 95 % confidence half-width (Student's t) of `n` values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stat {
+    pub n: usize,
+    pub mean: f64,
+    /// Sample standard deviation (n − 1); NaN when n < 2.
+    pub std: f64,
+    /// Half-width of the 95 % CI of the mean, t(0.975, n − 1)·std/√n; NaN when n < 2.
+    pub ci95: f64,
+}
+
+pub fn stat(values: &[f64]) -> Stat {
+    let n = values.len();
+    if n == 0 {
+        return Stat { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN };
+    }
+    let mean = values.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return Stat { n, mean, std: f64::NAN, ci95: f64::NAN };
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let std = var.sqrt();
+    Stat { n, mean, std, ci95: t975(n - 1) * std / (n as f64).sqrt() }
+}
+
+/// The 0.975 quantile of Student's t with `df` degrees of freedom: exact to 6 decimals from the
+/// table for df ≤ 30, else the Cornish–Fisher expansion in 1/df (Abramowitz & Stegun 26.7.5), whose
+/// error there is below 1e-6.
+pub fn t975(df: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004, 2.262157, 2.228139,
+        2.200985, 2.178813, 2.160369, 2.144787, 2.131450, 2.119905, 2.109816, 2.100922, 2.093024, 2.085963,
+        2.079614, 2.073873, 2.068658, 2.063899, 2.059539, 2.055529, 2.051831, 2.048407, 2.045230, 2.042272,
+    ];
+    match df {
+        0 => f64::NAN,
+        1..=30 => TABLE[df - 1],
+        _ => {
+            let z: f64 = 1.959_963_984_540_054;
+            let v = df as f64;
+            let g1 = (z.powi(3) + z) / 4.0;
+            let g2 = (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / 96.0;
+            let g3 = (3.0 * z.powi(7) + 19.0 * z.powi(5) + 17.0 * z.powi(3) - 15.0 * z) / 384.0;
+            let g4 = (79.0 * z.powi(9) + 776.0 * z.powi(7) + 1482.0 * z.powi(5) - 1920.0 * z.powi(3) - 945.0 * z) / 92160.0;
+            z + g1 / v + g2 / v.powi(2) + g3 / v.powi(3) + g4 / v.powi(4)
+        }
+    }
+}
+
+/// What a curve shows per episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    SuccessRate,
+    Communications,
+    Packets,
+    Steps,
+}
+
+impl Metric {
+    pub const ALL: [Metric; 4] = [Metric::SuccessRate, Metric::Communications, Metric::Packets, Metric::Steps];
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::SuccessRate => "success_rate",
+            Metric::Communications => "communications",
+            Metric::Packets => "packets",
+            Metric::Steps => "steps",
+        }
+    }
+    fn of(self, r: &EpisodeRow) -> f64 {
+        match self {
+            Metric::SuccessRate => r.success_rate,
+            Metric::Communications => r.communications as f64,
+            Metric::Packets => r.packets as f64,
+            Metric::Steps => r.steps as f64,
+        }
+    }
+}
+
+/// A run's mean of `metric` per block of `block` episodes: `(block index, mean)`, for every block
+/// holding at least one of its episodes.
+pub fn block_means(rows: &[EpisodeRow], block: u32, metric: Metric) -> Vec<(u32, f64)> {
+    let mut sums: BTreeMap<u32, (f64, u32)> = BTreeMap::new();
+    for r in rows {
+        let e = sums.entry(r.episode / block).or_insert((0.0, 0));
+        e.0 += metric.of(r);
+        e.1 += 1;
+    }
+    sums.into_iter().map(|(b, (s, n))| (b, s / n as f64)).collect()
+}
+
+/// One row of `curves.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurvePoint {
+    pub block: u32,
+    pub episode_from: u32,
+    pub episode_to: u32,
+    pub stat: Stat,
+}
+
+/// Curves of one metric for one group: per block, the statistics over the group's runs.
+pub fn curve(runs: &[&RunRecord], block: u32, metric: Metric) -> Vec<CurvePoint> {
+    let mut per_block: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+    let mut last_episode: BTreeMap<u32, u32> = BTreeMap::new();
+    for r in runs {
+        for (b, v) in block_means(&r.episodes, block, metric) {
+            per_block.entry(b).or_default().push(v);
+        }
+        for e in &r.episodes {
+            let l = last_episode.entry(e.episode / block).or_insert(e.episode);
+            *l = (*l).max(e.episode);
+        }
+    }
+    per_block
+        .into_iter()
+        .map(|(b, v)| CurvePoint { block: b, episode_from: b * block, episode_to: last_episode[&b], stat: stat(&v) })
+        .collect()
+}
+
+/// Every complete run folder under `root` (a folder with `summary.json` saying complete), sorted by
+/// path; and the folders that hold an incomplete or failed run, with their status.
+pub fn find_runs(root: &Path) -> Result<(Vec<RunRecord>, Vec<(PathBuf, String)>), ReportError> {
+    let mut dirs = Vec::new();
+    walk(root, &mut dirs);
+    dirs.sort();
+    let mut runs = Vec::new();
+    let mut other = Vec::new();
+    for dir in dirs {
+        let Some(summary) = Summary::read(&dir) else {
+            other.push((dir, "unreadable summary.json".to_string()));
+            continue;
+        };
+        if summary.status != RunStatus::Complete {
+            let why = format!("{:?}", summary.status).to_lowercase();
+            other.push((dir, summary.error.map_or(why.clone(), |e| format!("{why}: {e}"))));
+            continue;
+        }
+        let path = dir.join(files::EPISODES);
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| ReportError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+        let episodes: Vec<EpisodeRow> = text.lines().skip(1).filter_map(EpisodeRow::parse).collect();
+        runs.push(RunRecord { dir, summary, episodes });
+    }
+    Ok((runs, other))
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+    if dir.join(files::SUMMARY).is_file() {
+        out.push(dir.to_path_buf());
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for e in entries.flatten() {
+        if e.file_type().is_ok_and(|t| t.is_dir()) {
+            walk(&e.path(), out);
+        }
+    }
+}
+
+/// The runs grouped by algorithm and scenario.
+pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
+    let mut g: BTreeMap<GroupKey, Vec<&RunRecord>> = BTreeMap::new();
+    for r in runs {
+        let s = &r.summary;
+        let key = GroupKey { scenario: ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs }, algo: s.algo.clone() };
+        g.entry(key).or_default().push(r);
+    }
+    g
+}
+
+/// The paper's algorithm order first, then any other by name.
+fn algo_rank(a: &str) -> (usize, String) {
+    const ORDER: [&str; 9] =
+        ["s2es-q", "s2es-h", "iql", "etl", "episode-sharing", "es-exp-er", "es-aexp-er", "es-exp-sync", "es-aexp-sync-all"];
+    (ORDER.iter().position(|o| *o == a).unwrap_or(ORDER.len()), a.to_string())
+}
+
+/// The ablation groups drawn as figures of their own (the paper's Figs. 7–9; which algorithms each
+/// figure holds is our reading of them): file stem, title, algorithms.
+pub const ABLATION_GROUPS: [(&str, &str, &[&str]); 3] = [
+    (
+        "ablation_fig7_replay_vs_synchronized",
+        "Fig. 7: experience replay vs synchronized learning",
+        &["es-exp-er", "es-exp-sync", "es-aexp-er", "es-aexp-sync-all"],
+    ),
+    ("ablation_fig8_regular_vs_augmented", "Fig. 8: regular vs augmented experience", &["iql", "es-exp-sync", "es-aexp-sync-all"]),
+    ("ablation_fig9_when_to_share", "Fig. 9: when to share (triggers)", &["iql", "es-aexp-sync-all", "s2es-q", "s2es-h", "etl"]),
+];
+
+/// What `write_report` produced.
+#[derive(Debug, Default)]
+pub struct ReportFiles {
+    pub dir: PathBuf,
+    /// Figure stems written (each as .png and .svg).
+    pub figures: Vec<PathBuf>,
+    pub runs: usize,
+    pub groups: usize,
+    pub incomplete: usize,
+}
+
+type Curves = BTreeMap<GroupKey, BTreeMap<&'static str, Vec<CurvePoint>>>;
+
+fn fmt_f(v: f64) -> String {
+    if v.is_finite() { format!("{v}") } else { "nan".to_string() }
+}
+
+/// Aggregate the runs under `root` and write everything into `out`.
+pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, ReportError> {
+    let (runs, incomplete) = find_runs(root)?;
+    let runs: Vec<RunRecord> = runs.into_iter().filter(|r| !r.dir.starts_with(out)).collect();
+    if runs.is_empty() {
+        return Err(ReportError::NoRuns { dir: root.display().to_string(), incomplete: incomplete.len() });
+    }
+    let wr = |path: &Path, text: &str| {
+        std::fs::write(path, text).map_err(|source| ReportError::Write { path: path.display().to_string(), source })
+    };
+    std::fs::create_dir_all(out).map_err(|source| ReportError::Write { path: out.display().to_string(), source })?;
+    let groups = group(&runs);
+    let mut curves: Curves = BTreeMap::new();
+    let mut csv = String::from("algorithm,size,agents,bombs,metric,block,episode_from,episode_to,runs,mean,std,ci95_low,ci95_high\n");
+    for (key, rs) in &groups {
+        for m in Metric::ALL {
+            let c = curve(rs, block, m);
+            for p in &c {
+                let s = &p.stat;
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    key.algo,
+                    key.scenario.size,
+                    key.scenario.agents,
+                    key.scenario.bombs,
+                    m.name(),
+                    p.block,
+                    p.episode_from,
+                    p.episode_to,
+                    s.n,
+                    fmt_f(s.mean),
+                    fmt_f(s.std),
+                    fmt_f(s.mean - s.ci95),
+                    fmt_f(s.mean + s.ci95)
+                );
+            }
+            curves.entry(key.clone()).or_default().insert(m.name(), c);
+        }
+    }
+    wr(&out.join("curves.csv"), &csv)?;
+
+    let scenarios: BTreeSet<ScenarioKey> = groups.keys().map(|k| k.scenario).collect();
+    let mut figures: Vec<(PathBuf, String)> = Vec::new();
+    let algos_of = |sc: &ScenarioKey, only: Option<&[&str]>| {
+        let mut a: Vec<String> = groups
+            .keys()
+            .filter(|k| k.scenario == *sc && only.is_none_or(|o| o.contains(&k.algo.as_str())))
+            .map(|k| k.algo.clone())
+            .collect();
+        a.sort_by_key(|a| algo_rank(a));
+        a
+    };
+    let series = |sc: &ScenarioKey, algo: &str, metric: &str| {
+        let c = &curves[&GroupKey { scenario: *sc, algo: algo.to_string() }][metric];
+        let n = c.iter().map(|p| p.stat.n).max().unwrap_or(0);
+        Series {
+            label: format!("{algo} (n={n})"),
+            color: algo_color(algo),
+            x: c.iter().map(|p| p.episode_to as f64 + 1.0).collect(),
+            y: c.iter().map(|p| p.stat.mean).collect(),
+            band: Some(c.iter().map(|p| p.stat.std).collect()),
+        }
+    };
+    let panels = |metric: &str, only: Option<&[&str]>, min_algos: usize| -> Vec<Panel> {
+        scenarios
+            .iter()
+            .filter_map(|sc| {
+                let algos = algos_of(sc, only);
+                (algos.len() >= min_algos).then(|| Panel {
+                    title: sc.title(),
+                    series: algos.iter().map(|a| series(sc, a, metric)).collect(),
+                })
+            })
+            .collect()
+    };
+    let per = format!("per {block} episodes");
+    let success = CurveFigure {
+        title: format!("Success rate {per} (mean ± std over runs)"),
+        x_desc: "training episodes".into(),
+        y_desc: "success rate".into(),
+        y_range: Some((0.0, 1.0)),
+        panels: panels("success_rate", None, 1),
+    };
+    save_both(&success, &out.join("success"))?;
+    figures.push((out.join("success"), "Success rate per block, one panel per scenario (Figs. 5, 7–9 style)".into()));
+    for (stem, title, members) in ABLATION_GROUPS {
+        let p = panels("success_rate", Some(members), 2);
+        if p.is_empty() {
+            continue;
+        }
+        let fig = CurveFigure {
+            title: format!("{title}: success rate {per}"),
+            x_desc: "training episodes".into(),
+            y_desc: "success rate".into(),
+            y_range: Some((0.0, 1.0)),
+            panels: p,
+        };
+        save_both(&fig, &out.join(stem))?;
+        figures.push((out.join(stem), title.to_string()));
+    }
+    let comms = CurveFigure {
+        title: format!("Communications per episode, mean {per} (± std over runs)"),
+        x_desc: "training episodes".into(),
+        y_desc: "communications per episode".into(),
+        y_range: None,
+        panels: panels("communications", None, 1),
+    };
+    save_both(&comms, &out.join("communications"))?;
+    figures.push((out.join("communications"), "Knowledge-transfer communications per episode (Figs. 6, 10 style)".into()));
+
+    // Scalability: a (grid, mines) family with at least three tank counts.
+    let mut families: BTreeMap<(u32, u32), BTreeSet<u32>> = BTreeMap::new();
+    for sc in &scenarios {
+        families.entry((sc.size, sc.bombs)).or_default().insert(sc.agents);
+    }
+    let mut scaling_notes = String::new();
+    for ((size, bombs), ns) in families.iter().filter(|(_, ns)| ns.len() >= 3) {
+        let fam: Vec<&GroupKey> = groups.keys().filter(|k| k.scenario.size == *size && k.scenario.bombs == *bombs).collect();
+        let mut algos: Vec<String> = fam.iter().map(|k| k.algo.clone()).collect::<BTreeSet<_>>().into_iter().collect();
+        algos.sort_by_key(|a| algo_rank(a));
+        let mut boxes = Vec::new();
+        let mut time = Vec::new();
+        let mut com = Vec::new();
+        for algo in &algos {
+            let mut groups_n = Vec::new();
+            let mut t_pts = Vec::new();
+            let mut c_pts = Vec::new();
+            for &n in ns {
+                let key = GroupKey { scenario: ScenarioKey { size: *size, agents: n, bombs: *bombs }, algo: algo.clone() };
+                let Some(rs) = groups.get(&key) else { continue };
+                groups_n.push(BoxGroup { x: n as f64, values: rs.iter().map(|r| r.summary.success_rate_last_1000).collect() });
+                let t = stat(&rs.iter().map(|r| r.summary.wall_s).collect::<Vec<_>>());
+                t_pts.push((n as f64, t.mean, t.std));
+                let c = stat(&rs.iter().map(|r| r.summary.communications_per_episode).collect::<Vec<_>>());
+                c_pts.push((n as f64, c.mean, c.std));
+            }
+            let fit = |pts: &[(f64, f64, f64)]| power_fit(&pts.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>());
+            let (tf, cf) = (fit(&t_pts), fit(&c_pts));
+            let exp = |f: Option<(f64, f64)>| f.map_or("no fit".to_string(), |(_, b)| format!("∝ n^{b:.2}"));
+            let _ = writeln!(
+                scaling_notes,
+                "| {algo} | {size}x{size}, {bombs} mines | {} | {} | {} |",
+                ns.iter().map(u32::to_string).collect::<Vec<_>>().join(", "),
+                exp(tf),
+                exp(cf)
+            );
+            boxes.push((algo.clone(), algo_color(algo), groups_n));
+            time.push((format!("{algo} ({})", exp(tf)), algo_color(algo), t_pts, tf));
+            com.push((format!("{algo} ({})", exp(cf)), algo_color(algo), c_pts, cf));
+        }
+        let fig = ScalingFigure {
+            title: format!("Scalability on {size}x{size} with {bombs} mines"),
+            success: BoxPanel {
+                title: "success rate, last 1000 episodes".into(),
+                x_desc: "tanks n".into(),
+                y_desc: "success rate".into(),
+                y_range: (0.0, 1.0),
+                algos: boxes,
+            },
+            others: vec![
+                PowerPanel { title: "wall time per run (log-log)".into(), x_desc: "tanks n".into(), y_desc: "seconds".into(), algos: time },
+                PowerPanel {
+                    title: "communications per episode (log-log)".into(),
+                    x_desc: "tanks n".into(),
+                    y_desc: "communications per episode".into(),
+                    algos: com,
+                },
+            ],
+        };
+        let stem = out.join(format!("scalability_{size}x{size}_b{bombs}"));
+        save_both(&fig, &stem)?;
+        figures.push((stem, format!("Scalability on {size}x{size} with {bombs} mines: success, time and communications vs n")));
+    }
+
+    // Tables: algorithms as rows, scenarios as columns.
+    let mut table_algos: Vec<String> = groups.keys().map(|k| k.algo.clone()).collect::<BTreeSet<_>>().into_iter().collect();
+    table_algos.sort_by_key(|a| algo_rank(a));
+    let table = |title: &str, note: &str, value: &dyn Fn(&RunRecord) -> f64, digits: usize| {
+        let mut t = format!("### {title}\n\n{note}\n\n| algorithm |");
+        for sc in &scenarios {
+            let _ = write!(t, " {} |", sc.title());
+        }
+        t.push_str("\n|---|");
+        t.push_str(&"---:|".repeat(scenarios.len()));
+        t.push('\n');
+        for algo in &table_algos {
+            let _ = write!(t, "| {algo} |");
+            for sc in &scenarios {
+                match groups.get(&GroupKey { scenario: *sc, algo: algo.clone() }) {
+                    Some(rs) => {
+                        let s = stat(&rs.iter().map(|r| value(r)).collect::<Vec<_>>());
+                        let std = if s.std.is_finite() { format!(" ± {:.digits$}", s.std) } else { String::new() };
+                        let _ = write!(t, " {:.digits$}{std} (n={}) |", s.mean, s.n);
+                    }
+                    None => t.push_str(" – |"),
+                }
+            }
+            t.push('\n');
+        }
+        t
+    };
+    let tables = [
+        (
+            "compute_time",
+            table(
+                "Total compute time per run (s)",
+                "Wall-clock time of a whole run (`summary.json` `wall_s`), mean ± sample std over seeds. Runs of a sweep share the machine with the other jobs of the sweep, so these include that contention.",
+                &|r| r.summary.wall_s,
+                1,
+            ),
+        ),
+        (
+            "packets_per_episode",
+            table(
+                "Packets per episode",
+                "Knowledge-transfer packets per episode over the whole run (`summary.json` `packets_per_episode`; spec §7), mean ± sample std over seeds.",
+                &|r| r.summary.packets_per_episode,
+                1,
+            ),
+        ),
+        (
+            "final_success",
+            table(
+                "Success rate, last 1000 episodes",
+                "Mean success rate of a run's last 1000 training episodes (all of them in shorter runs), mean ± sample std over seeds.",
+                &|r| r.summary.success_rate_last_1000,
+                3,
+            ),
+        ),
+    ];
+    for (name, text) in &tables {
+        wr(&out.join(format!("{name}.md")), text)?;
+    }
+
+    // report.md
+    let rel = |p: &Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
+    let mut md = format!("# Report of {}\n\n", root.display());
+    let _ = writeln!(
+        md,
+        "{} complete runs in {} groups (algorithm × scenario); {} incomplete or failed run folders left out.\n",
+        runs.len(),
+        groups.len(),
+        incomplete.len()
+    );
+    md.push_str(&format!(
+        "Curves: [curves.csv](curves.csv), one row per algorithm, scenario, metric (success_rate, communications, packets, steps per episode) and block of {block} episodes. A run's value for a block is its mean over the block's episodes; over the runs (seeds) of a group: `mean`, `std` = sample standard deviation (n − 1), and the 95 % confidence interval of the mean `mean ± t(0.975, n − 1)·std/√n` (Student's t). Both are `nan` for a single run. Bands in the figures are ± one std.\n\n"
+    ));
+    md.push_str("## Figures\n\n");
+    for (stem, caption) in &figures {
+        let png = rel(&stem.with_extension("png"));
+        let svg = rel(&stem.with_extension("svg"));
+        let _ = writeln!(md, "### {caption}\n\n![{caption}]({png})\n\n[{png}]({png}) · [{svg}]({svg})\n");
+    }
+    if !scaling_notes.is_empty() {
+        md.push_str("Growth exponents: least-squares fit of ln y = ln a + b ln n over the per-n means (points with y > 0).\n\n| algorithm | family | n | wall time | communications per episode |\n|---|---|---|---|---|\n");
+        md.push_str(&scaling_notes);
+        md.push('\n');
+    }
+    md.push_str("## Tables\n\n");
+    for (name, text) in &tables {
+        let _ = writeln!(md, "{text}\n([{name}.md]({name}.md))\n");
+    }
+    if !incomplete.is_empty() {
+        md.push_str("## Left out\n\n");
+        for (dir, why) in &incomplete {
+            let _ = writeln!(md, "- {}: {why}", dir.display());
+        }
+        md.push('\n');
+    }
+    wr(&out.join("report.md"), &md)?;
+    Ok(ReportFiles {
+        dir: out.to_path_buf(),
+        figures: figures.into_iter().map(|(s, _)| s).collect(),
+        runs: runs.len(),
+        groups: groups.len(),
+        incomplete: incomplete.len(),
+    })
+}
+
+/// `s2es report DIR [--out OUT] [--block B]`.
+pub fn report_main(args: ReportArgs) -> i32 {
+    if args.block == 0 {
+        eprintln!("error: --block must be at least 1");
+        return crate::cli::EXIT_USAGE;
+    }
+    if !args.dir.is_dir() {
+        eprintln!("error: {} is not a folder", args.dir.display());
+        return crate::cli::EXIT_USAGE;
+    }
+    let out = args.out.unwrap_or_else(|| args.dir.join("report"));
+    match write_report(&args.dir, &out, args.block) {
+        Ok(f) => {
+            println!(
+                "{} runs in {} groups ({} incomplete left out): {} figures (PNG + SVG), curves.csv, tables",
+                f.runs,
+                f.groups,
+                f.incomplete,
+                f.figures.len()
+            );
+            println!("report: {}", out.join("report.md").display());
+            0
+        }
+        Err(e @ ReportError::NoRuns { .. }) => {
+            eprintln!("error: {e}");
+            crate::cli::EXIT_USAGE
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            crate::cli::EXIT_FAILED
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statistics_by_hand() {
+        let s = stat(&[0.2, 0.4, 0.6]);
+        assert!((s.mean - 0.4).abs() < 1e-15);
+        assert!((s.std - 0.2).abs() < 1e-15);
+        assert!((s.ci95 - 4.302653 * 0.2 / 3f64.sqrt()).abs() < 1e-12);
+        assert!(stat(&[1.0]).std.is_nan());
+    }
+
+    #[test]
+    fn t_quantiles_join_smoothly() {
+        // Reference values of t(0.975, df).
+        for (df, t) in [(31, 2.039513), (40, 2.021075), (49, 2.009575), (60, 2.000298), (120, 1.979930), (1000, 1.962339)] {
+            assert!((t975(df) - t).abs() < 2e-6, "df {df}: {} vs {t}", t975(df));
+        }
+        assert!(t975(30) > t975(31));
+    }
+
+    #[test]
+    fn blocks_average_their_episodes() {
+        let rows: Vec<EpisodeRow> =
+            (0..250).map(|e| EpisodeRow { episode: e, success_rate: if e < 100 { 0.0 } else { 1.0 }, ..Default::default() }).collect();
+        assert_eq!(block_means(&rows, 100, Metric::SuccessRate), vec![(0, 0.0), (1, 1.0), (2, 1.0)]);
+    }
+}

@@ -1,0 +1,502 @@
+//! A sweep: many runs, `jobs` at a time, each run an `s2es run` child of its own (so a run's world and
+//! agent processes count as one job, and a crash of one run never takes the sweep down). Runs whose
+//! `summary.json` says complete are skipped, so an interrupted sweep resumes where it stopped.
+
+use crate::experiment::RunSpec;
+use s2es_common::config::build::ConfigBuilder;
+use s2es_common::config::{Config, ConfigError};
+use s2es_common::records::{RunStatus, Summary, files};
+use s2es_common::signals;
+use std::collections::BTreeSet;
+use std::fs::File;
+use std::io::{IsTerminal, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use toml::Value;
+
+/// How every run of the sweep is started.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// The sweep folder; each run goes to `out/<RunSpec::rel_dir>`.
+    pub out: PathBuf,
+    /// Runs at a time.
+    pub jobs: usize,
+    /// `processes` or `inproc`.
+    pub transport: String,
+    /// A TOML configuration file applied to every run before the grid's own settings.
+    pub config: Option<PathBuf>,
+    /// `key=value` overrides applied to every run, last.
+    pub sets: Vec<String>,
+}
+
+/// A mistake found before any run starts (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error(
+        "{path} holds a complete run that differs from this sweep's ({what}); use another --out, or remove that folder"
+    )]
+    Mismatch { path: String, what: String },
+    #[error("cannot find the s2es binary: {0}")]
+    Exe(std::io::Error),
+}
+
+/// How a sweep ended.
+#[derive(Debug, Default)]
+pub struct SweepOutcome {
+    /// Runs of this sweep (or shard).
+    pub total: usize,
+    /// Already complete before the sweep started.
+    pub skipped: usize,
+    /// Completed by this sweep.
+    pub done: usize,
+    /// Started and not completed: the run and the one line saying why.
+    pub failed: Vec<(RunSpec, String)>,
+    /// Not started because this build does not know the algorithm: (algorithm, runs).
+    pub unknown: Vec<(String, usize)>,
+    /// Stopped by a termination signal before every run was done.
+    pub interrupted: bool,
+    /// Runs never started because of the interruption.
+    pub not_started: usize,
+}
+
+/// The resolved configuration of one run of the sweep, exactly as its `s2es run` child builds it.
+pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigError> {
+    let mut b = ConfigBuilder::new();
+    if let Some(path) = &opts.config {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
+        b.merge_toml(&text, &origin)?;
+    }
+    for (key, value) in run_flags(run, opts) {
+        let value = match value.parse::<i64>() {
+            Ok(i) => Value::Integer(i),
+            Err(_) => Value::String(value),
+        };
+        b.set_value(key, value)?;
+    }
+    for s in &opts.sets {
+        b.set(s)?;
+    }
+    b.build()
+}
+
+/// The grid's settings of a run, as configuration keys and as the `s2es run` flags that set them.
+fn run_flags(run: &RunSpec, opts: &SweepOptions) -> Vec<(&'static str, String)> {
+    let s = &run.scenario;
+    vec![
+        ("run.algo", run.algo.clone()),
+        ("run.agents", s.agents.to_string()),
+        ("run.bombs", s.bombs.to_string()),
+        ("run.size", s.size.to_string()),
+        ("run.max_steps", s.max_steps.to_string()),
+        ("run.episodes", run.episodes.to_string()),
+        ("run.seed", run.seed.to_string()),
+        ("transport.kind", opts.transport.clone()),
+    ]
+}
+
+fn flag_name(key: &str) -> String {
+    format!("--{}", key.rsplit('.').next().expect("a key").replace('_', "-")).replace("--kind", "--transport")
+}
+
+/// Whether the folder holds a complete run of exactly this spec; a complete run of another spec is
+/// an error (never overwritten, never mixed in).
+fn is_complete(dir: &Path, run: &RunSpec) -> Result<bool, SweepError> {
+    let Some(s) = Summary::read(dir) else { return Ok(false) };
+    if s.status != RunStatus::Complete {
+        return Ok(false);
+    }
+    let want = (run.algo.as_str(), run.scenario.agents, run.scenario.bombs, run.scenario.size, run.seed, run.episodes);
+    let have = (s.algo.as_str(), s.agents, s.bombs, s.size, s.seed, s.episodes_planned);
+    if want != have {
+        return Err(SweepError::Mismatch {
+            path: dir.display().to_string(),
+            what: format!(
+                "it has {} {}x{} tanks={} mines={} seed={} episodes={}, the sweep wants episodes={}",
+                s.algo, s.size, s.size, s.agents, s.bombs, s.seed, s.episodes_planned, run.episodes
+            ),
+        });
+    }
+    Ok(true)
+}
+
+/// One run in flight.
+struct Job {
+    run: RunSpec,
+    dir: PathBuf,
+    child: Child,
+    lines: LineCount,
+}
+
+/// Counts the rows the run's world has appended to `episodes.csv`, for progress.
+struct LineCount {
+    path: PathBuf,
+    offset: u64,
+    lines: u64,
+}
+
+impl LineCount {
+    fn episodes(&mut self) -> u64 {
+        if let Ok(mut f) = File::open(&self.path) {
+            if f.seek(SeekFrom::Start(self.offset)).is_ok() {
+                let mut buf = Vec::new();
+                if let Ok(n) = f.read_to_end(&mut buf) {
+                    self.offset += n as u64;
+                    self.lines += buf.iter().filter(|&&b| b == b'\n').count() as u64;
+                }
+            }
+        }
+        self.lines.saturating_sub(1) // the header
+    }
+}
+
+/// Run every run of `runs` that is not complete yet, `opts.jobs` at a time.
+pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepError> {
+    let exe = std::env::current_exe().map_err(SweepError::Exe)?;
+    let mut outcome = SweepOutcome { total: runs.len(), ..Default::default() };
+    // Everything that can be checked before the first run: configurations and earlier records.
+    let mut unknown: Vec<(String, usize)> = Vec::new();
+    let mut pending: Vec<RunSpec> = Vec::new();
+    for run in runs {
+        match config_for(run, opts) {
+            Ok(_) => {}
+            Err(e) if e.field == "run.algo" => {
+                match unknown.iter_mut().find(|(a, _)| *a == run.algo) {
+                    Some((_, n)) => *n += 1,
+                    None => {
+                        eprintln!("warning: skipping algorithm `{}`: this build does not know it ({})", run.algo, e.reason);
+                        unknown.push((run.algo.clone(), 1));
+                    }
+                }
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        }
+        if is_complete(&opts.out.join(run.rel_dir()), run)? {
+            outcome.skipped += 1;
+        } else {
+            pending.push(run.clone());
+        }
+    }
+    outcome.unknown = unknown;
+    // Seed by seed, so a partial sweep already compares every algorithm; the costliest runs of a
+    // seed first, so the last jobs of a wave are short.
+    pending.sort_by(|a, b| a.seed.cmp(&b.seed).then(b.cost().total_cmp(&a.cost())));
+    let jobs = opts.jobs.max(1);
+    println!(
+        "skipped {} complete runs; {} to run, {} at a time, records in {}",
+        outcome.skipped,
+        pending.len(),
+        jobs.min(pending.len().max(1)),
+        opts.out.display()
+    );
+    signals::catch_termination();
+    let mut bar = Bar::new(pending.iter().map(RunSpec::cost).sum());
+    let mut queue = pending.into_iter();
+    let mut running: Vec<Job> = Vec::new();
+    let mut stop_sent = false;
+    loop {
+        let stopping = signals::stop_requested();
+        while !stopping && running.len() < jobs {
+            let Some(run) = queue.next() else { break };
+            match start(&exe, &run, opts) {
+                Ok(job) => running.push(job),
+                Err(e) => {
+                    bar.clear();
+                    eprintln!("FAILED {run}: cannot start: {e}");
+                    bar.finished(run.cost());
+                    outcome.failed.push((run, format!("cannot start: {e}")));
+                }
+            }
+        }
+        if stopping && !stop_sent {
+            // A Ctrl-C on the terminal reached the children already; a SIGTERM to the sweep did not.
+            for job in &running {
+                unsafe { libc::kill(job.child.id() as libc::pid_t, libc::SIGINT) };
+            }
+            stop_sent = true;
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        let mut i = 0;
+        while i < running.len() {
+            match running[i].child.try_wait() {
+                Ok(Some(status)) => {
+                    let job = running.swap_remove(i);
+                    let summary = Summary::read(&job.dir);
+                    bar.finished(job.run.cost());
+                    match summary {
+                        Some(s) if s.status == RunStatus::Complete && status.success() => outcome.done += 1,
+                        s => {
+                            let why = s
+                                .and_then(|s| s.error)
+                                .or_else(|| last_line(&job.dir.join(files::LOGS_DIR).join(SWEEP_STDERR)))
+                                .unwrap_or_else(|| format!("s2es run ended with {status}"));
+                            bar.clear();
+                            if !stopping {
+                                eprintln!("FAILED {}: {why}", job.run);
+                            }
+                            outcome.failed.push((job.run, why));
+                        }
+                    }
+                }
+                Ok(None) => i += 1,
+                Err(_) => i += 1,
+            }
+        }
+        let partial: f64 = running
+            .iter_mut()
+            .map(|j| j.run.cost() * (j.lines.episodes() as f64 / j.run.episodes.max(1) as f64).min(1.0))
+            .sum();
+        bar.draw(partial, &outcome, running.len());
+    }
+    bar.clear();
+    outcome.not_started = queue.count();
+    outcome.interrupted = signals::stop_requested();
+    if outcome.interrupted {
+        // Runs stopped by the signal are resumed, not failures.
+        let stopped = outcome.failed.len();
+        outcome.not_started += stopped;
+        outcome.failed.clear();
+    }
+    Ok(outcome)
+}
+
+/// Where a run's `s2es run` child writes its stderr.
+pub const SWEEP_STDERR: &str = "sweep.stderr";
+
+fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> std::io::Result<Job> {
+    let dir = opts.out.join(run.rel_dir());
+    std::fs::create_dir_all(dir.join(files::LOGS_DIR))?;
+    let err = File::create(dir.join(files::LOGS_DIR).join(SWEEP_STDERR))?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("run");
+    for (key, value) in run_flags(run, opts) {
+        cmd.arg(flag_name(key)).arg(value);
+    }
+    if let Some(c) = &opts.config {
+        cmd.arg("--config").arg(c);
+    }
+    for s in &opts.sets {
+        cmd.arg("--set").arg(s);
+    }
+    // --force: whatever an earlier, unfinished attempt left in the folder goes.
+    cmd.arg("--out").arg(&dir).arg("--force");
+    let child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(err).spawn()?;
+    let lines = LineCount { path: dir.join(files::EPISODES), offset: 0, lines: 0 };
+    Ok(Job { run: run.clone(), dir, child, lines })
+}
+
+fn last_line(path: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let line = text.lines().rev().find(|l| !l.trim().is_empty())?;
+    Some(line.trim().trim_start_matches("error: ").to_string())
+}
+
+/// The overall progress line: runs done, running, failed, elapsed and ETA, on a terminal only.
+struct Bar {
+    total_cost: f64,
+    done_cost: f64,
+    started: Instant,
+    last_draw: Instant,
+    on_terminal: bool,
+    drawn: bool,
+}
+
+impl Bar {
+    fn new(total_cost: f64) -> Bar {
+        let now = Instant::now();
+        Bar {
+            total_cost,
+            done_cost: 0.0,
+            started: now,
+            last_draw: now - Duration::from_secs(1),
+            on_terminal: std::io::stderr().is_terminal(),
+            drawn: false,
+        }
+    }
+
+    fn finished(&mut self, cost: f64) {
+        self.done_cost += cost;
+    }
+
+    fn draw(&mut self, partial: f64, o: &SweepOutcome, running: usize) {
+        if !self.on_terminal || self.last_draw.elapsed() < Duration::from_millis(500) {
+            return;
+        }
+        self.last_draw = Instant::now();
+        let frac = if self.total_cost > 0.0 { ((self.done_cost + partial) / self.total_cost).min(1.0) } else { 1.0 };
+        let secs = self.started.elapsed().as_secs_f64();
+        let eta = if frac > 0.0 { format_secs(secs / frac - secs) } else { "?".to_string() };
+        let width = 24;
+        let filled = (frac * width as f64).round() as usize;
+        eprint!(
+            "\r[{}{}] {:>3.0}%  {} done, {} running, {} failed, {} skipped  elapsed {}  ETA {}   ",
+            "#".repeat(filled),
+            ".".repeat(width - filled),
+            frac * 100.0,
+            o.done,
+            running,
+            o.failed.len(),
+            o.skipped,
+            format_secs(secs),
+            eta
+        );
+        let _ = std::io::stderr().flush();
+        self.drawn = true;
+    }
+
+    /// Clear the line before another message is printed.
+    fn clear(&mut self) {
+        if self.drawn {
+            eprint!("\r\x1b[2K");
+            let _ = std::io::stderr().flush();
+            self.drawn = false;
+            self.last_draw = Instant::now() - Duration::from_secs(1);
+        }
+    }
+}
+
+/// `1h02m`, `3m05s`, `12s`.
+pub fn format_secs(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    match s {
+        0..60 => format!("{s}s"),
+        60..3600 => format!("{}m{:02}s", s / 60, s % 60),
+        _ => format!("{}h{:02}m", s / 3600, s % 3600 / 60),
+    }
+}
+
+/// The one summary paragraph of a sweep, for stdout.
+pub fn describe(o: &SweepOutcome, out: &Path, elapsed_s: f64) -> String {
+    let mut s = format!(
+        "{} runs: {} skipped (complete before), {} done, {} failed",
+        o.total,
+        o.skipped,
+        o.done,
+        o.failed.len()
+    );
+    if o.interrupted {
+        s.push_str(&format!(", {} not finished (interrupted; run the same command again to resume)", o.not_started));
+    }
+    let unknown: usize = o.unknown.iter().map(|(_, n)| n).sum();
+    if unknown > 0 {
+        let names: BTreeSet<&str> = o.unknown.iter().map(|(a, _)| a.as_str()).collect();
+        s.push_str(&format!(
+            ", {unknown} not run (algorithms this build does not know: {})",
+            names.into_iter().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    s.push_str(&format!("; {}\n", format_secs(elapsed_s)));
+    for (run, why) in &o.failed {
+        s.push_str(&format!("  failed: {run}: {why}\n"));
+    }
+    s.push_str(&format!("records: {}   (figures and tables: s2es report {})", out.display(), out.display()));
+    s
+}
+
+/// `s2es experiment`: the grid of one experiment of spec §8.
+#[derive(clap::Args)]
+pub struct ExperimentArgs {
+    /// comparison, ablations or scalability (spec §8).
+    experiment: String,
+    /// Seeds per algorithm and scenario (seed_1 … seed_K).
+    #[arg(long, default_value_t = 50)]
+    runs: u32,
+    /// Training episodes per run (default: the spec's, 30 000, or 15 000 for scalability).
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Runs at a time (a run's world and agent processes count as one; default: number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Only the k-th of m disjoint parts of the sweep, e.g. 3/8 (for a cluster job array).
+    #[arg(long, value_name = "k/m")]
+    shard: Option<String>,
+    /// `processes` (one process per tank, iceoryx2) or `inproc`.
+    #[arg(long, default_value = "processes")]
+    transport: String,
+    /// A TOML configuration file applied to every run (the grid's settings take precedence).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one configuration key in every run, e.g. --set transport.wait=hybrid (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// The sweep folder: one run folder per algorithm, scenario and seed below it.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Exit codes: 0 every run complete, 1 some run failed, 2 bad arguments, 130 interrupted.
+pub fn experiment_main(args: ExperimentArgs) -> i32 {
+    let usage = |e: &dyn std::fmt::Display| {
+        eprintln!("error: {e}");
+        crate::cli::EXIT_USAGE
+    };
+    let exp = match crate::experiment::Experiment::parse(&args.experiment) {
+        Ok(e) => e,
+        Err(e) => return usage(&e),
+    };
+    let shard = match args.shard.as_deref().map(crate::experiment::Shard::parse).transpose() {
+        Ok(s) => s.unwrap_or(crate::experiment::Shard::WHOLE),
+        Err(e) => return usage(&e),
+    };
+    if args.runs == 0 {
+        return usage(&"--runs must be at least 1");
+    }
+    if args.jobs == Some(0) {
+        return usage(&"--jobs must be at least 1");
+    }
+    if args.episodes == Some(0) {
+        return usage(&"--episodes must be at least 1");
+    }
+    let episodes = args.episodes.unwrap_or(exp.default_episodes());
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let all = exp.runs(args.runs, episodes);
+    let n_all = all.len();
+    let runs = shard.select(all);
+    println!(
+        "experiment {}: {} runs{} ({} algorithms x {} scenarios x {} seeds, {} episodes each, {})",
+        exp.name(),
+        runs.len(),
+        if shard == crate::experiment::Shard::WHOLE { String::new() } else { format!(" in shard {shard} of {n_all}") },
+        exp.algorithms().len(),
+        exp.scenarios().len(),
+        args.runs,
+        episodes,
+        args.transport
+    );
+    let opts = SweepOptions { out: args.out.clone(), jobs, transport: args.transport, config: args.config, sets: args.sets };
+    let started = Instant::now();
+    match run(&runs, &opts) {
+        Ok(o) => {
+            println!("{}", describe(&o, &args.out, started.elapsed().as_secs_f64()));
+            if o.interrupted {
+                crate::cli::EXIT_INTERRUPTED
+            } else if o.failed.is_empty() {
+                0
+            } else {
+                crate::cli::EXIT_FAILED
+            }
+        }
+        Err(e) => usage(&e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_name_the_run_options() {
+        assert_eq!(flag_name("run.max_steps"), "--max-steps");
+        assert_eq!(flag_name("transport.kind"), "--transport");
+        assert_eq!(flag_name("run.algo"), "--algo");
+        assert_eq!(format_secs(3725.0), "1h02m");
+        assert_eq!(format_secs(185.0), "3m05s");
+    }
+}

@@ -1,0 +1,146 @@
+//! The multi-process runner end to end, with the real `s2es`, `world` and `agent` binaries over
+//! iceoryx2: the same records as the in-process runner, 30 tank processes, logs, and starting a run
+//! by hand.
+
+mod support;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use support::*;
+
+/// Bound on one short run of these tests (each takes well under a second alone).
+const RUN_LIMIT: Duration = Duration::from_secs(60);
+
+fn run_with(dir: &Scratch, name: &str, transport: &str, args: &[&str]) -> PathBuf {
+    let out = dir.s(name);
+    let mut full = vec!["run", "--transport", transport, "--out", &out];
+    full.extend_from_slice(args);
+    let o = s2es_within(&full, RUN_LIMIT);
+    assert!(o.status.success(), "s2es {full:?}: {}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(summary(&dir.path(name))["status"], "complete", "{full:?}");
+    dir.path(name)
+}
+
+#[test]
+fn processes_and_inproc_write_the_same_records() {
+    let dir = Scratch::new("equiv");
+    let started = Instant::now();
+    for algo in ["iql", "s2es-q", "s2es-h", "es-exp-er"] {
+        for agents in [3usize, 5] {
+            let n = agents.to_string();
+            let args = ["--algo", algo, "--agents", &n, "--bombs", "5", "--episodes", "200", "--seed", "21"];
+            let name = format!("{algo}-{agents}");
+            let inproc = run_with(&dir, &format!("{name}-inproc"), "inproc", &args);
+            let procs = run_with(&dir, &format!("{name}-processes"), "processes", &args);
+            assert_same_records(&inproc, &procs, agents);
+            assert_eq!(csv_without_timing(&procs.join("episodes.csv")).1.len(), 200, "{name}");
+            assert_eq!(summary(&procs)["transport"], "processes");
+            assert_no_shm_left(&procs);
+        }
+    }
+    eprintln!("equivalence: 8 configurations in {:.1} s", started.elapsed().as_secs_f64());
+}
+
+#[test]
+fn thirty_agent_processes_conserve_knowledge() {
+    let dir = Scratch::new("thirty");
+    let args = ["--algo", "es-aexp-sync-all", "--agents", "30", "--size", "16", "--bombs", "5", "--episodes", "3"];
+    let run = run_with(&dir, "p", "processes", &args);
+    let eps = csv_without_timing(&run.join("episodes.csv"));
+    assert_eq!(eps.1.len(), 3);
+    let (mut sent, mut deliveries, mut received) = (0.0, 0.0, 0.0);
+    for i in 0..30 {
+        let t = csv_without_timing(&run.join(format!("traffic/agent_{i}.csv")));
+        assert_eq!(t.1.len(), 3, "agent_{i}");
+        for kind in ["augmented", "regular"] {
+            let s = column(&t, &format!("{kind}_sent"));
+            let d = column(&t, &format!("{kind}_deliveries"));
+            for (row, (s, d)) in s.iter().zip(&d).enumerate() {
+                assert_eq!(*d, s * 29.0, "agent_{i} episode {row}: every {kind} send reaches the 29 peers");
+            }
+            sent += s.iter().sum::<f64>();
+            deliveries += d.iter().sum::<f64>();
+            received += column(&t, &format!("{kind}_received")).iter().sum::<f64>();
+        }
+    }
+    assert!(sent > 0.0, "es-aexp-sync-all shares every step");
+    assert_eq!(deliveries, 29.0 * sent);
+    assert_eq!(received, deliveries, "every delivery is received, none lost, none invented");
+    assert_eq!(column(&eps, "communications").iter().sum::<f64>(), sent);
+    // And the same as all 30 in one process.
+    let inproc = run_with(&dir, "i", "inproc", &args);
+    assert_same_records(&inproc, &run, 30);
+    assert_no_shm_left(&run);
+}
+
+#[test]
+fn a_process_run_writes_every_log() {
+    let dir = Scratch::new("logs");
+    let run = run_with(&dir, "p", "processes", &["--algo", "s2es-q", "--agents", "3", "--episodes", "20"]);
+    for name in ["world", "agent_0", "agent_1", "agent_2"] {
+        let log = run.join(format!("logs/{name}.log"));
+        assert!(log.exists(), "{} is missing", log.display());
+        assert!(std::fs::metadata(&log).unwrap().len() > 0, "{} is empty", log.display());
+    }
+    assert_no_shm_left(&run);
+}
+
+/// Children started by hand; killed if the test ends before they do.
+struct Hand(Vec<(String, Child)>);
+
+impl Drop for Hand {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+#[test]
+fn a_run_started_by_hand_equals_an_inproc_run() {
+    let dir = Scratch::new("hand");
+    let args = ["--algo", "s2es-h", "--agents", "4", "--bombs", "5", "--episodes", "100", "--seed", "8"];
+    let out = dir.s("hand");
+    let mut full = vec!["run", "--out", &out, "--prepare-only"];
+    full.extend_from_slice(&args);
+    let o = s2es_within(&full, RUN_LIMIT);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(summary(&dir.path("hand"))["status"], "running", "prepared, not run");
+    assert!(!dir.path("hand/episodes.csv").exists());
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    let commands: Vec<Vec<&str>> =
+        stdout.lines().filter(|l| l.starts_with("  ")).map(|l| l.split_whitespace().collect()).collect();
+    assert_eq!(commands.len(), 5, "the world and 4 agents: {stdout}");
+    let bins = bin_dir();
+    let run = canonical(&dir.path("hand")).display().to_string();
+    assert_eq!(commands[0], [bins.join("world").display().to_string().as_str(), "--run", &run]);
+    for (i, c) in commands[1..].iter().enumerate() {
+        assert_eq!(*c, [bins.join("agent").display().to_string().as_str(), "--run", &run, "--id", &i.to_string()]);
+    }
+    // Start each as printed, agents first (the world waits for them either way).
+    let mut hand = Hand(Vec::new());
+    for c in commands[1..].iter().chain(&commands[..1]) {
+        let child = Command::new(c[0])
+            .args(&c[1..])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("{c:?}: {e}"));
+        hand.0.push((c[1..].join(" "), child));
+    }
+    let deadline = Instant::now() + RUN_LIMIT;
+    for (what, child) in &mut hand.0 {
+        let st = wait_within(child, deadline.saturating_duration_since(Instant::now()))
+            .unwrap_or_else(|| panic!("{what} did not finish within {RUN_LIMIT:?}"));
+        let mut err = String::new();
+        std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+        assert!(st.success(), "{what}: {st}: {err}");
+    }
+    let hand_run = dir.path("hand");
+    assert_eq!(summary(&hand_run)["status"], "complete");
+    let inproc = run_with(&dir, "inproc", "inproc", &args);
+    assert_same_records(&inproc, &hand_run, 4);
+    assert_no_shm_left(&hand_run);
+}
