@@ -464,3 +464,58 @@ pub fn serve<L: AgentLink, B: KnowledgeBus>(driver: &mut AgentDriver, link: &mut
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use s2es_common::config::build::ConfigBuilder;
+    use s2es_common::transport::MemoryBus;
+
+    fn world_msg(phase: Phase, step: u32, obs: Option<Observation>) -> WorldMsg {
+        let mut m = WorldMsg::new(phase, 0, step);
+        if let Some(o) = obs {
+            m.obs = o;
+            m.valid = 0b11111;
+            m.active = 1;
+        }
+        m
+    }
+
+    #[test]
+    fn a_successful_tank_shares_exactly_its_episode() {
+        let mut b = ConfigBuilder::new();
+        for s in ["run.algo=episode-sharing", "run.agents=3", "run.checkpoints=[]"] {
+            b.set(s).unwrap();
+        }
+        let cfg = b.build().unwrap();
+        let dir = std::env::temp_dir().join(format!("s2es-driver-test-{}", std::process::id()));
+        let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+        let mut bus = MemoryBus::new(3);
+        let obs: Vec<Observation> = (0..3).map(|k| std::array::from_fn(|i| ((i + k) % 4) as f32 / 4.0)).collect();
+        let mut actions = vec![tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap().action];
+        actions.push(tank.on_message(&world_msg(Phase::Outcome, 0, Some(obs[1])), &mut bus.port(0)).unwrap().action);
+        let mut last = world_msg(Phase::Outcome, 1, None);
+        (last.reward, last.end, last.terminated, last.episode_over, last.obs) = (1.0, EndKind::Success as u8, 1, 1, obs[2]);
+        let reply = tank.on_message(&last, &mut bus.port(0)).unwrap();
+        assert_eq!((reply.communications, reply.packets, reply.action), (1, 2, NO_ACTION));
+        let mut got = Vec::new();
+        bus.port(2).drain(KnowledgeKind::Episode, &mut got).unwrap();
+        let [Knowledge::Episode(t)] = &got[..] else { panic!("one episode, got {got:?}") };
+        assert_eq!(t.iter().map(|x| x.obs).collect::<Vec<_>>(), obs[..2]);
+        assert_eq!(t.iter().map(|x| x.next_obs).collect::<Vec<_>>(), obs[1..]);
+        assert_eq!(t.iter().map(|x| x.action).collect::<Vec<_>>(), actions);
+        assert_eq!(t.iter().map(|x| (x.step, x.reward, x.terminal)).collect::<Vec<_>>(), vec![(0, 0.0, 0), (1, 1.0, 1)]);
+        // A tank that did not succeed shares nothing; the episode closes at the end phase.
+        let mut other = AgentDriver::new(&cfg, 1, &dir).unwrap();
+        other.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(1)).unwrap();
+        let mut crash = world_msg(Phase::Outcome, 0, None);
+        (crash.end, crash.terminated, crash.episode_over) = (EndKind::Mine as u8, 1, 1);
+        assert_eq!(other.on_message(&crash, &mut bus.port(1)).unwrap().communications, 0);
+        let mut end = world_msg(Phase::EpisodeEnd, 1, None);
+        end.knowledge = 1;
+        let before = other.learner().network().clone();
+        other.on_message(&end, &mut bus.port(1)).unwrap();
+        assert_ne!(other.learner().network(), &before, "the received episode was replayed");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -5,6 +5,7 @@
 use crate::plot::{FONT, Figure, OrPlot, PlotError, palette};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use s2es_agent::driver::{checkpoint_path, decode_network};
@@ -268,7 +269,10 @@ impl Figure for TrajectoryFigure<'_> {
         }
         let (tx, ty) = center(t.start.target.0, t.start.target.1);
         body.draw(&Rectangle::new([(tx - c / 2 + 3, ty - c / 2 + 3), (tx + c / 2 - 3, ty + c / 2 - 3)], RGBColor(230, 30, 30).filled())).p()?;
-        body.draw(&Text::new("T", (tx - 5, ty - 8), (FONT, 16).into_font().color(&WHITE))).p()?;
+        fn centered(size: u32, color: &'static RGBColor) -> TextStyle<'static> {
+            TextStyle::from((FONT, size).into_font()).color(color).pos(Pos::new(HPos::Center, VPos::Center))
+        }
+        body.draw(&Text::new("T", (tx, ty), centered(16, &WHITE))).p()?;
         let n = t.paths.len();
         for (i, path) in t.paths.iter().enumerate() {
             let color = palette(i);
@@ -277,8 +281,8 @@ impl Figure for TrajectoryFigure<'_> {
             let pts: Vec<(i32, i32)> = path.iter().map(|&(x, y)| center(x, y)).map(|(x, y)| (x + off, y + off)).collect();
             body.draw(&PathElement::new(pts.clone(), color.stroke_width(3))).p()?;
             let start = pts[0];
-            body.draw(&Circle::new(start, 7, color.filled())).p()?;
-            body.draw(&Text::new(tank_char(i).to_string(), (start.0 - 4, start.1 - 7), (FONT, 12).into_font().color(&WHITE))).p()?;
+            body.draw(&Circle::new(start, 9, color.filled())).p()?;
+            body.draw(&Text::new(tank_char(i).to_string(), start, centered(13, &WHITE))).p()?;
             let end = *pts.last().expect("a start");
             match t.ends[i].0 {
                 EndKind::Mine | EndKind::Collision => {
