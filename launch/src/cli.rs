@@ -130,8 +130,10 @@ pub fn main() -> i32 {
         Ok(cli) => cli,
         // A usage mistake is one line; help and version print as usual.
         Err(e) if e.use_stderr() && e.kind() != clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            // The first paragraph of clap's message, on one line.
             let text = e.render().to_string();
-            eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+            let first: Vec<&str> = text.lines().take_while(|l| !l.trim().is_empty()).map(str::trim).collect();
+            eprintln!("{}", if first.is_empty() { "error: bad arguments".to_string() } else { first.join(" ") });
             return EXIT_USAGE;
         }
         Err(e) => e.exit(),

@@ -1,0 +1,192 @@
+//! `s2es experiment`: the grid of spec §8 as run folders, resumable, shardable, failures reported.
+
+mod support;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use support::*;
+
+/// Every run folder (one holding summary.json) under `dir`, relative, with its status.
+fn runs(dir: &Path) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    for group in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        for seed in std::fs::read_dir(group.path()).into_iter().flatten().flatten() {
+            let p = seed.path();
+            if p.join("summary.json").exists() {
+                let rel = p.strip_prefix(dir).unwrap().display().to_string();
+                out.push((rel, summary(&p)["status"].as_str().unwrap_or("?").to_string()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn complete(dir: &Path) -> BTreeSet<String> {
+    runs(dir).into_iter().filter(|(_, s)| s == "complete").map(|(r, _)| r).collect()
+}
+
+fn stdout(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The number in "skipped N complete runs".
+fn skipped(o: &std::process::Output) -> usize {
+    let text = stdout(o);
+    let line = text.lines().find(|l| l.starts_with("skipped ")).unwrap_or_else(|| panic!("no skip line in {text}"));
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+fn sweep(out: &Path, extra: &[&str]) -> std::process::Output {
+    let out = out.display().to_string();
+    let mut args = vec!["experiment", "comparison", "--runs", "2", "--episodes", "20", "--transport", "inproc", "--jobs", "2", "--out", &out];
+    args.extend_from_slice(extra);
+    s2es(&args)
+}
+
+#[test]
+fn a_sweep_writes_the_grid_and_resumes_skipping_exactly_the_complete_runs() {
+    let dir = Scratch::new("sweep");
+    let out = dir.path("cmp");
+    let first = sweep(&out, &[]);
+    assert!(first.status.success(), "{}{}", stdout(&first), String::from_utf8_lossy(&first.stderr));
+    assert_eq!(skipped(&first), 0);
+    let all = complete(&out);
+    assert_eq!(all.len(), 5 * 4 * 2, "5 algorithms x 4 scenarios x 2 seeds: {all:?}");
+    assert!(all.contains("s2es-q__16x16_a15_b3/seed_2"), "{all:?}");
+    assert!(all.contains("episode-sharing__16x16_a5_b10/seed_1"), "{all:?}");
+    let cfg = std::fs::read_to_string(out.join("iql__16x16_a10_b5/seed_2/config.toml")).unwrap();
+    assert!(cfg.contains("agents = 10") && cfg.contains("bombs = 5") && cfg.contains("seed = 2") && cfg.contains("episodes = 20"), "{cfg}");
+    // An interrupted sweep leaves runs without a summary, `running` or `failed`: exactly those rerun.
+    std::fs::remove_file(out.join("iql__16x16_a3_b5/seed_1/summary.json")).unwrap();
+    for (run, status) in [("s2es-h__16x16_a10_b5/seed_2", "running"), ("etl__16x16_a15_b3/seed_1", "failed")] {
+        let p = out.join(run).join("summary.json");
+        let text = std::fs::read_to_string(&p).unwrap().replace("\"complete\"", &format!("\"{status}\""));
+        std::fs::write(&p, text).unwrap();
+    }
+    let before = std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap();
+    let again = sweep(&out, &[]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(skipped(&again), all.len() - 3, "{}", stdout(&again));
+    assert!(stdout(&again).contains("3 to run"), "{}", stdout(&again));
+    assert_eq!(complete(&out), all);
+    assert_eq!(std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap(), before, "a complete run is left alone");
+    let third = sweep(&out, &[]);
+    assert_eq!(skipped(&third), all.len());
+    // A complete run of another length in the folder is neither overwritten nor mixed in.
+    let other = sweep(&out, &["--episodes", "30"]);
+    assert_eq!(other.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("differs"), "{err}");
+}
+
+#[test]
+fn a_real_interruption_resumes_where_it_stopped() {
+    let dir = Scratch::new("interrupt");
+    let out = dir.path("cmp");
+    let out_s = out.display().to_string();
+    let args = ["experiment", "ablations", "--runs", "2", "--episodes", "400", "--transport", "inproc", "--jobs", "1", "--out", &out_s];
+    let mut child = Command::new(bin_dir().join("s2es")).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while complete(&out).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    let done = complete(&out);
+    assert!(!done.is_empty(), "no run completed within the watchdog");
+    if done.len() < 16 {
+        assert_eq!(status.code(), Some(130), "an interrupted sweep exits 130");
+    }
+    let again = s2es(&args);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(skipped(&again), done.len(), "exactly the runs complete at the interruption are skipped");
+    assert_eq!(complete(&out).len(), 8 * 2);
+}
+
+#[test]
+fn shards_partition_the_sweep() {
+    let dir = Scratch::new("shards");
+    let out = dir.path("cmp");
+    let mut seen: Vec<BTreeSet<String>> = Vec::new();
+    let mut so_far = BTreeSet::new();
+    for k in 1..=3 {
+        let shard = format!("{k}/3");
+        let o = sweep(&out, &["--shard", &shard, "--episodes", "3"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(skipped(&o), 0, "shards never overlap");
+        let now = complete(&out);
+        let new: BTreeSet<String> = now.difference(&so_far).cloned().collect();
+        assert!(!new.is_empty());
+        seen.push(new);
+        so_far = now;
+    }
+    let total: usize = seen.iter().map(BTreeSet::len).sum();
+    assert_eq!(total, 40, "the shards together are the whole grid");
+    assert_eq!(so_far.len(), 40, "and disjoint");
+    assert!(seen.iter().all(|s| s.len() == 13 || s.len() == 14), "round robin keeps shards alike: {:?}", seen.iter().map(BTreeSet::len).collect::<Vec<_>>());
+    // The same shard again finds its runs complete; the whole sweep finds every run complete.
+    assert_eq!(skipped(&sweep(&out, &["--shard", "2/3", "--episodes", "3"])), seen[1].len());
+    assert_eq!(skipped(&sweep(&out, &["--episodes", "3"])), 40);
+}
+
+#[test]
+fn a_failed_run_is_reported_and_the_sweep_goes_on() {
+    let dir = Scratch::new("failing");
+    let out = dir.path("cmp");
+    // A file where the run folder needs its traffic/ folder: that one run cannot start.
+    let broken = out.join("iql__16x16_a5_b10/seed_1");
+    std::fs::create_dir_all(&broken).unwrap();
+    std::fs::write(broken.join("traffic"), "in the way").unwrap();
+    let o = sweep(&out, &["--episodes", "3"]);
+    assert_eq!(o.status.code(), Some(1), "a failed run makes the sweep fail at the end");
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains("FAILED")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].contains("iql__16x16_a5_b10/seed_1"), "{err}");
+    assert_eq!(complete(&out).len(), 39, "every other run completed");
+    assert!(stdout(&o).contains("1 failed"), "{}", stdout(&o));
+}
+
+#[test]
+fn bad_arguments_are_one_line_and_exit_2() {
+    let dir = Scratch::new("badargs");
+    let out = dir.s("x");
+    for args in [
+        vec!["experiment", "nosuch", "--out", &out],
+        vec!["experiment", "comparison", "--runs", "0", "--out", &out],
+        vec!["experiment", "comparison", "--runs", "many", "--out", &out],
+        vec!["experiment", "comparison", "--shard", "4/3", "--out", &out],
+        vec!["experiment", "comparison", "--shard", "1", "--out", &out],
+        vec!["experiment", "comparison", "--jobs", "0", "--out", &out],
+        vec!["experiment", "comparison", "--transport", "pigeon", "--out", &out],
+        vec!["experiment", "comparison", "--set", "learner.gamma=2", "--out", &out],
+        vec!["experiment", "comparison"],
+    ] {
+        let o = s2es(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(!PathBuf::from(&out).join("iql__16x16_a3_b5").exists(), "nothing was run");
+}
+
+#[test]
+fn a_small_sweep_on_real_processes() {
+    let dir = Scratch::new("sweep-proc");
+    let out = dir.path("abl");
+    let out_s = out.display().to_string();
+    let o = s2es(&["experiment", "ablations", "--runs", "1", "--episodes", "4", "--jobs", "2", "--out", &out_s]);
+    assert!(o.status.success(), "{}{}", stdout(&o), String::from_utf8_lossy(&o.stderr));
+    let done = complete(&out);
+    assert_eq!(done.len(), 8, "{done:?}");
+    for run in &done {
+        let s = summary(&out.join(run));
+        assert_eq!(s["transport"], "processes");
+        assert_eq!(s["agents"], 5);
+        assert_eq!(s["episodes_done"], 4);
+    }
+}
