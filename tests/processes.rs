@@ -12,13 +12,9 @@ use support::*;
 const RUN_LIMIT: Duration = Duration::from_secs(60);
 
 fn run_with(dir: &Scratch, name: &str, transport: &str, args: &[&str]) -> PathBuf {
-    let out = dir.s(name);
-    let mut full = vec!["run", "--transport", transport, "--out", &out];
-    full.extend_from_slice(args);
-    let o = s2es_within(&full, RUN_LIMIT);
-    assert!(o.status.success(), "s2es {full:?}: {}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(summary(&dir.path(name))["status"], "complete", "{full:?}");
-    dir.path(name)
+    let run = support::run_with(dir, name, transport, args, RUN_LIMIT);
+    assert_eq!(summary(&run)["status"], "complete", "{args:?}");
+    run
 }
 
 #[test]

@@ -3,17 +3,14 @@
 
 use crate::driver::{AgentDriver, AgentError, serve};
 use s2es_common::config::ConfigError;
-use s2es_common::config::build::from_toml;
+use s2es_common::config::build::from_run_dir;
 use s2es_common::iox::{IoxAgent, IoxConfig, cleanup_namespace, namespace_for};
-use s2es_common::records::files;
 use s2es_common::transport::TransportError;
 use s2es_common::{Role, logging, signals};
 use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum AgentProcessError {
-    #[error("cannot read {path}: {source} (prepare the folder with `s2es run ... --prepare-only`)")]
-    NoConfig { path: String, source: std::io::Error },
     #[error("{0}")]
     Config(#[from] ConfigError),
     #[error("agent id {id} is out of range: the run has {agents} tanks (ids 0..{agents})")]
@@ -26,10 +23,7 @@ pub enum AgentProcessError {
 
 /// Run tank `id` of the run in `run_dir`.
 pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), AgentProcessError> {
-    let path = run_dir.join(files::CONFIG);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|source| AgentProcessError::NoConfig { path: path.display().to_string(), source })?;
-    let cfg = from_toml(&text, &path.display().to_string())?;
+    let cfg = from_run_dir(run_dir)?;
     if id >= cfg.run.agents as usize {
         return Err(AgentProcessError::BadId { id, agents: cfg.run.agents });
     }

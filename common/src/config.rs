@@ -623,6 +623,16 @@ pub mod build {
         toml::to_string(cfg).expect("configuration serializes")
     }
 
+    /// The resolved configuration of a run folder (the world and agent processes start from it).
+    pub fn from_run_dir(run_dir: &std::path::Path) -> Result<Config, ConfigError> {
+        let path = run_dir.join(crate::records::files::CONFIG);
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            err(&origin, format!("cannot read it: {e} (prepare the folder with `s2es run ... --prepare-only`)"))
+        })?;
+        from_toml(&text, &origin)
+    }
+
     /// Read a resolved `config.toml` back (the agent and world binaries start from it).
     pub fn from_toml(text: &str, origin: &str) -> Result<Config, ConfigError> {
         let mut b = ConfigBuilder::new();

@@ -329,3 +329,13 @@ impl Drop for Background {
         kill_and_clean(&self.run);
     }
 }
+
+/// Run `s2es run --transport <transport> --out <dir>/<name> <args>` within `limit`; it must succeed.
+pub fn run_with(dir: &Scratch, name: &str, transport: &str, args: &[&str], limit: Duration) -> PathBuf {
+    let out = dir.s(name);
+    let mut full = vec!["run", "--transport", transport, "--out", &out];
+    full.extend_from_slice(args);
+    let o = s2es_within(&full, limit);
+    assert!(o.status.success(), "s2es {full:?}: {}", String::from_utf8_lossy(&o.stderr));
+    dir.path(name)
+}

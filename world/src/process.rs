@@ -4,16 +4,14 @@
 use crate::driver::{WorldDriver, WorldError};
 use s2es_common::config::ConfigError;
 use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for};
-use s2es_common::records::{RecordError, RunStatus, Summary, files};
+use s2es_common::records::{RecordError, RunStatus, Summary};
 use s2es_common::transport::TransportError;
-use s2es_common::{Config, config::build::from_toml, logging, signals};
+use s2es_common::{config::build::from_run_dir, logging, signals};
 use std::path::Path;
 use std::time::Instant;
 
 #[derive(Debug, thiserror::Error)]
 pub enum WorldProcessError {
-    #[error("cannot read {path}: {source} (prepare the folder with `s2es run ... --prepare-only`)")]
-    NoConfig { path: String, source: std::io::Error },
     #[error("{0}")]
     Config(#[from] ConfigError),
     #[error("{0}")]
@@ -24,17 +22,9 @@ pub enum WorldProcessError {
     Record(#[from] RecordError),
 }
 
-/// The resolved configuration stored in a run folder.
-pub fn read_run_config(run_dir: &Path) -> Result<Config, WorldProcessError> {
-    let path = run_dir.join(files::CONFIG);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|source| WorldProcessError::NoConfig { path: path.display().to_string(), source })?;
-    Ok(from_toml(&text, &path.display().to_string())?)
-}
-
 /// Run the world of the run in `run_dir`; the summary says how it ended, whatever the result.
 pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldProcessError> {
-    let cfg = read_run_config(run_dir)?;
+    let cfg = from_run_dir(run_dir)?;
     logging::init(run_dir, "world");
     signals::catch_termination();
     let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
