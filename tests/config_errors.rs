@@ -65,3 +65,26 @@ fn an_existing_run_is_never_overwritten_by_accident() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("already holds a run"));
     assert_eq!(std::fs::read(dir.path("run/episodes.csv")).unwrap(), before);
 }
+
+#[test]
+fn a_launcher_without_its_binaries_says_which_is_missing() {
+    let dir = Scratch::new("lonely");
+    let lonely = dir.path("s2es");
+    std::fs::copy(bin_dir().join("s2es"), &lonely).unwrap();
+    let out_dir = dir.s("run");
+    // A copy just written can be "busy" for exec while another test thread forks: retry briefly.
+    let o = (0..50)
+        .find_map(|_| match std::process::Command::new(&lonely).args(["run", "--episodes", "2", "--out", &out_dir]).output() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                None
+            }
+            r => Some(r.unwrap()),
+        })
+        .expect("the copied launcher starts");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("cannot find the world binary"), "{stderr}");
+    assert_eq!(summary(&dir.path("run"))["status"], "failed");
+}

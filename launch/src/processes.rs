@@ -25,12 +25,6 @@ pub enum ProcessRunError {
     Spawn { who: String, source: std::io::Error },
 }
 
-impl From<ProcessRunError> for RunFailure {
-    fn from(e: ProcessRunError) -> RunFailure {
-        RunFailure::Failed(e.to_string())
-    }
-}
-
 /// The `world` and `agent` binaries, expected beside the running launcher.
 pub fn binaries() -> Result<(PathBuf, PathBuf), ProcessRunError> {
     let exe = std::env::current_exe().unwrap_or_default();
@@ -89,13 +83,23 @@ fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path) -> Result<Proc, Pro
 
 /// Run to the end; the summary in the folder says how it ended in every case.
 pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, RunFailure> {
+    start(cfg, dir, show_progress).or_else(|e| {
+        // A run that could not start says so in its summary too.
+        let line = e.to_string();
+        let _ = Summary::new(cfg, RunStatus::Failed, Some(line.clone()), &RunTotals::default(), 0.0).write(dir.path());
+        Err(RunFailure::Failed(line))
+    })?
+}
+
+/// Spawn and supervise; the outer error is a run that never started.
+fn start(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Result<Summary, RunFailure>, ProcessRunError> {
     let (world_bin, agent_bin) = binaries()?;
     let started = Instant::now();
     let run_dir = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
     let namespace = namespace_for(&run_dir);
     // Stale resources of a crashed earlier run of this folder go first.
     if cleanup_namespace(&namespace).alive_nodes > 0 {
-        return Err(ProcessRunError::InUse(run_dir.display().to_string()).into());
+        return Err(ProcessRunError::InUse(run_dir.display().to_string()));
     }
     signals::catch_termination();
     let run_arg = run_dir.display().to_string();
@@ -111,12 +115,12 @@ pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, R
     if let Err(e) = spawned {
         procs.iter_mut().for_each(Proc::kill);
         cleanup_namespace(&namespace);
-        return Err(e.into());
+        return Err(e);
     }
     let (outcome, seen) = supervise(cfg, &run_dir, &mut procs, show_progress);
     procs.iter_mut().for_each(Proc::kill);
     cleanup_namespace(&namespace);
-    finish(cfg, &run_dir, &procs, outcome, &seen, started.elapsed().as_secs_f64())
+    Ok(finish(cfg, &run_dir, &procs, outcome, &seen, started.elapsed().as_secs_f64()))
 }
 
 /// What ended the supervision.
