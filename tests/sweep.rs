@@ -38,9 +38,10 @@ fn skipped(o: &std::process::Output) -> usize {
     line.split_whitespace().nth(1).unwrap().parse().unwrap()
 }
 
-fn sweep(out: &Path, extra: &[&str]) -> std::process::Output {
+/// The comparison grid with 2 seeds of `episodes` episodes, in-process.
+fn sweep(out: &Path, episodes: &str, extra: &[&str]) -> std::process::Output {
     let out = out.display().to_string();
-    let mut args = vec!["experiment", "comparison", "--runs", "2", "--episodes", "20", "--transport", "inproc", "--jobs", "2", "--out", &out];
+    let mut args = vec!["experiment", "comparison", "--runs", "2", "--episodes", episodes, "--transport", "inproc", "--jobs", "2", "--out", &out];
     args.extend_from_slice(extra);
     s2es(&args)
 }
@@ -49,7 +50,7 @@ fn sweep(out: &Path, extra: &[&str]) -> std::process::Output {
 fn a_sweep_writes_the_grid_and_resumes_skipping_exactly_the_complete_runs() {
     let dir = Scratch::new("sweep");
     let out = dir.path("cmp");
-    let first = sweep(&out, &[]);
+    let first = sweep(&out, "20", &[]);
     assert!(first.status.success(), "{}{}", stdout(&first), String::from_utf8_lossy(&first.stderr));
     assert_eq!(skipped(&first), 0);
     let all = complete(&out);
@@ -66,16 +67,16 @@ fn a_sweep_writes_the_grid_and_resumes_skipping_exactly_the_complete_runs() {
         std::fs::write(&p, text).unwrap();
     }
     let before = std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap();
-    let again = sweep(&out, &[]);
+    let again = sweep(&out, "20", &[]);
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
     assert_eq!(skipped(&again), all.len() - 3, "{}", stdout(&again));
     assert!(stdout(&again).contains("3 to run"), "{}", stdout(&again));
     assert_eq!(complete(&out), all);
     assert_eq!(std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap(), before, "a complete run is left alone");
-    let third = sweep(&out, &[]);
+    let third = sweep(&out, "20", &[]);
     assert_eq!(skipped(&third), all.len());
     // A complete run of another length in the folder is neither overwritten nor mixed in.
-    let other = sweep(&out, &["--episodes", "30"]);
+    let other = sweep(&out, "30", &[]);
     assert_eq!(other.status.code(), Some(2));
     let err = String::from_utf8_lossy(&other.stderr);
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
@@ -87,7 +88,7 @@ fn a_real_interruption_resumes_where_it_stopped() {
     let dir = Scratch::new("interrupt");
     let out = dir.path("cmp");
     let out_s = out.display().to_string();
-    let args = ["experiment", "ablations", "--runs", "2", "--episodes", "400", "--transport", "inproc", "--jobs", "1", "--out", &out_s];
+    let args = ["experiment", "ablations", "--runs", "2", "--episodes", "800", "--transport", "inproc", "--jobs", "1", "--out", &out_s];
     let mut child = Command::new(bin_dir().join("s2es")).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
     let deadline = Instant::now() + Duration::from_secs(120);
     while complete(&out).is_empty() && Instant::now() < deadline {
@@ -97,9 +98,10 @@ fn a_real_interruption_resumes_where_it_stopped() {
     let status = child.wait().unwrap();
     let done = complete(&out);
     assert!(!done.is_empty(), "no run completed within the watchdog");
-    if done.len() < 16 {
-        assert_eq!(status.code(), Some(130), "an interrupted sweep exits 130");
-    }
+    assert!(done.len() < 16, "the interruption came before the end");
+    assert_eq!(status.code(), Some(130), "an interrupted sweep exits 130");
+    let text = String::from_utf8_lossy(&child.wait_with_output().unwrap().stdout).into_owned();
+    assert!(text.contains("interrupted"), "{text}");
     let again = s2es(&args);
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
     assert_eq!(skipped(&again), done.len(), "exactly the runs complete at the interruption are skipped");
@@ -114,7 +116,7 @@ fn shards_partition_the_sweep() {
     let mut so_far = BTreeSet::new();
     for k in 1..=3 {
         let shard = format!("{k}/3");
-        let o = sweep(&out, &["--shard", &shard, "--episodes", "3"]);
+        let o = sweep(&out, "3", &["--shard", &shard]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(skipped(&o), 0, "shards never overlap");
         let now = complete(&out);
@@ -128,8 +130,8 @@ fn shards_partition_the_sweep() {
     assert_eq!(so_far.len(), 40, "and disjoint");
     assert!(seen.iter().all(|s| s.len() == 13 || s.len() == 14), "round robin keeps shards alike: {:?}", seen.iter().map(BTreeSet::len).collect::<Vec<_>>());
     // The same shard again finds its runs complete; the whole sweep finds every run complete.
-    assert_eq!(skipped(&sweep(&out, &["--shard", "2/3", "--episodes", "3"])), seen[1].len());
-    assert_eq!(skipped(&sweep(&out, &["--episodes", "3"])), 40);
+    assert_eq!(skipped(&sweep(&out, "3", &["--shard", "2/3"])), seen[1].len());
+    assert_eq!(skipped(&sweep(&out, "3", &[])), 40);
 }
 
 #[test]
@@ -140,7 +142,7 @@ fn a_failed_run_is_reported_and_the_sweep_goes_on() {
     let broken = out.join("iql__16x16_a5_b10/seed_1");
     std::fs::create_dir_all(&broken).unwrap();
     std::fs::write(broken.join("traffic"), "in the way").unwrap();
-    let o = sweep(&out, &["--episodes", "3"]);
+    let o = sweep(&out, "3", &[]);
     assert_eq!(o.status.code(), Some(1), "a failed run makes the sweep fail at the end");
     let err = String::from_utf8_lossy(&o.stderr);
     let lines: Vec<&str> = err.lines().filter(|l| l.contains("FAILED")).collect();
@@ -163,6 +165,7 @@ fn bad_arguments_are_one_line_and_exit_2() {
         vec!["experiment", "comparison", "--jobs", "0", "--out", &out],
         vec!["experiment", "comparison", "--transport", "pigeon", "--out", &out],
         vec!["experiment", "comparison", "--set", "learner.gamma=2", "--out", &out],
+        vec!["experiment", "comparison", "--set", "run.agents=7", "--out", &out],
         vec!["experiment", "comparison"],
     ] {
         let o = s2es(&args);

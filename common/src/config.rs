@@ -191,13 +191,17 @@ pub struct TransportConfig {
     pub kind: TransportKind,
     /// How a process waits for the next message.
     pub wait: WaitMode,
-    /// Bound on any wait for a peer, in ms: a peer silent this long is reported dead.
+    /// Bound, in ms, on waiting for a peer that is not known alive (dead, gone, or never started); a
+    /// dead peer is noticed within ~0.1 s whatever this says.
     pub timeout_ms: u64,
+    /// A peer that is alive but silent this long (ms) fails the run; 0 = wait for a live peer as long
+    /// as it takes (a tank paused in a debugger, an overloaded machine).
+    pub stall_ms: u64,
 }
 
 impl Default for TransportConfig {
     fn default() -> Self {
-        TransportConfig { kind: TransportKind::Processes, wait: WaitMode::Yield, timeout_ms: 5000 }
+        TransportConfig { kind: TransportKind::Processes, wait: WaitMode::Yield, timeout_ms: 5000, stall_ms: 0 }
     }
 }
 

@@ -155,6 +155,9 @@ pub struct IoxConfig {
     pub knowledge_per_phase: usize,
     /// The knowledge services the run opens (only those its algorithm uses).
     pub services: KnowledgeServices,
+    /// A peer that is alive but silent this long fails the wait; `None`: wait for a live peer as long
+    /// as it takes (a tank paused in a debugger, an overloaded machine). Dead peers are named at once.
+    pub stall: Option<Duration>,
 }
 
 impl IoxConfig {
@@ -167,6 +170,7 @@ impl IoxConfig {
             timeout: Duration::from_secs(5),
             knowledge_per_phase: DEFAULT_KNOWLEDGE_PER_PHASE,
             services: KnowledgeServices::experience(),
+            stall: None,
         }
     }
 
@@ -176,6 +180,7 @@ impl IoxConfig {
             wait: config.transport.wait,
             timeout: Duration::from_millis(config.transport.timeout_ms),
             services: KnowledgeServices::of_run(config),
+            stall: (config.transport.stall_ms > 0).then(|| Duration::from_millis(config.transport.stall_ms)),
             ..IoxConfig::new(namespace, config.run.agents as usize)
         }
     }
@@ -555,6 +560,11 @@ fn is_dead(states: &HashMap<String, Liveness>, name: &str, known: bool) -> bool 
     }
 }
 
+/// Whether a live peer silent for `quiet` is still waited for.
+fn patient(stall: Option<Duration>, quiet: Duration) -> bool {
+    stall.is_none_or(|s| quiet < s)
+}
+
 fn millis(d: Duration) -> u64 {
     d.as_millis().min(u64::MAX as u128) as u64
 }
@@ -731,6 +741,13 @@ impl IoxWorld {
             .map(|i| TransportError::PeerDead { who: agent_name(i) })
     }
 
+    /// Every agent among `missing` is listed alive (an overloaded or paused process, not a dead one).
+    fn all_alive(&self, missing: impl Iterator<Item = usize>) -> bool {
+        let Some((states, _)) = node_states(self.node.config()) else { return false };
+        let mut missing = missing;
+        missing.all(|i| states.get(&agent_name(i)) == Some(&Liveness::Alive))
+    }
+
     fn missing(&self) -> impl Iterator<Item = usize> + '_ {
         self.slots.iter().enumerate().filter(|(_, s)| s.is_none()).map(|(i, _)| i)
     }
@@ -787,6 +804,7 @@ impl WorldLink for IoxWorld {
         let mut got = 0;
         let mut last_progress = Instant::now();
         let mut last_check = last_progress;
+        let mut warned = last_progress - self.cfg.timeout;
         loop {
             while let Some(sample) =
                 self.replies_sub.receive().map_err(|e| mw(format!("receive on {REPLIES_SERVICE}: {e:?}")))?
@@ -807,7 +825,14 @@ impl WorldLink for IoxWorld {
                 }
                 if quiet >= self.cfg.timeout {
                     let first = self.missing().next().unwrap_or(0);
-                    return Err(TransportError::Timeout { who: agent_name(first), waited_ms: millis(quiet) });
+                    let waited_ms = millis(quiet);
+                    if !patient(self.cfg.stall, quiet) || !self.all_alive(self.missing()) {
+                        return Err(TransportError::Timeout { who: agent_name(first), waited_ms });
+                    }
+                    if warned.elapsed() >= self.cfg.timeout {
+                        tracing::warn!("{} silent for {waited_ms} ms but alive; still waiting", agent_name(first));
+                        warned = Instant::now();
+                    }
                 }
                 last_check = Instant::now();
             }
@@ -826,6 +851,7 @@ pub struct IoxLink {
     id: usize,
     wait: WaitMode,
     timeout: Duration,
+    stall: Option<Duration>,
     icfg: IceConfig,
     sub: Sub<WorldMsg>,
     listener: Listener<Ipc>,
@@ -877,6 +903,7 @@ impl IoxAgent {
             id,
             wait: cfg.wait,
             timeout: cfg.timeout,
+            stall: cfg.stall,
             icfg: icfg.clone(),
             sub: subscriber(&coord, &name, COORD_BUFFER)?,
             listener: listener(&coord_events, &name)?,
@@ -937,6 +964,10 @@ impl IoxLink {
         }
     }
 
+    fn world_alive(&self) -> bool {
+        node_states(&self.icfg).is_some_and(|(states, _)| states.get(WORLD_NODE) == Some(&Liveness::Alive))
+    }
+
     fn world_failure(&mut self, waited: Duration) -> TransportError {
         if self.world_dead() {
             TransportError::PeerDead { who: WORLD_NODE.into() }
@@ -950,6 +981,7 @@ impl AgentLink for IoxLink {
     fn recv(&mut self) -> Result<WorldMsg, TransportError> {
         let start = Instant::now();
         let mut last_check = start;
+        let mut warned = start;
         loop {
             if let Some(sample) =
                 self.sub.receive().map_err(|e| mw(format!("receive on {}: {e:?}", coord_service(self.id))))?
@@ -964,7 +996,13 @@ impl AgentLink for IoxLink {
             }
             let quiet = start.elapsed();
             if quiet >= self.timeout * AGENT_PATIENCE {
-                return Err(self.world_failure(quiet));
+                if !patient(self.stall, quiet) || !self.world_alive() {
+                    return Err(self.world_failure(quiet));
+                }
+                if warned.elapsed() >= self.timeout {
+                    tracing::warn!("the world is silent for {} ms but alive; still waiting", millis(quiet));
+                    warned = Instant::now();
+                }
             }
             if last_check.elapsed() >= LIVENESS_EVERY {
                 if self.world_dead() {

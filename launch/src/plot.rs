@@ -167,6 +167,8 @@ pub struct CurveFigure {
     pub y_desc: String,
     /// Fixed y range (e.g. success rate 0..1); otherwise from the data.
     pub y_range: Option<(f64, f64)>,
+    /// Where the legend goes (where the curves are not).
+    pub legend: SeriesLabelPosition,
     pub panels: Vec<Panel>,
 }
 
@@ -230,13 +232,16 @@ fn draw_curves<DB: DrawingBackend>(fig: &CurveFigure, panel: &Panel, area: &Draw
         .y_label_area_size(58)
         .build_cartesian_2d(x0..x1, y0..y1)
         .p()?;
+    let y_digits = if y1 - y0 >= 10.0 { 0 } else if y1 - y0 >= 0.5 { 1 } else { 2 };
     chart
         .configure_mesh()
         .x_desc(&fig.x_desc)
         .y_desc(&fig.y_desc)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.y_digits$}"))
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(245, 245, 245))
         .draw()
         .p()?;
     for s in &panel.series {
@@ -267,7 +272,7 @@ fn draw_curves<DB: DrawingBackend>(fig: &CurveFigure, panel: &Panel, area: &Draw
     if !panel.series.is_empty() {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            .position(fig.legend.clone())
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
             .label_font((FONT, 13))
@@ -361,9 +366,11 @@ fn draw_boxes<DB: DrawingBackend>(p: &BoxPanel, area: &DrawingArea<DB, Shift>) -
         .configure_mesh()
         .x_desc(&p.x_desc)
         .y_desc(&p.y_desc)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.1}"))
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(245, 245, 245))
         .draw()
         .p()?;
     let k = p.algos.len().max(1) as f64;
@@ -398,7 +405,7 @@ fn draw_boxes<DB: DrawingBackend>(p: &BoxPanel, area: &DrawingArea<DB, Shift>) -
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
+        .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font((FONT, 13))
@@ -424,9 +431,11 @@ fn draw_power<DB: DrawingBackend>(p: &PowerPanel, area: &DrawingArea<DB, Shift>)
         .configure_mesh()
         .x_desc(&p.x_desc)
         .y_desc(&p.y_desc)
+        .x_label_formatter(&|v| significant(*v))
+        .y_label_formatter(&|v| significant(*v))
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(245, 245, 245))
         .draw()
         .p()?;
     for (label, color, points, fit) in &p.algos {
@@ -459,6 +468,16 @@ fn draw_power<DB: DrawingBackend>(p: &PowerPanel, area: &DrawingArea<DB, Shift>)
     Ok(())
 }
 
+/// A tick label with two significant digits at most, e.g. 0.7, 0.05, 30, 2000.
+pub fn significant(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (1 - v.abs().log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
 /// Least-squares fit of `ln y = ln a + b ln x` over the points with `x, y > 0`: `(a, b)`, or `None`
 /// with fewer than two distinct x.
 pub fn power_fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
@@ -488,6 +507,15 @@ mod tests {
         let (a, b) = power_fit(&pts).unwrap();
         assert!((a - 3.0).abs() < 1e-9 && (b - 1.5).abs() < 1e-12, "{a} {b}");
         assert_eq!(power_fit(&[(2.0, 1.0), (2.0, 3.0)]), None);
+    }
+
+    #[test]
+    fn tick_labels_are_short() {
+        assert_eq!(significant(0.7000000000000001), "0.7");
+        assert_eq!(significant(0.05), "0.05");
+        assert_eq!(significant(30.0), "30");
+        assert_eq!(significant(2000.0), "2000");
+        assert_eq!(significant(1.5), "1.5");
     }
 
     #[test]

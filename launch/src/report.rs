@@ -8,6 +8,7 @@
 //! a block is the mean over that block's episodes (blocks of 100 by default).
 
 use crate::plot::{BoxGroup, BoxPanel, CurveFigure, Panel, PlotError, PowerPanel, ScalingFigure, Series, algo_color, power_fit, save_both};
+use plotters::prelude::SeriesLabelPosition;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary, files};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
@@ -357,10 +358,11 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
         x_desc: "training episodes".into(),
         y_desc: "success rate".into(),
         y_range: Some((0.0, 1.0)),
+        legend: SeriesLabelPosition::LowerRight,
         panels: panels("success_rate", None, 1),
     };
     save_both(&success, &out.join("success"))?;
-    figures.push((out.join("success"), "Success rate per block, one panel per scenario (Figs. 5, 7–9 style)".into()));
+    figures.push((out.join("success"), "Success rate per block, one panel per scenario".into()));
     for (stem, title, members) in ABLATION_GROUPS {
         let p = panels("success_rate", Some(members), 2);
         if p.is_empty() {
@@ -371,6 +373,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
             x_desc: "training episodes".into(),
             y_desc: "success rate".into(),
             y_range: Some((0.0, 1.0)),
+            legend: SeriesLabelPosition::LowerRight,
             panels: p,
         };
         save_both(&fig, &out.join(stem))?;
@@ -381,6 +384,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
         x_desc: "training episodes".into(),
         y_desc: "communications per episode".into(),
         y_range: None,
+        legend: SeriesLabelPosition::UpperRight,
         panels: panels("communications", None, 1),
     };
     save_both(&comms, &out.join("communications"))?;

@@ -454,6 +454,12 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
     if args.episodes == Some(0) {
         return usage(&"--episodes must be at least 1");
     }
+    // The grid names each run folder; an override of a grid key would make the name lie.
+    const GRID_KEYS: [&str; 8] =
+        ["run.algo", "run.agents", "run.bombs", "run.size", "run.max_steps", "run.episodes", "run.seed", "transport.kind"];
+    if let Some(s) = args.sets.iter().find(|s| GRID_KEYS.contains(&s.split('=').next().unwrap_or("").trim())) {
+        return usage(&format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
+    }
     let episodes = args.episodes.unwrap_or(exp.default_episodes());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let all = exp.runs(args.runs, episodes);

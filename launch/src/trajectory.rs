@@ -249,7 +249,7 @@ impl Figure for TrajectoryFigure<'_> {
         let t = self.t;
         let size = t.params.size;
         let (top, body) = root.split_vertically(40);
-        top.titled(&self.title, (FONT, 18)).p()?;
+        top.titled(&self.title, (FONT, 15)).p()?;
         let c = CELL as i32;
         let m = MARGIN as i32;
         let center = |x: i32, y: i32| (m + x * c + c / 2, m + y * c + c / 2 - 10);

@@ -152,6 +152,7 @@ fn child_process() {
         timeout: Duration::from_millis(f[5].parse().unwrap()),
         knowledge_per_phase: DEFAULT_KNOWLEDGE_PER_PHASE,
         services: KnowledgeServices::experience(),
+        stall: None,
     };
     let id: usize = f[3].parse().unwrap();
     let extra: u64 = f[6].parse().unwrap();
@@ -357,7 +358,8 @@ fn two_namespaces_at_once_do_not_interfere() {
 /// Agent 1 stops answering after `hang_after` messages; the world must name it.
 fn stalled_agent(tag: &str, kill: bool) -> (TransportError, Duration, Procs, IoxConfig) {
     let ns = test_ns(tag);
-    let cfg = config(&ns, 3, WaitMode::Hybrid);
+    // The world gives up on a live but silent agent after the timeout (by default it waits on).
+    let cfg = IoxConfig { stall: Some(Duration::from_secs(1)), ..config(&ns, 3, WaitMode::Hybrid) };
     let mut procs = Procs::new(&ns);
     procs.spawn("agent", &cfg, 0, 0);
     procs.spawn("agent", &cfg, 1, 21);

@@ -1,0 +1,206 @@
+//! `s2es report`: aggregation over hand-made run folders equals hand-computed statistics, and every
+//! figure comes out as a real PNG and SVG.
+
+mod support;
+use s2es_common::records::EpisodeRow;
+use std::collections::BTreeMap;
+use std::path::Path;
+use support::*;
+
+/// A complete run folder with `episodes` rows whose success rate is `rate(episode)`.
+fn fake_run(dir: &Path, algo: &str, (size, agents, bombs): (u32, u32, u32), seed: u64, episodes: u32, wall_s: f64, rate: impl Fn(u32) -> f64, comms: impl Fn(u32) -> u64) {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut csv = format!("{}\n", EpisodeRow::HEADER);
+    let (mut packets, mut sum_comms) = (0u64, 0u64);
+    let rates: Vec<f64> = (0..episodes).map(&rate).collect();
+    for e in 0..episodes {
+        let c = comms(e);
+        packets += c;
+        sum_comms += c;
+        let row = EpisodeRow {
+            episode: e,
+            success_rate: rates[e as usize],
+            timeouts: agents,
+            steps: 30,
+            packets: c,
+            communications: c,
+            elapsed_ms: e as f64 * 10.0,
+            ..Default::default()
+        };
+        csv.push_str(&format!("{}\n", row.csv()));
+    }
+    std::fs::write(dir.join("episodes.csv"), csv).unwrap();
+    let last: Vec<f64> = rates.iter().rev().take(1000).copied().collect();
+    let s = serde_json::json!({
+        "status": "complete", "algo": algo, "agents": agents, "bombs": bombs, "size": size, "seed": seed,
+        "transport": "inproc", "episodes_planned": episodes, "episodes_done": episodes, "steps": 30 * episodes,
+        "packets": packets, "communications": sum_comms, "coordination": 0,
+        "packets_per_episode": packets as f64 / episodes as f64,
+        "communications_per_episode": sum_comms as f64 / episodes as f64,
+        "success_rate_first_500": 0.0, "success_rate_last_500": 0.0, "success_rate_first_1000": 0.0,
+        "success_rate_last_1000": last.iter().sum::<f64>() / last.len() as f64,
+        "wall_s": wall_s, "steps_per_s": 1.0
+    });
+    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&s).unwrap()).unwrap();
+}
+
+type Curves = BTreeMap<(String, String, u32), (usize, f64, f64, f64, f64)>;
+
+/// curves.csv keyed by (algorithm, metric, block) → (runs, mean, std, ci low, ci high).
+fn read_curves(path: &Path) -> (Vec<String>, Curves) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let mut out = BTreeMap::new();
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        let num = |i: usize| f[i].parse::<f64>().unwrap();
+        out.insert((f[0].to_string(), f[4].to_string(), f[5].parse().unwrap()), (f[8].parse().unwrap(), num(9), num(10), num(11), num(12)));
+    }
+    (header, out)
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() < 1e-9
+}
+
+#[test]
+fn aggregation_over_seeds_equals_the_hand_computation() {
+    let dir = Scratch::new("report-stats");
+    let sc = (16, 3, 5);
+    // Block means of success per seed: block 0 = 0.2, 0.4, 0.6; block 1 = 0.5, 0.5, 0.8.
+    let block = [[0.2, 0.5], [0.4, 0.5], [0.6, 0.8]];
+    for (k, b) in block.iter().enumerate() {
+        let b = *b;
+        // Within a block, half the episodes 0.1 above and half 0.1 below the block mean.
+        fake_run(&dir.path(&format!("runs/iql__16x16_a3_b5/seed_{}", k + 1)), "iql", sc, k as u64 + 1, 200, 10.0 * (k + 1) as f64,
+            move |e| b[(e / 100) as usize] + if e % 2 == 0 { 0.1 } else { -0.1 }, move |e| (k as u64 + 1) * (e % 3) as u64);
+    }
+    fake_run(&dir.path("runs/s2es-q__16x16_a3_b5/seed_1"), "s2es-q", sc, 1, 200, 5.0, |_| 0.25, |_| 4);
+    // A failed run is left out.
+    fake_run(&dir.path("runs/iql__16x16_a3_b5/seed_4"), "iql", sc, 4, 200, 1.0, |_| 1.0, |_| 0);
+    let p = dir.path("runs/iql__16x16_a3_b5/seed_4/summary.json");
+    std::fs::write(&p, std::fs::read_to_string(&p).unwrap().replace("\"complete\"", "\"failed\"")).unwrap();
+
+    let o = s2es(&["report", &dir.s("runs")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (header, curves) = read_curves(&dir.path("runs/report/curves.csv"));
+    assert_eq!(header, ["algorithm", "size", "agents", "bombs", "metric", "block", "episode_from", "episode_to", "runs", "mean", "std", "ci95_low", "ci95_high"]);
+    let t2 = 4.302653; // t(0.975, 2)
+    for (b, vals) in [(0u32, [0.2, 0.4, 0.6]), (1, [0.5, 0.5, 0.8])] {
+        let mean = vals.iter().sum::<f64>() / 3.0;
+        let std = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
+        let half = t2 * std / 3f64.sqrt();
+        let (n, m, s, lo, hi) = curves[&("iql".to_string(), "success_rate".to_string(), b)];
+        assert_eq!(n, 3, "the failed seed is left out");
+        assert!(close(m, mean) && close(s, std) && close(lo, mean - half) && close(hi, mean + half), "block {b}: {m} {s} {lo} {hi} vs {mean} {std} {half}");
+    }
+    // Block 0: mean 0.4, std 0.2 → CI 0.4 ± 4.302653·0.2/√3 = 0.4 ± 0.4968276.
+    let (_, _, s, lo, _) = curves[&("iql".to_string(), "success_rate".to_string(), 0)];
+    assert!(close(s, 0.2) && (lo - (0.4 - 0.4968276)).abs() < 1e-7, "{s} {lo}");
+    // Communications per episode: seed k sends k·(e mod 3); block 0 mean of e mod 3 over 0..99 is 99/100.
+    let per = |k: f64, from: u32| k * (from..from + 100).map(|e| (e % 3) as f64).sum::<f64>() / 100.0;
+    let vals = [per(1.0, 0), per(2.0, 0), per(3.0, 0)];
+    let (_, m, s, _, _) = curves[&("iql".to_string(), "communications".to_string(), 0)];
+    assert!(close(m, vals.iter().sum::<f64>() / 3.0) && close(s, (vals[1] - vals[0]) * 1.0), "{m} {s} {vals:?}");
+    // One run: std and CI are nan.
+    let (n, m, s, lo, _) = curves[&("s2es-q".to_string(), "success_rate".to_string(), 1)];
+    assert!(n == 1 && close(m, 0.25) && s.is_nan() && lo.is_nan());
+
+    let time = std::fs::read_to_string(dir.path("runs/report/compute_time.md")).unwrap();
+    assert!(time.contains("| iql | 20.0 ± 10.0 (n=3) |"), "{time}");
+    assert!(time.contains("| s2es-q | 5.0 (n=1) |"), "{time}");
+    let packets = std::fs::read_to_string(dir.path("runs/report/packets_per_episode.md")).unwrap();
+    assert!(packets.contains("| s2es-q | 4.0 (n=1) |"), "{packets}");
+    let md = std::fs::read_to_string(dir.path("runs/report/report.md")).unwrap();
+    for needle in ["curves.csv", "success.png", "success.svg", "communications.png", "compute_time.md", "packets_per_episode.md", "sample standard deviation", "Student", "seed_4"] {
+        assert!(md.contains(needle), "report.md lacks {needle}:\n{md}");
+    }
+}
+
+/// PNG signature, IHDR size, and a picture that is more than a blank page.
+fn assert_png(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}: PNG signature", path.display());
+    assert_eq!(&bytes[12..16], b"IHDR", "{}", path.display());
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    assert!(w >= 400 && h >= 300, "{}: {w}x{h}", path.display());
+    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (w, h));
+    let px: Vec<&[u8]> = buf[..info.buffer_size()].chunks(3).collect();
+    let inked = px.iter().filter(|p| p.iter().any(|&c| c < 200)).count();
+    let colours: std::collections::HashSet<&[u8]> = px.iter().copied().collect();
+    assert!(inked * 100 > px.len(), "{}: almost blank ({inked} of {} pixels)", path.display(), px.len());
+    assert!(colours.len() > 20, "{}: {} colours", path.display(), colours.len());
+    (w, h)
+}
+
+fn assert_svg(path: &Path, words: &[&str]) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let body = text.trim_start().trim_start_matches(|c| c != '<');
+    assert!(body.starts_with("<svg") || body.starts_with("<?xml"), "{}: {}", path.display(), &text[..80.min(text.len())]);
+    assert!(text.trim_end().ends_with("</svg>"), "{}", path.display());
+    assert!(text.matches("<text").count() >= 10, "{}: axis labels and titles are text", path.display());
+    assert!(text.matches("<polyline").count() + text.matches("<path").count() + text.matches("<rect").count() >= 10, "{}", path.display());
+    for w in words {
+        assert!(text.contains(w), "{} lacks `{w}`", path.display());
+    }
+}
+
+#[test]
+fn every_figure_is_a_real_png_and_svg() {
+    let dir = Scratch::new("report-figures");
+    let root = dir.path("runs");
+    // Ablation-style scenario with every algorithm, and a scalability family of four tank counts.
+    let algos = ["iql", "es-exp-er", "es-aexp-er", "es-exp-sync", "es-aexp-sync-all", "s2es-q", "s2es-h", "etl"];
+    for (i, algo) in algos.iter().enumerate() {
+        for seed in 1..=3u64 {
+            let lift = 0.05 * i as f64 + 0.02 * seed as f64;
+            fake_run(&root.join(format!("abl/{algo}__16x16_a5_b10/seed_{seed}")), algo, (16, 5, 10), seed, 500, 3.0 + seed as f64,
+                move |e| (0.1 + lift + e as f64 / 1000.0).min(1.0), move |e| if *algo == "iql" { 0 } else { 40 + (e % 7) as u64 + i as u64 });
+        }
+    }
+    for algo in ["s2es-q", "etl"] {
+        for n in [5u32, 10, 20, 30] {
+            for seed in 1..=3u64 {
+                let f = n as f64;
+                fake_run(&root.join(format!("scal/{algo}__25x25_a{n}_b10/seed_{seed}")), algo, (25, n, 10), seed, 300, f.powf(1.5) * (1.0 + 0.1 * seed as f64),
+                    move |_| 0.5 + 0.1 * seed as f64 - f / 100.0, move |_| (f * f) as u64);
+            }
+        }
+    }
+    let out = dir.path("report");
+    let o = s2es(&["report", &root.display().to_string(), "--out", &out.display().to_string()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let figures = [
+        ("success", vec!["success rate", "training episodes", "s2es-q (n=3)"]),
+        ("communications", vec!["communications per episode"]),
+        ("ablation_fig7_replay_vs_synchronized", vec!["es-exp-er"]),
+        ("ablation_fig8_regular_vs_augmented", vec!["es-aexp-sync-all"]),
+        ("ablation_fig9_when_to_share", vec!["s2es-h"]),
+        ("scalability_25x25_b10", vec!["tanks n", "n^1.50", "n^2.00"]),
+    ];
+    for (stem, words) in &figures {
+        assert_png(&out.join(format!("{stem}.png")));
+        assert_svg(&out.join(format!("{stem}.svg")), words);
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for (stem, _) in &figures {
+        assert!(md.contains(&format!("({stem}.png)")) && md.contains(&format!("({stem}.svg)")), "report.md does not link {stem}");
+    }
+    assert!(md.contains("∝ n^1.50") && md.contains("∝ n^2.00"), "fitted exponents: {md}");
+}
+
+#[test]
+fn a_folder_without_runs_is_a_usage_error() {
+    let dir = Scratch::new("report-empty");
+    let o = s2es(&["report", &dir.s("")]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("no complete run"), "{err}");
+    assert_eq!(s2es(&["report", &dir.s("nosuch")]).status.code(), Some(2));
+}
