@@ -235,6 +235,12 @@ fn root_dir_of(namespace: &str) -> PathBuf {
 fn iceoryx_config(namespace: &str) -> Result<IceConfig, TransportError> {
     quiet_logs();
     let mut cfg = IceConfig::default();
+    // No automatic cleanup of "dead" nodes while a run is under way: a node in the middle of its
+    // creation can look dead to another process, which would then remove a live peer's resources.
+    // The launcher cleans the namespace before the run starts and after every process has exited.
+    cfg.global.node.cleanup_dead_nodes_on_creation = false;
+    cfg.global.node.cleanup_dead_nodes_on_destruction = false;
+    cfg.global.service.cleanup_dead_nodes_on_open = false;
     cfg.global.prefix =
         FileName::new(namespace.as_bytes()).map_err(|e| mw(format!("namespace {namespace:?}: {e:?}")))?;
     let mut root = root_dir_of(namespace).to_string_lossy().into_owned();
@@ -550,14 +556,11 @@ fn node_states(cfg: &IceConfig) -> Option<(HashMap<String, Liveness>, HashMap<Un
     Some((by_name, ids))
 }
 
-/// Is the named peer gone? `known` says it was connected before: then a node that is no longer listed
-/// has exited (or was already cleaned up) and counts as dead; otherwise it may not have started yet.
+/// Is the named peer gone? Only a peer that was `known` (connected) can be: a node that is still
+/// being created can be listed dead, or not at all, for a moment, so before it connected neither
+/// verdict counts; afterwards a node listed dead, or no longer listed, has exited.
 fn is_dead(states: &HashMap<String, Liveness>, name: &str, known: bool) -> bool {
-    match states.get(name) {
-        Some(Liveness::Dead) => true,
-        Some(_) => false,
-        None => known,
-    }
+    known && !matches!(states.get(name), Some(Liveness::Alive | Liveness::Unknown))
 }
 
 /// Whether a live peer silent for `quiet` is still waited for.
@@ -663,10 +666,11 @@ impl IoxWorld {
     }
 
     /// Wait until every agent's ports are connected; the timeout bounds the time without progress.
+    /// Dead nodes are not cleaned here: a node still being created can look dead for a moment, and
+    /// removing it would break a live agent. Stale nodes of a crashed earlier run are removed before
+    /// any process of the run starts (`cleanup_namespace`).
     fn barrier(&self) -> Result<(), TransportError> {
-        self.node.try_cleanup_dead_nodes();
         let mut last_progress = Instant::now();
-        let mut last_cleanup = Instant::now();
         let mut best = 0;
         loop {
             let (have, ready) = self.connected();
@@ -679,11 +683,6 @@ impl IoxWorld {
             }
             if last_progress.elapsed() >= self.cfg.timeout {
                 return Err(self.barrier_failure(last_progress.elapsed()));
-            }
-            if last_cleanup.elapsed() >= LIVENESS_EVERY {
-                // Ports of dead nodes (an earlier attempt, a crashed agent) hold slots until cleaned.
-                self.node.try_cleanup_dead_nodes();
-                last_cleanup = Instant::now();
             }
             std::thread::sleep(BARRIER_POLL);
         }
@@ -725,7 +724,8 @@ impl IoxWorld {
         let ports = 4 + knowledge::ports_per_agent(self.cfg.services, self.cfg.agents);
         let missing: Vec<usize> =
             (0..self.cfg.agents).filter(|&i| connected.get(&agent_name(i)).copied().unwrap_or(0) < ports).collect();
-        if let Some(&dead) = missing.iter().find(|&&i| is_dead(&states, &agent_name(i), false)) {
+        // After a whole timeout a node listed dead is no longer one in the middle of its creation.
+        if let Some(&dead) = missing.iter().find(|&&i| states.get(&agent_name(i)) == Some(&Liveness::Dead)) {
             return TransportError::PeerDead { who: agent_name(dead) };
         }
         let who = missing.first().map(|&i| agent_name(i)).unwrap_or_else(|| "an agent".into());

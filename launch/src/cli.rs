@@ -213,6 +213,8 @@ fn print_hand_start(cfg: &s2es_common::Config, dir: &RunDir) -> i32 {
         Err(e) => return failed(e),
     };
     let run = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
+    // Stale resources of a crashed earlier run of this folder go now, before any process starts.
+    s2es_common::iox::cleanup_namespace(&s2es_common::iox::namespace_for(&run));
     println!("prepared {}; start each process in its own terminal:", run.display());
     println!("  {} --run {}", world.display(), run.display());
     for i in 0..cfg.run.agents {

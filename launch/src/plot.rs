@@ -33,6 +33,23 @@ impl<T, E: std::fmt::Debug> OrPlot<T> for Result<T, E> {
     }
 }
 
+/// The axes every chart of the report draws: labels, descriptions, the bundled font, a light grid.
+macro_rules! mesh {
+    ($chart:expr, $x_desc:expr, $y_desc:expr, $x_fmt:expr, $y_fmt:expr) => {
+        $chart
+            .configure_mesh()
+            .x_desc($x_desc)
+            .y_desc($y_desc)
+            .x_label_formatter($x_fmt)
+            .y_label_formatter($y_fmt)
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 14))
+            .light_line_style(RGBColor(245, 245, 245))
+            .draw()
+            .p()?
+    };
+}
+
 /// Register the bundled font with plotters (once per process).
 pub fn init_fonts() {
     static ONCE: Once = Once::new();
@@ -233,17 +250,7 @@ fn draw_curves<DB: DrawingBackend>(fig: &CurveFigure, panel: &Panel, area: &Draw
         .build_cartesian_2d(x0..x1, y0..y1)
         .p()?;
     let y_digits = if y1 - y0 >= 10.0 { 0 } else if y1 - y0 >= 0.5 { 1 } else { 2 };
-    chart
-        .configure_mesh()
-        .x_desc(&fig.x_desc)
-        .y_desc(&fig.y_desc)
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.y_digits$}"))
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 14))
-        .light_line_style(RGBColor(245, 245, 245))
-        .draw()
-        .p()?;
+    mesh!(chart, &fig.x_desc, &fig.y_desc, &|v| format!("{v:.0}"), &|v| format!("{v:.y_digits$}"));
     for s in &panel.series {
         if let Some(band) = &s.band {
             let clamp = |v: f64| v.clamp(y0, y1);
@@ -362,17 +369,7 @@ fn draw_boxes<DB: DrawingBackend>(p: &BoxPanel, area: &DrawingArea<DB, Shift>) -
         .y_label_area_size(58)
         .build_cartesian_2d((x0 - pad)..(x1 + pad), p.y_range.0..p.y_range.1)
         .p()?;
-    chart
-        .configure_mesh()
-        .x_desc(&p.x_desc)
-        .y_desc(&p.y_desc)
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.1}"))
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 14))
-        .light_line_style(RGBColor(245, 245, 245))
-        .draw()
-        .p()?;
+    mesh!(chart, &p.x_desc, &p.y_desc, &|v| format!("{v:.0}"), &|v| format!("{v:.1}"));
     let k = p.algos.len().max(1) as f64;
     let width = step * 0.7 / k;
     for (j, (label, color, groups)) in p.algos.iter().enumerate() {
@@ -427,17 +424,7 @@ fn draw_power<DB: DrawingBackend>(p: &PowerPanel, area: &DrawingArea<DB, Shift>)
         .y_label_area_size(64)
         .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
         .p()?;
-    chart
-        .configure_mesh()
-        .x_desc(&p.x_desc)
-        .y_desc(&p.y_desc)
-        .x_label_formatter(&|v| significant(*v))
-        .y_label_formatter(&|v| significant(*v))
-        .label_style((FONT, 13))
-        .axis_desc_style((FONT, 14))
-        .light_line_style(RGBColor(245, 245, 245))
-        .draw()
-        .p()?;
+    mesh!(chart, &p.x_desc, &p.y_desc, &|v| significant(*v), &|v| significant(*v));
     for (label, color, points, fit) in &p.algos {
         let color = *color;
         let points: Vec<(f64, f64, f64)> = points.iter().copied().filter(|&(x, y, _)| x > 0.0 && y > 0.0).collect();
