@@ -518,4 +518,48 @@ mod tests {
         assert_ne!(other.learner().network(), &before, "the received episode was replayed");
         std::fs::remove_dir_all(&dir).ok();
     }
+
+    /// Agent 0 of a 4-tank run receives its peers' experiences of one step in two arrival orders:
+    /// the batch is ordered by sender, so the network it ends with is the same.
+    #[test]
+    fn the_synchronized_batch_is_independent_of_arrival_order() {
+        let mut b = ConfigBuilder::new();
+        for s in ["run.algo=es-aexp-sync-all", "run.agents=4", "run.checkpoints=[]"] {
+            b.set(s).unwrap();
+        }
+        let cfg = b.build().unwrap();
+        let dir = std::env::temp_dir().join(format!("s2es-driver-order-{}", std::process::id()));
+        let peer = |sender: u32| {
+            Knowledge::Augmented(AugmentedExperience {
+                sender,
+                episode: 0,
+                step: 0,
+                y: 0.2 * sender as f32,
+                q: 0.5,
+                has_q: 1,
+                action: sender as u8,
+                _pad: [0; 2],
+                obs: std::array::from_fn(|i| ((i as u32 + sender) % 3) as f32 / 3.0),
+            })
+        };
+        let networks: Vec<_> = [[1, 2, 3], [3, 1, 2]]
+            .iter()
+            .map(|order| {
+                let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+                let mut bus = MemoryBus::new(4);
+                let obs: Observation = std::array::from_fn(|i| (i % 2) as f32);
+                tank.on_message(&world_msg(Phase::Start, 0, Some(obs)), &mut bus.port(0)).unwrap();
+                let sent = tank.on_message(&world_msg(Phase::Outcome, 0, Some(obs)), &mut bus.port(0)).unwrap().communications;
+                for &j in order {
+                    bus.port(j).publish(&peer(j as u32)).unwrap();
+                }
+                let mut learn = world_msg(Phase::Learn, 0, None);
+                learn.knowledge = 3 + sent;
+                tank.on_message(&learn, &mut bus.port(0)).unwrap();
+                tank.learner().network().clone()
+            })
+            .collect();
+        assert_eq!(networks[0], networks[1]);
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
