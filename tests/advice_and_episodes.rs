@@ -48,7 +48,12 @@ fn etl_that_never_asks_is_iql() {
 fn episodes_are_shared_on_success_only_and_reach_every_peer() {
     let dir = Scratch::new("episodes");
     let n = 4;
-    let run = run_with(&dir, "r", "inproc", &["--algo", "episode-sharing", "--agents", "4", "--bombs", "3", "--episodes", "400", "--seed", "2"]);
+    let run = run_with(
+        &dir,
+        "r",
+        "inproc",
+        &["--algo", "episode-sharing", "--agents", "4", "--bombs", "3", "--episodes", "400", "--seed", "2"],
+    );
     let eps = csv_without_timing(&run.join("episodes.csv"));
     let successes = column(&eps, "successes");
     let packets = column(&eps, "packets");
@@ -58,7 +63,12 @@ fn episodes_are_shared_on_success_only_and_reach_every_peer() {
     let (mut bytes_sent, mut bytes_received) = (0.0, 0.0);
     for i in 0..n {
         let t = traffic(&run, i);
-        let (s, p, d, r) = (column(&t, "episode_sent"), column(&t, "episode_packets"), column(&t, "episode_deliveries"), column(&t, "episode_received"));
+        let (s, p, d, r) = (
+            column(&t, "episode_sent"),
+            column(&t, "episode_packets"),
+            column(&t, "episode_deliveries"),
+            column(&t, "episode_received"),
+        );
         let (bs, br) = (column(&t, "episode_bytes_sent"), column(&t, "episode_bytes_received"));
         for e in 0..successes.len() {
             assert!(s[e] <= 1.0, "agent_{i} shared twice in episode {e}");
@@ -92,17 +102,42 @@ fn advisors_work_grows_as_n_squared() {
     let (p_ask, p_ans) = (0.5, 0.6);
     for n in [3usize, 5, 10] {
         let ns = n.to_string();
-        let run = run_with(&dir, &format!("n{n}"), "inproc", &[
-            "--algo", "etl", "--agents", &ns, "--bombs", "0", "--size", "64", "--max-steps", "4", "--episodes", "400",
-            "--seed", "5", "--set", "etl.p_ask=0.5", "--set", "etl.p_ans=0.6",
-        ]);
+        let run = run_with(
+            &dir,
+            &format!("n{n}"),
+            "inproc",
+            &[
+                "--algo",
+                "etl",
+                "--agents",
+                &ns,
+                "--bombs",
+                "0",
+                "--size",
+                "64",
+                "--max-steps",
+                "4",
+                "--episodes",
+                "400",
+                "--seed",
+                "5",
+                "--set",
+                "etl.p_ask=0.5",
+                "--set",
+                "etl.p_ans=0.6",
+            ],
+        );
         let eps = csv_without_timing(&run.join("episodes.csv"));
         let steps: f64 = column(&eps, "steps").iter().sum();
-        let passes: f64 = (0..n).map(|i| column(&traffic(&run, i), "forward_passes_for_others").iter().sum::<f64>()).sum();
+        let passes: f64 =
+            (0..n).map(|i| column(&traffic(&run, i), "forward_passes_for_others").iter().sum::<f64>()).sum();
         let answers: f64 = (0..n).map(|i| column(&traffic(&run, i), "answer_sent").iter().sum::<f64>()).sum();
         assert_eq!(passes, answers, "one forward pass per answer");
         let expected = (n * (n - 1)) as f64 * p_ask * p_ans;
         let per_step = passes / steps;
-        assert!((per_step / expected - 1.0).abs() < 0.1, "n = {n}: {per_step:.2} forward passes for others per step, expected ≈ {expected:.2}");
+        assert!(
+            (per_step / expected - 1.0).abs() < 0.1,
+            "n = {n}: {per_step:.2} forward passes for others per step, expected ≈ {expected:.2}"
+        );
     }
 }

@@ -51,7 +51,10 @@ fn a_checkpoint_loads_back_to_the_same_greedy_actions() {
     let after: Vec<u8> = probes.iter().map(|p| greedy_action(&back, p)).collect();
     assert_eq!(before, after);
     assert!(before.iter().zip(&probes).all(|(&a, p)| p.valid & (1 << a) != 0), "greedy actions are valid");
-    assert!((0..N_ACTIONS as u8).filter(|a| before.contains(a)).count() >= 3, "the probe set exercises several actions");
+    assert!(
+        (0..N_ACTIONS as u8).filter(|a| before.contains(a)).count() >= 3,
+        "the probe set exercises several actions"
+    );
     assert!(decode_network(&std::fs::read(&path).unwrap()[..100]).is_err(), "a truncated file is refused");
     assert_eq!(OBS_LEN, 18);
 }
@@ -59,8 +62,23 @@ fn a_checkpoint_loads_back_to_the_same_greedy_actions() {
 fn run(dir: &Scratch, name: &str, transport: &str) -> std::path::PathBuf {
     let out = dir.s(name);
     let o = s2es(&[
-        "run", "--transport", transport, "--algo", "s2es-q", "--agents", "3", "--bombs", "5", "--episodes", "30", "--seed", "5",
-        "--set", "run.checkpoints=[0, 10, 99]", "--out", &out,
+        "run",
+        "--transport",
+        transport,
+        "--algo",
+        "s2es-q",
+        "--agents",
+        "3",
+        "--bombs",
+        "5",
+        "--episodes",
+        "30",
+        "--seed",
+        "5",
+        "--set",
+        "run.checkpoints=[0, 10, 99]",
+        "--out",
+        &out,
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     dir.path(name)
@@ -77,10 +95,18 @@ fn every_tank_saves_its_network_at_the_configured_episodes() {
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
             .collect();
         saved.sort();
-        assert_eq!(saved, ["episode_0.bin", "episode_10.bin", "episode_30.bin"], "agent_{i}: 99 is beyond the run, 30 the last");
+        assert_eq!(
+            saved,
+            ["episode_0.bin", "episode_10.bin", "episode_30.bin"],
+            "agent_{i}: 99 is beyond the run, 30 the last"
+        );
         // Checkpoint 0 is the untrained network the run's seed gives tank i.
         assert_eq!(&load_network(&inproc, i, 0).unwrap(), Learner::new(&cfg, i).network());
-        assert_ne!(load_network(&inproc, i, 0).unwrap(), load_network(&inproc, i, 30).unwrap(), "training moved the weights");
+        assert_ne!(
+            load_network(&inproc, i, 0).unwrap(),
+            load_network(&inproc, i, 30).unwrap(),
+            "training moved the weights"
+        );
     }
     // Tanks in their own processes write the very same files.
     let procs = run(&dir, "procs", "processes");

@@ -74,12 +74,14 @@ fn a_launcher_without_its_binaries_says_which_is_missing() {
     let out_dir = dir.s("run");
     // A copy just written can be "busy" for exec while another test thread forks: retry briefly.
     let o = (0..50)
-        .find_map(|_| match std::process::Command::new(&lonely).args(["run", "--episodes", "2", "--out", &out_dir]).output() {
-            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
-                std::thread::sleep(std::time::Duration::from_millis(20));
-                None
+        .find_map(|_| {
+            match std::process::Command::new(&lonely).args(["run", "--episodes", "2", "--out", &out_dir]).output() {
+                Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                    None
+                }
+                r => Some(r.unwrap()),
             }
-            r => Some(r.unwrap()),
         })
         .expect("the copied launcher starts");
     let stderr = String::from_utf8_lossy(&o.stderr);

@@ -15,13 +15,28 @@ fn run_inproc(dir: &Scratch, name: &str, args: &[&str]) -> std::path::PathBuf {
 #[test]
 fn a_run_folder_holds_every_record() {
     let dir = Scratch::new("records");
-    let run = run_inproc(&dir, "r", &["--algo", "s2es-q", "--agents", "3", "--bombs", "5", "--episodes", "20", "--seed", "4"]);
+    let run = run_inproc(
+        &dir,
+        "r",
+        &["--algo", "s2es-q", "--agents", "3", "--bombs", "5", "--episodes", "20", "--seed", "4"],
+    );
     let eps = csv_without_timing(&run.join("episodes.csv"));
-    for col in ["episode", "successes", "success_rate", "mines", "collisions", "timeouts", "steps", "packets", "communications"] {
+    for col in [
+        "episode",
+        "successes",
+        "success_rate",
+        "mines",
+        "collisions",
+        "timeouts",
+        "steps",
+        "packets",
+        "communications",
+    ] {
         assert!(eps.0.iter().any(|h| h == col), "episodes.csv lacks {col}");
     }
     assert_eq!(eps.1.len(), 20);
-    let ends: Vec<f64> = ["successes", "mines", "collisions", "timeouts"].iter().map(|c| column(&eps, c).iter().sum()).collect();
+    let ends: Vec<f64> =
+        ["successes", "mines", "collisions", "timeouts"].iter().map(|c| column(&eps, c).iter().sum()).collect();
     assert_eq!(ends.iter().sum::<f64>(), 60.0, "every tank ends every episode exactly once");
     for i in 0..3 {
         let t = csv_without_timing(&run.join(format!("traffic/agent_{i}.csv")));
@@ -57,7 +72,8 @@ fn same_seed_same_records_different_seed_different_records() {
 #[test]
 fn knowledge_is_counted_consistently() {
     let dir = Scratch::new("counts");
-    let run = run_inproc(&dir, "r", &["--algo", "es-aexp-sync-all", "--agents", "4", "--bombs", "3", "--episodes", "30"]);
+    let run =
+        run_inproc(&dir, "r", &["--algo", "es-aexp-sync-all", "--agents", "4", "--bombs", "3", "--episodes", "30"]);
     let eps = csv_without_timing(&run.join("episodes.csv"));
     let mut sent = 0.0;
     let mut received = 0.0;
@@ -89,7 +105,11 @@ fn iql_and_s2es_q_learn_to_cross_the_minefield() {
     let dir = Scratch::new("learning");
     for algo in ["iql", "s2es-q"] {
         for seed in ["1", "2", "3"] {
-            let run = run_inproc(&dir, &format!("{algo}-{seed}"), &["--algo", algo, "--agents", "3", "--bombs", "5", "--episodes", "3000", "--seed", seed]);
+            let run = run_inproc(
+                &dir,
+                &format!("{algo}-{seed}"),
+                &["--algo", algo, "--agents", "3", "--bombs", "5", "--episodes", "3000", "--seed", seed],
+            );
             let (untrained, trained) = (mean_success(&run, 0..200), mean_success(&run, 2500..3000));
             assert!(trained > untrained + 0.3, "{algo} seed {seed}: success {untrained:.3} → {trained:.3}");
         }

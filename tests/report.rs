@@ -8,7 +8,16 @@ use std::path::Path;
 use support::*;
 
 /// A complete run folder with `episodes` rows whose success rate is `rate(episode)`.
-fn fake_run(dir: &Path, algo: &str, (size, agents, bombs): (u32, u32, u32), seed: u64, episodes: u32, wall_s: f64, rate: impl Fn(u32) -> f64, comms: impl Fn(u32) -> u64) {
+fn fake_run(
+    dir: &Path,
+    algo: &str,
+    (size, agents, bombs): (u32, u32, u32),
+    seed: u64,
+    episodes: u32,
+    wall_s: f64,
+    rate: impl Fn(u32) -> f64,
+    comms: impl Fn(u32) -> u64,
+) {
     std::fs::create_dir_all(dir).unwrap();
     let mut csv = format!("{}\n", EpisodeRow::HEADER);
     let (mut packets, mut sum_comms) = (0u64, 0u64);
@@ -55,7 +64,10 @@ fn read_curves(path: &Path) -> (Vec<String>, Curves) {
     for l in lines {
         let f: Vec<&str> = l.split(',').collect();
         let num = |i: usize| f[i].parse::<f64>().unwrap();
-        out.insert((f[0].to_string(), f[4].to_string(), f[5].parse().unwrap()), (f[8].parse().unwrap(), num(9), num(10), num(11), num(12)));
+        out.insert(
+            (f[0].to_string(), f[4].to_string(), f[5].parse().unwrap()),
+            (f[8].parse().unwrap(), num(9), num(10), num(11), num(12)),
+        );
     }
     (header, out)
 }
@@ -73,8 +85,16 @@ fn aggregation_over_seeds_equals_the_hand_computation() {
     for (k, b) in block.iter().enumerate() {
         let b = *b;
         // Within a block, half the episodes 0.1 above and half 0.1 below the block mean.
-        fake_run(&dir.path(&format!("runs/iql__16x16_a3_b5/seed_{}", k + 1)), "iql", sc, k as u64 + 1, 200, 10.0 * (k + 1) as f64,
-            move |e| b[(e / 100) as usize] + if e % 2 == 0 { 0.1 } else { -0.1 }, move |e| (k as u64 + 1) * (e % 3) as u64);
+        fake_run(
+            &dir.path(&format!("runs/iql__16x16_a3_b5/seed_{}", k + 1)),
+            "iql",
+            sc,
+            k as u64 + 1,
+            200,
+            10.0 * (k + 1) as f64,
+            move |e| b[(e / 100) as usize] + if e % 2 == 0 { 0.1 } else { -0.1 },
+            move |e| (k as u64 + 1) * (e % 3) as u64,
+        );
     }
     fake_run(&dir.path("runs/s2es-q__16x16_a3_b5/seed_1"), "s2es-q", sc, 1, 200, 5.0, |_| 0.25, |_| 4);
     // A failed run is left out.
@@ -85,7 +105,24 @@ fn aggregation_over_seeds_equals_the_hand_computation() {
     let o = s2es(&["report", &dir.s("runs")]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (header, curves) = read_curves(&dir.path("runs/report/curves.csv"));
-    assert_eq!(header, ["algorithm", "size", "agents", "bombs", "metric", "block", "episode_from", "episode_to", "runs", "mean", "std", "ci95_low", "ci95_high"]);
+    assert_eq!(
+        header,
+        [
+            "algorithm",
+            "size",
+            "agents",
+            "bombs",
+            "metric",
+            "block",
+            "episode_from",
+            "episode_to",
+            "runs",
+            "mean",
+            "std",
+            "ci95_low",
+            "ci95_high"
+        ]
+    );
     let t2 = 4.302653; // t(0.975, 2)
     for (b, vals) in [(0u32, [0.2, 0.4, 0.6]), (1, [0.5, 0.5, 0.8])] {
         let mean = vals.iter().sum::<f64>() / 3.0;
@@ -93,7 +130,10 @@ fn aggregation_over_seeds_equals_the_hand_computation() {
         let half = t2 * std / 3f64.sqrt();
         let (n, m, s, lo, hi) = curves[&("iql".to_string(), "success_rate".to_string(), b)];
         assert_eq!(n, 3, "the failed seed is left out");
-        assert!(close(m, mean) && close(s, std) && close(lo, mean - half) && close(hi, mean + half), "block {b}: {m} {s} {lo} {hi} vs {mean} {std} {half}");
+        assert!(
+            close(m, mean) && close(s, std) && close(lo, mean - half) && close(hi, mean + half),
+            "block {b}: {m} {s} {lo} {hi} vs {mean} {std} {half}"
+        );
     }
     // Block 0: mean 0.4, std 0.2 → CI 0.4 ± 4.302653·0.2/√3 = 0.4 ± 0.4968276.
     let (_, _, s, lo, _) = curves[&("iql".to_string(), "success_rate".to_string(), 0)];
@@ -113,7 +153,17 @@ fn aggregation_over_seeds_equals_the_hand_computation() {
     let packets = std::fs::read_to_string(dir.path("runs/report/packets_per_episode.md")).unwrap();
     assert!(packets.contains("| s2es-q | 4.0 (n=1) |"), "{packets}");
     let md = std::fs::read_to_string(dir.path("runs/report/report.md")).unwrap();
-    for needle in ["curves.csv", "success.png", "success.svg", "communications.png", "compute_time.md", "packets_per_episode.md", "sample standard deviation", "Student", "seed_4"] {
+    for needle in [
+        "curves.csv",
+        "success.png",
+        "success.svg",
+        "communications.png",
+        "compute_time.md",
+        "packets_per_episode.md",
+        "sample standard deviation",
+        "Student",
+        "seed_4",
+    ] {
         assert!(md.contains(needle), "report.md lacks {needle}:\n{md}");
     }
 }
@@ -141,10 +191,19 @@ fn assert_png(path: &Path) -> (u32, u32) {
 fn assert_svg(path: &Path, words: &[&str]) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let body = text.trim_start().trim_start_matches(|c| c != '<');
-    assert!(body.starts_with("<svg") || body.starts_with("<?xml"), "{}: {}", path.display(), &text[..80.min(text.len())]);
+    assert!(
+        body.starts_with("<svg") || body.starts_with("<?xml"),
+        "{}: {}",
+        path.display(),
+        &text[..80.min(text.len())]
+    );
     assert!(text.trim_end().ends_with("</svg>"), "{}", path.display());
     assert!(text.matches("<text").count() >= 10, "{}: axis labels and titles are text", path.display());
-    assert!(text.matches("<polyline").count() + text.matches("<path").count() + text.matches("<rect").count() >= 10, "{}", path.display());
+    assert!(
+        text.matches("<polyline").count() + text.matches("<path").count() + text.matches("<rect").count() >= 10,
+        "{}",
+        path.display()
+    );
     for w in words {
         assert!(text.contains(w), "{} lacks `{w}`", path.display());
     }
@@ -159,16 +218,32 @@ fn every_figure_is_a_real_png_and_svg() {
     for (i, algo) in algos.iter().enumerate() {
         for seed in 1..=3u64 {
             let lift = 0.05 * i as f64 + 0.02 * seed as f64;
-            fake_run(&root.join(format!("abl/{algo}__16x16_a5_b10/seed_{seed}")), algo, (16, 5, 10), seed, 500, 3.0 + seed as f64,
-                move |e| (0.1 + lift + e as f64 / 1000.0).min(1.0), move |e| if *algo == "iql" { 0 } else { 40 + (e % 7) as u64 + i as u64 });
+            fake_run(
+                &root.join(format!("abl/{algo}__16x16_a5_b10/seed_{seed}")),
+                algo,
+                (16, 5, 10),
+                seed,
+                500,
+                3.0 + seed as f64,
+                move |e| (0.1 + lift + e as f64 / 1000.0).min(1.0),
+                move |e| if *algo == "iql" { 0 } else { 40 + (e % 7) as u64 + i as u64 },
+            );
         }
     }
     for algo in ["s2es-q", "etl"] {
         for n in [5u32, 10, 20, 30] {
             for seed in 1..=3u64 {
                 let f = n as f64;
-                fake_run(&root.join(format!("scal/{algo}__25x25_a{n}_b10/seed_{seed}")), algo, (25, n, 10), seed, 300, f.powf(1.5) * (1.0 + 0.1 * seed as f64),
-                    move |_| 0.5 + 0.1 * seed as f64 - f / 100.0, move |_| (f * f) as u64);
+                fake_run(
+                    &root.join(format!("scal/{algo}__25x25_a{n}_b10/seed_{seed}")),
+                    algo,
+                    (25, n, 10),
+                    seed,
+                    300,
+                    f.powf(1.5) * (1.0 + 0.1 * seed as f64),
+                    move |_| 0.5 + 0.1 * seed as f64 - f / 100.0,
+                    move |_| (f * f) as u64,
+                );
             }
         }
     }
@@ -189,7 +264,10 @@ fn every_figure_is_a_real_png_and_svg() {
     }
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     for (stem, _) in &figures {
-        assert!(md.contains(&format!("({stem}.png)")) && md.contains(&format!("({stem}.svg)")), "report.md does not link {stem}");
+        assert!(
+            md.contains(&format!("({stem}.png)")) && md.contains(&format!("({stem}.svg)")),
+            "report.md does not link {stem}"
+        );
     }
     assert!(md.contains("∝ n^1.50") && md.contains("∝ n^2.00"), "fitted exponents: {md}");
 }

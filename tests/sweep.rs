@@ -41,7 +41,20 @@ fn skipped(o: &std::process::Output) -> usize {
 /// The comparison grid with 2 seeds of `episodes` episodes, in-process.
 fn sweep(out: &Path, episodes: &str, extra: &[&str]) -> std::process::Output {
     let out = out.display().to_string();
-    let mut args = vec!["experiment", "comparison", "--runs", "2", "--episodes", episodes, "--transport", "inproc", "--jobs", "2", "--out", &out];
+    let mut args = vec![
+        "experiment",
+        "comparison",
+        "--runs",
+        "2",
+        "--episodes",
+        episodes,
+        "--transport",
+        "inproc",
+        "--jobs",
+        "2",
+        "--out",
+        &out,
+    ];
     args.extend_from_slice(extra);
     s2es(&args)
 }
@@ -58,7 +71,13 @@ fn a_sweep_writes_the_grid_and_resumes_skipping_exactly_the_complete_runs() {
     assert!(all.contains("s2es-q__16x16_a15_b3/seed_2"), "{all:?}");
     assert!(all.contains("episode-sharing__16x16_a5_b10/seed_1"), "{all:?}");
     let cfg = std::fs::read_to_string(out.join("iql__16x16_a10_b5/seed_2/config.toml")).unwrap();
-    assert!(cfg.contains("agents = 10") && cfg.contains("bombs = 5") && cfg.contains("seed = 2") && cfg.contains("episodes = 20"), "{cfg}");
+    assert!(
+        cfg.contains("agents = 10")
+            && cfg.contains("bombs = 5")
+            && cfg.contains("seed = 2")
+            && cfg.contains("episodes = 20"),
+        "{cfg}"
+    );
     // An interrupted sweep leaves runs without a summary, `running` or `failed`: exactly those rerun.
     std::fs::remove_file(out.join("iql__16x16_a3_b5/seed_1/summary.json")).unwrap();
     for (run, status) in [("s2es-h__16x16_a10_b5/seed_2", "running"), ("etl__16x16_a15_b3/seed_1", "failed")] {
@@ -72,7 +91,11 @@ fn a_sweep_writes_the_grid_and_resumes_skipping_exactly_the_complete_runs() {
     assert_eq!(skipped(&again), all.len() - 3, "{}", stdout(&again));
     assert!(stdout(&again).contains("3 to run"), "{}", stdout(&again));
     assert_eq!(complete(&out), all);
-    assert_eq!(std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap(), before, "a complete run is left alone");
+    assert_eq!(
+        std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap(),
+        before,
+        "a complete run is left alone"
+    );
     let third = sweep(&out, "20", &[]);
     assert_eq!(skipped(&third), all.len());
     // A complete run of another length in the folder is neither overwritten nor mixed in.
@@ -88,8 +111,22 @@ fn a_real_interruption_resumes_where_it_stopped() {
     let dir = Scratch::new("interrupt");
     let out = dir.path("cmp");
     let out_s = out.display().to_string();
-    let args = ["experiment", "ablations", "--runs", "2", "--episodes", "800", "--transport", "inproc", "--jobs", "1", "--out", &out_s];
-    let mut child = Command::new(bin_dir().join("s2es")).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let args = [
+        "experiment",
+        "ablations",
+        "--runs",
+        "2",
+        "--episodes",
+        "800",
+        "--transport",
+        "inproc",
+        "--jobs",
+        "1",
+        "--out",
+        &out_s,
+    ];
+    let mut child =
+        Command::new(bin_dir().join("s2es")).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
     let deadline = Instant::now() + Duration::from_secs(120);
     while complete(&out).is_empty() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(20));
@@ -128,7 +165,11 @@ fn shards_partition_the_sweep() {
     let total: usize = seen.iter().map(BTreeSet::len).sum();
     assert_eq!(total, 40, "the shards together are the whole grid");
     assert_eq!(so_far.len(), 40, "and disjoint");
-    assert!(seen.iter().all(|s| s.len() == 13 || s.len() == 14), "round robin keeps shards alike: {:?}", seen.iter().map(BTreeSet::len).collect::<Vec<_>>());
+    assert!(
+        seen.iter().all(|s| s.len() == 13 || s.len() == 14),
+        "round robin keeps shards alike: {:?}",
+        seen.iter().map(BTreeSet::len).collect::<Vec<_>>()
+    );
     // The same shard again finds its runs complete; the whole sweep finds every run complete.
     assert_eq!(skipped(&sweep(&out, "3", &["--shard", "2/3"])), seen[1].len());
     assert_eq!(skipped(&sweep(&out, "3", &[])), 40);

@@ -195,8 +195,7 @@ fn main() {
     const TRAIN: usize = 2_000_000;
 
     println!("== sigmoid of 36 values");
-    let xs: Vec<[f32; HIDDEN]> =
-        (0..POOL).map(|_| std::array::from_fn(|_| rng.random_range(-4.0..4.0))).collect();
+    let xs: Vec<[f32; HIDDEN]> = (0..POOL).map(|_| std::array::from_fn(|_| rng.random_range(-4.0..4.0))).collect();
     time("fast sigmoid (crate)", FWD, 1, |k| {
         let mut v = *black_box(&xs[k & m]);
         for x in v.iter_mut() {

@@ -66,7 +66,8 @@ pub fn encode_network(net: &crate::network::Network) -> Vec<u8> {
 
 /// The network of a checkpoint file's bytes.
 pub fn decode_network(bytes: &[u8]) -> Result<crate::network::Network, String> {
-    let (net, used) = bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| e.to_string())?;
+    let (net, used) =
+        bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| e.to_string())?;
     if used != bytes.len() { Err(format!("{} trailing bytes after the network", bytes.len() - used)) } else { Ok(net) }
 }
 
@@ -94,7 +95,10 @@ impl AgentDriver {
             sorted: Vec::new(),
             row: TrafficRow::default(),
             log,
-            checkpoints: (checkpoint_path(run_dir, me, 0).parent().expect("a folder").to_path_buf(), cfg.checkpoint_episodes()),
+            checkpoints: (
+                checkpoint_path(run_dir, me, 0).parent().expect("a folder").to_path_buf(),
+                cfg.checkpoint_episodes(),
+            ),
         })
     }
 
@@ -107,7 +111,11 @@ impl AgentDriver {
     }
 
     /// Handle one world message: the whole behaviour of a tank in one phase.
-    pub fn on_message<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B) -> Result<AgentMsg, AgentError> {
+    pub fn on_message<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        bus: &mut B,
+    ) -> Result<AgentMsg, AgentError> {
         self.row.coord_received += 1;
         self.row.coord_bytes_received += size_of::<WorldMsg>() as u64;
         let mut reply = AgentMsg::reply_to(self.me, msg);
@@ -291,7 +299,14 @@ impl AgentDriver {
         self.episode_over = msg.episode_over != 0;
         self.next = (msg.active != 0).then_some((msg.obs, msg.valid));
         let (obs, d) = self.pending.take()?;
-        let e = self.learner.own_experience(&d, &obs, msg.reward, (&msg.obs, msg.valid), msg.terminated != 0, msg.truncated != 0);
+        let e = self.learner.own_experience(
+            &d,
+            &obs,
+            msg.reward,
+            (&msg.obs, msg.valid),
+            msg.terminated != 0,
+            msg.truncated != 0,
+        );
         if self.episode_sharing {
             self.succeeded |= msg.end == EndKind::Success as u8;
             self.episode_log.push(self.regular(msg, &e));
@@ -325,7 +340,12 @@ impl AgentDriver {
     }
 
     /// The share phase: publish this step's experience if the trigger fires; returns sends made.
-    fn share<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, decision: Decision, bus: &mut B) -> Result<u32, AgentError> {
+    fn share<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        decision: Decision,
+        bus: &mut B,
+    ) -> Result<u32, AgentError> {
         let own = self.own.expect("an outcome with a decision forms an experience");
         if !self.learner.should_share(&decision, msg.episode) {
             return Ok(0);
@@ -368,8 +388,10 @@ impl AgentDriver {
             {
                 self.learner.note_peer_q(k.sender(), m.q);
             }
-            let e = Experience::from_knowledge(k)
-                .ok_or_else(|| AgentError::Protocol { who: Role::Agent(self.me).to_string(), what: format!("a {:?} message in the learn phase", k.kind()) })?;
+            let e = Experience::from_knowledge(k).ok_or_else(|| AgentError::Protocol {
+                who: Role::Agent(self.me).to_string(),
+                what: format!("a {:?} message in the learn phase", k.kind()),
+            })?;
             self.batch.push((k.sender(), e));
         }
         self.batch.sort_by_key(|(sender, _)| *sender);
@@ -380,8 +402,14 @@ impl AgentDriver {
     }
 
     /// eTL advise phase: answer each inquiry with probability p_ans, to its asker only.
-    fn answer<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B, reply: &mut AgentMsg) -> Result<(), AgentError> {
-        let p_ans = self.advice.as_ref().ok_or_else(|| self.protocol("an advise phase in a run without advice".into()))?.p_ans;
+    fn answer<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        bus: &mut B,
+        reply: &mut AgentMsg,
+    ) -> Result<(), AgentError> {
+        let p_ans =
+            self.advice.as_ref().ok_or_else(|| self.protocol("an advise phase in a run without advice".into()))?.p_ans;
         let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
         self.drain_checked(msg, KnowledgeKind::Inquiry, expected, Some(msg.step), bus)?;
         for i in 0..self.inbox.len() {
@@ -454,7 +482,11 @@ impl AgentHandler for AgentDriver {
 }
 
 /// The agent process's loop: answer the world until it says stop.
-pub fn serve<L: AgentLink, B: KnowledgeBus>(driver: &mut AgentDriver, link: &mut L, bus: &mut B) -> Result<(), AgentError> {
+pub fn serve<L: AgentLink, B: KnowledgeBus>(
+    driver: &mut AgentDriver,
+    link: &mut L,
+    bus: &mut B,
+) -> Result<(), AgentError> {
     loop {
         let msg = link.recv()?;
         let reply = driver.on_message(&msg, bus)?;
@@ -492,10 +524,12 @@ mod tests {
         let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
         let mut bus = MemoryBus::new(3);
         let obs: Vec<Observation> = (0..3).map(|k| std::array::from_fn(|i| ((i + k) % 4) as f32 / 4.0)).collect();
-        let mut actions = vec![tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap().action];
+        let mut actions =
+            vec![tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap().action];
         actions.push(tank.on_message(&world_msg(Phase::Outcome, 0, Some(obs[1])), &mut bus.port(0)).unwrap().action);
         let mut last = world_msg(Phase::Outcome, 1, None);
-        (last.reward, last.end, last.terminated, last.episode_over, last.obs) = (1.0, EndKind::Success as u8, 1, 1, obs[2]);
+        (last.reward, last.end, last.terminated, last.episode_over, last.obs) =
+            (1.0, EndKind::Success as u8, 1, 1, obs[2]);
         let reply = tank.on_message(&last, &mut bus.port(0)).unwrap();
         assert_eq!((reply.communications, reply.packets, reply.action), (1, 2, NO_ACTION));
         let mut got = Vec::new();
@@ -504,7 +538,10 @@ mod tests {
         assert_eq!(t.iter().map(|x| x.obs).collect::<Vec<_>>(), obs[..2]);
         assert_eq!(t.iter().map(|x| x.next_obs).collect::<Vec<_>>(), obs[1..]);
         assert_eq!(t.iter().map(|x| x.action).collect::<Vec<_>>(), actions);
-        assert_eq!(t.iter().map(|x| (x.step, x.reward, x.terminal)).collect::<Vec<_>>(), vec![(0, 0.0, 0), (1, 1.0, 1)]);
+        assert_eq!(
+            t.iter().map(|x| (x.step, x.reward, x.terminal)).collect::<Vec<_>>(),
+            vec![(0, 0.0, 0), (1, 1.0, 1)]
+        );
         // A tank that did not succeed shares nothing; the episode closes at the end phase.
         let mut other = AgentDriver::new(&cfg, 1, &dir).unwrap();
         other.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(1)).unwrap();
@@ -549,7 +586,8 @@ mod tests {
                 let mut bus = MemoryBus::new(4);
                 let obs: Observation = std::array::from_fn(|i| (i % 2) as f32);
                 tank.on_message(&world_msg(Phase::Start, 0, Some(obs)), &mut bus.port(0)).unwrap();
-                let sent = tank.on_message(&world_msg(Phase::Outcome, 0, Some(obs)), &mut bus.port(0)).unwrap().communications;
+                let sent =
+                    tank.on_message(&world_msg(Phase::Outcome, 0, Some(obs)), &mut bus.port(0)).unwrap().communications;
                 for &j in order {
                     bus.port(j).publish(&peer(j as u32)).unwrap();
                 }

@@ -82,8 +82,8 @@ impl Learner {
         let mut rng = ChaCha8Rng::seed_from_u64(s2es_common::config::derive_seed(cfg.run.seed, Role::Agent(me)));
         let net = Network::new(&mut rng, cfg.learner.init_range as f32);
         let transfer = cfg.transfer();
-        let replay = (transfer.learned == Learned::Replay)
-            .then(|| ReplayBuffer::new(cfg.transfer.replay_capacity as usize));
+        let replay =
+            (transfer.learned == Learned::Replay).then(|| ReplayBuffer::new(cfg.transfer.replay_capacity as usize));
         let l = &cfg.learner;
         Learner {
             me,
@@ -344,7 +344,8 @@ mod tests {
 
     #[test]
     fn replay_fills_then_trains_on_samples() {
-        let mut l = Learner::new(&cfg(&["run.algo=es-aexp-er", "transfer.replay_batch=4", "transfer.replay_capacity=6"]), 0);
+        let mut l =
+            Learner::new(&cfg(&["run.algo=es-aexp-er", "transfer.replay_batch=4", "transfer.replay_capacity=6"]), 0);
         let before = l.network().clone();
         let e = Experience { obs: obs(1), action: 1, target: Target::Fixed(1.0) };
         l.learn(&[e, e, e]);
@@ -364,9 +365,11 @@ mod tests {
         assert!((1..4).contains(&(a as usize)) && own[a as usize] == q);
         // Advice far better than own knowledge is followed; far worse is not (κ = 0.1).
         let bad = (0..N_ACTIONS).find(|&b| b != a as usize && is_valid(0b01110, b)).unwrap() as u8;
-        let followed = (0..200).filter(|_| l.decide_advised(&o, 0b01110, 0, Some((bad, 5.0)), 0.1).action == bad).count();
+        let followed =
+            (0..200).filter(|_| l.decide_advised(&o, 0b01110, 0, Some((bad, 5.0)), 0.1).action == bad).count();
         assert_eq!(followed, 200);
-        let followed = (0..200).filter(|_| l.decide_advised(&o, 0b01110, 0, Some((bad, -5.0)), 0.1).action == bad).count();
+        let followed =
+            (0..200).filter(|_| l.decide_advised(&o, 0b01110, 0, Some((bad, -5.0)), 0.1).action == bad).count();
         assert_eq!(followed, 0, "ε = 0 and the greedy action is not `bad`");
         assert!(!l.chance(0.0) && l.chance(1.0));
     }

@@ -3,6 +3,6 @@
 pub mod driver;
 pub mod learner;
 pub mod network;
+pub mod process;
 pub mod replay;
 pub mod trigger;
-pub mod process;

@@ -254,12 +254,7 @@ struct Accum {
 impl Accum {
     #[inline(always)]
     fn zeros() -> Accum {
-        Accum {
-            w1: [[0.0; HIDDEN]; OBS_LEN],
-            b1: [0.0; HIDDEN],
-            w2t: [[0.0; HIDDEN]; N_ACTIONS],
-            b2: [0.0; N_ACTIONS],
-        }
+        Accum { w1: [[0.0; HIDDEN]; OBS_LEN], b1: [0.0; HIDDEN], w2t: [[0.0; HIDDEN]; N_ACTIONS], b2: [0.0; N_ACTIONS] }
     }
 
     #[inline(always)]
@@ -307,10 +302,7 @@ impl Network {
     /// Every weight and bias uniform in `[−init_range, init_range]`, drawn in the flat parameter order
     /// (module documentation). Panics if `init_range` is negative or not finite.
     pub fn new(rng: &mut impl rand::Rng, init_range: f32) -> Network {
-        assert!(
-            init_range.is_finite() && init_range >= 0.0,
-            "init_range must be finite and ≥ 0, got {init_range}"
-        );
+        assert!(init_range.is_finite() && init_range >= 0.0, "init_range must be finite and ≥ 0, got {init_range}");
         let dist = Uniform::new_inclusive(-init_range, init_range).expect("valid uniform range");
         let p: Vec<f32> = (0..N_PARAMS).map(|_| dist.sample(rng)).collect();
         Network::from_params(&p)
@@ -318,12 +310,8 @@ impl Network {
 
     /// A network from the flat parameters (module documentation). Panics unless `p.len() == N_PARAMS`.
     pub fn from_params(p: &[f32]) -> Network {
-        let mut net = Network {
-            w1: SMatrix::zeros(),
-            b1: SVector::zeros(),
-            w2t: SMatrix::zeros(),
-            b2: SVector::zeros(),
-        };
+        let mut net =
+            Network { w1: SMatrix::zeros(), b1: SVector::zeros(), w2t: SMatrix::zeros(), b2: SVector::zeros() };
         net.set_params(p);
         net
     }

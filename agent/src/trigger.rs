@@ -26,12 +26,7 @@ pub fn q_trigger(q_own: f32, peer_q: &[f32], me: usize, f: &ModifyingFunction, t
     if peers == 0 {
         return true;
     }
-    let sum: f64 = peer_q
-        .iter()
-        .enumerate()
-        .filter(|(j, _)| *j != me)
-        .map(|(_, &q)| f.apply(q as f64, tau))
-        .sum();
+    let sum: f64 = peer_q.iter().enumerate().filter(|(j, _)| *j != me).map(|(_, &q)| f.apply(q as f64, tau)).sum();
     q_own as f64 > sum / peers as f64
 }
 
@@ -39,12 +34,7 @@ pub fn q_trigger(q_own: f32, peer_q: &[f32], me: usize, f: &ModifyingFunction, t
 /// actions apart, lower as it grows certain.
 pub fn normalized_entropy(q: &QValues) -> f64 {
     let total: f64 = q.iter().map(|&v| v as f64).sum();
-    let h: f64 = q
-        .iter()
-        .map(|&v| v as f64 / total)
-        .filter(|&p| p > 0.0)
-        .map(|p| -p * p.ln())
-        .sum();
+    let h: f64 = q.iter().map(|&v| v as f64 / total).filter(|&p| p > 0.0).map(|p| -p * p.ln()).sum();
     h / (N_ACTIONS as f64).ln()
 }
 

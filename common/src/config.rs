@@ -427,8 +427,11 @@ impl Config {
         if needed > cells {
             return Err(err(
                 "run.bombs",
-                format!("{} tanks + {} mines + 1 target need {needed} cells, the {0}x{0} grid has {cells}", r.agents, r.bombs)
-                    .replace("{0}", &r.size.to_string()),
+                format!(
+                    "{} tanks + {} mines + 1 target need {needed} cells, the {0}x{0} grid has {cells}",
+                    r.agents, r.bombs
+                )
+                .replace("{0}", &r.size.to_string()),
             ));
         }
         if r.episodes == 0 {
@@ -468,10 +471,16 @@ impl Config {
         }
         let tr = self.transfer();
         if tr.shared == Shared::Nothing && tr.learned == Learned::Replay {
-            return Err(err("transfer.learned", "replay needs something shared; use `synchronized` with nothing shared"));
+            return Err(err(
+                "transfer.learned",
+                "replay needs something shared; use `synchronized` with nothing shared",
+            ));
         }
         if tr.when == When::QTrigger && tr.shared != Shared::Augmented {
-            return Err(err("transfer.when", "the Q trigger compares the Q carried by augmented experience; set transfer.shared = \"augmented\""));
+            return Err(err(
+                "transfer.when",
+                "the Q trigger compares the Q carried by augmented experience; set transfer.shared = \"augmented\"",
+            ));
         }
         unit("etl.p_ask", self.etl.p_ask)?;
         unit("etl.p_ans", self.etl.p_ans)?;
@@ -479,7 +488,13 @@ impl Config {
             return Err(err("etl.kappa", format!("must be > 0, got {}", self.etl.kappa)));
         }
         if (self.advising() || self.episode_sharing()) && tr != self.run.algo.transfer() {
-            return Err(err("transfer", format!("{} is a strategy of its own; transfer.shared/learned/when cannot be combined with it", self.run.algo)));
+            return Err(err(
+                "transfer",
+                format!(
+                    "{} is a strategy of its own; transfer.shared/learned/when cannot be combined with it",
+                    self.run.algo
+                ),
+            ));
         }
         if self.transport.timeout_ms == 0 {
             return Err(err("transport.timeout_ms", "must be at least 1"));
@@ -583,9 +598,8 @@ pub mod build {
 
         /// Set a key to a typed value (used for the CLI's own flags).
         pub fn set_value(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
-            let (section, field) = key
-                .split_once('.')
-                .ok_or_else(|| err(key, "unknown key (keys are section.field, e.g. run.agents)"))?;
+            let (section, field) =
+                key.split_once('.').ok_or_else(|| err(key, "unknown key (keys are section.field, e.g. run.agents)"))?;
             let known = self
                 .schema
                 .get(section)

@@ -98,9 +98,6 @@ type Sub<T> = Subscriber<Ipc, T, ()>;
 pub const WORLD_NODE: &str = "world";
 /// Agents → world: the reply service (N → 1).
 pub const REPLIES_SERVICE: &str = "coord/replies";
-/// Augmented experiences, every agent to every agent.
-
-/// Regular experiences, every agent to every agent.
 
 /// The service attribute that carries [`PROTOCOL_VERSION`].
 pub const PROTOCOL_ATTRIBUTE: &str = "s2es.protocol";
@@ -403,11 +400,17 @@ macro_rules! open_pubsub_of {
 }
 pub(crate) use open_pubsub_of;
 
-fn open_failure(node: &Node<Ipc>, name: &str, version: u32, payload: &str, e: PublishSubscribeOpenOrCreateError) -> TransportError {
+fn open_failure(
+    node: &Node<Ipc>,
+    name: &str,
+    version: u32,
+    payload: &str,
+    e: PublishSubscribeOpenOrCreateError,
+) -> TransportError {
     match e {
-        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::IncompatibleAttributes) => {
-            version_mismatch(node.config(), name, MessagingPattern::PublishSubscribe, version)
-        }
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+            PublishSubscribeOpenError::IncompatibleAttributes,
+        ) => version_mismatch(node.config(), name, MessagingPattern::PublishSubscribe, version),
         PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::IncompatibleTypes) => {
             TransportError::Protocol(format!(
                 "service {name} carries another payload layout than {payload} of this build (world and agents \
@@ -635,11 +638,6 @@ impl IoxWorld {
         };
         world.barrier()?;
         Ok(world)
-    }
-
-    /// The configuration this world was built with.
-    pub fn config(&self) -> &IoxConfig {
-        &self.cfg
     }
 
     /// Ports connected so far, and whether every one that must be is connected.
@@ -915,14 +913,9 @@ impl IoxAgent {
             _replies_events: replies_events,
             world_seen: false,
         };
-        let ports =
-            AgentKnowledge::open(&node, &icfg, cfg.services, id, n, cfg.knowledge_per_phase, version, cfg.timeout)?;
+        let ports = AgentKnowledge::open(&node, &icfg, cfg, id, version)?;
         let bus = IoxBus { ports };
         Ok(IoxAgent { link, bus, _node: node })
-    }
-
-    pub fn id(&self) -> usize {
-        self.link.id
     }
 
     /// Both halves at once, for a driver that takes an `AgentLink` and a `KnowledgeBus` separately.

@@ -185,10 +185,6 @@ impl TrafficRow {
     pub fn kind_mut(&mut self, kind: KnowledgeKind) -> &mut KindCounts {
         &mut self.kinds[kind_index(kind)]
     }
-    pub fn kind(&self, kind: KnowledgeKind) -> &KindCounts {
-        &self.kinds[kind_index(kind)]
-    }
-
     pub fn header() -> String {
         let mut h = String::from("episode,coord_received,coord_bytes_received,coord_sent,coord_bytes_sent");
         for (_, name) in KINDS {
@@ -338,7 +334,15 @@ mod tests {
 
     #[test]
     fn episode_rows_read_back() {
-        let row = EpisodeRow { episode: 3, successes: 2, success_rate: 2.0 / 3.0, steps: 9, packets: 5, elapsed_ms: 1.5, ..Default::default() };
+        let row = EpisodeRow {
+            episode: 3,
+            successes: 2,
+            success_rate: 2.0 / 3.0,
+            steps: 9,
+            packets: 5,
+            elapsed_ms: 1.5,
+            ..Default::default()
+        };
         assert_eq!(EpisodeRow::parse(&row.csv()), Some(row));
         assert_eq!(EpisodeRow::parse(EpisodeRow::HEADER), None);
     }

@@ -27,9 +27,6 @@ pub enum TransportError {
     /// The underlying middleware failed.
     #[error("transport: {0}")]
     Middleware(String),
-    /// A termination signal asked us to stop.
-    #[error("interrupted by a termination signal")]
-    Interrupted,
 }
 
 /// The world's end of coordination.

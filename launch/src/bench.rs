@@ -80,12 +80,7 @@ fn table(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         let base = timed_run(&config(plan, n, TransportKind::Inproc, WaitMode::Yield)?, &inproc_dir)?;
         let per_step = |s: &Summary| s.wall_s * 1e6 / s.steps.max(1) as f64;
         let rounds = base.coordination as f64 / (2.0 * n as f64 * base.steps.max(1) as f64);
-        let mut line = format!(
-            "| {n} | {} | {rounds:.2} | {:.3} | {:.1} |",
-            base.steps,
-            base.wall_s,
-            per_step(&base)
-        );
+        let mut line = format!("| {n} | {} | {rounds:.2} | {:.3} | {:.1} |", base.steps, base.wall_s, per_step(&base));
         for &w in &plan.waits {
             let dir = scratch.join(format!("a{n}_{w:?}"));
             let s = timed_run(&config(plan, n, TransportKind::Processes, w)?, &dir)?;

@@ -10,7 +10,11 @@ use std::path::PathBuf;
 use toml::Value;
 
 #[derive(Parser)]
-#[command(name = "s2es", version, about = "Stationary and scalable experience sharing on the Minefield Navigation Task")]
+#[command(
+    name = "s2es",
+    version,
+    about = "Stationary and scalable experience sharing on the Minefield Navigation Task"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -152,7 +156,8 @@ fn config_from(args: &RunArgs) -> Result<s2es_common::Config, ConfigError> {
     let mut b = ConfigBuilder::new();
     if let Some(path) = &args.config {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
         b.merge_toml(&text, &origin)?;
     }
     let int = |v: u64| Value::Integer(v as i64);

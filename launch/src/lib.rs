@@ -3,11 +3,11 @@
 pub mod bench;
 pub mod cli;
 pub mod experiment;
-pub mod plot;
-pub mod report;
-pub mod sweep;
-pub mod trajectory;
 pub mod inproc;
+pub mod plot;
 pub mod processes;
 pub mod progress;
+pub mod report;
 pub mod rundir;
+pub mod sweep;
+pub mod trajectory;

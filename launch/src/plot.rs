@@ -134,9 +134,10 @@ pub fn algo_color(algo: &str) -> RGBColor {
         "es-exp-sync",
         "es-aexp-sync-all",
     ];
-    let i = KNOWN.iter().position(|k| *k == algo).unwrap_or_else(|| {
-        KNOWN.len() + algo.bytes().fold(0usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize))
-    });
+    let i = KNOWN
+        .iter()
+        .position(|k| *k == algo)
+        .unwrap_or_else(|| KNOWN.len() + algo.bytes().fold(0usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize)));
     palette(i)
 }
 
@@ -222,7 +223,11 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     })
 }
 
-fn draw_curves<DB: DrawingBackend>(fig: &CurveFigure, panel: &Panel, area: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+fn draw_curves<DB: DrawingBackend>(
+    fig: &CurveFigure,
+    panel: &Panel,
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), PlotError> {
     let (x0, x1) = finite_range(panel.series.iter().flat_map(|s| s.x.iter().copied())).unwrap_or((0.0, 1.0));
     let x0 = x0.min(0.0);
     let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
@@ -249,13 +254,32 @@ fn draw_curves<DB: DrawingBackend>(fig: &CurveFigure, panel: &Panel, area: &Draw
         .y_label_area_size(58)
         .build_cartesian_2d(x0..x1, y0..y1)
         .p()?;
-    let y_digits = if y1 - y0 >= 10.0 { 0 } else if y1 - y0 >= 0.5 { 1 } else { 2 };
+    let y_digits = if y1 - y0 >= 10.0 {
+        0
+    } else if y1 - y0 >= 0.5 {
+        1
+    } else {
+        2
+    };
     mesh!(chart, &fig.x_desc, &fig.y_desc, &|v| format!("{v:.0}"), &|v| format!("{v:.y_digits$}"));
     for s in &panel.series {
         if let Some(band) = &s.band {
             let clamp = |v: f64| v.clamp(y0, y1);
-            let upper: Vec<(f64, f64)> = s.x.iter().zip(&s.y).zip(band).map(|((x, y), b)| (*x, clamp(y + b.max(0.0).min(f64::MAX)))).filter(|p| p.1.is_finite()).collect();
-            let lower: Vec<(f64, f64)> = s.x.iter().zip(&s.y).zip(band).rev().map(|((x, y), b)| (*x, clamp(y - b.max(0.0).min(f64::MAX)))).filter(|p| p.1.is_finite()).collect();
+            let upper: Vec<(f64, f64)> =
+                s.x.iter()
+                    .zip(&s.y)
+                    .zip(band)
+                    .map(|((x, y), b)| (*x, clamp(y + b.max(0.0))))
+                    .filter(|p| p.1.is_finite())
+                    .collect();
+            let lower: Vec<(f64, f64)> =
+                s.x.iter()
+                    .zip(&s.y)
+                    .zip(band)
+                    .rev()
+                    .map(|((x, y), b)| (*x, clamp(y - b.max(0.0))))
+                    .filter(|p| p.1.is_finite())
+                    .collect();
             let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
             if poly.len() >= 3 {
                 chart.draw_series(std::iter::once(Polygon::new(poly, s.color.mix(0.18).filled()))).p()?;
@@ -272,7 +296,8 @@ fn draw_curves<DB: DrawingBackend>(fig: &CurveFigure, panel: &Panel, area: &Draw
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(3)));
         // Few points: mark them, so a curve of one block is still visible.
         if s.x.len() <= 30 {
-            let dots = s.x.iter().zip(&s.y).filter(|p| p.1.is_finite()).map(|(x, y)| Circle::new((*x, *y), 3, color.filled()));
+            let dots =
+                s.x.iter().zip(&s.y).filter(|p| p.1.is_finite()).map(|(x, y)| Circle::new((*x, *y), 3, color.filled()));
             chart.draw_series(dots).p()?;
         }
     }
@@ -391,8 +416,12 @@ fn draw_boxes<DB: DrawingBackend>(p: &BoxPanel, area: &DrawingArea<DB, Shift>) -
             elements.push(PathElement::new(vec![(l, med), (r, med)], color.stroke_width(2)).into_dyn());
             elements.push(PathElement::new(vec![(c, q3), (c, hi)], color.stroke_width(1)).into_dyn());
             elements.push(PathElement::new(vec![(c, q1), (c, lo)], color.stroke_width(1)).into_dyn());
-            elements.push(PathElement::new(vec![(c - width * 0.2, hi), (c + width * 0.2, hi)], color.stroke_width(1)).into_dyn());
-            elements.push(PathElement::new(vec![(c - width * 0.2, lo), (c + width * 0.2, lo)], color.stroke_width(1)).into_dyn());
+            elements.push(
+                PathElement::new(vec![(c - width * 0.2, hi), (c + width * 0.2, hi)], color.stroke_width(1)).into_dyn(),
+            );
+            elements.push(
+                PathElement::new(vec![(c - width * 0.2, lo), (c + width * 0.2, lo)], color.stroke_width(1)).into_dyn(),
+            );
         }
         chart
             .draw_series(elements)
@@ -440,7 +469,11 @@ fn draw_power<DB: DrawingBackend>(p: &PowerPanel, area: &DrawingArea<DB, Shift>)
             .label(label)
             .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
         if let Some((a, b)) = fit {
-            let line: Vec<(f64, f64)> = (0..=40).map(|i| x0 * (x1 / x0).powf(i as f64 / 40.0)).map(|x| (x, a * x.powf(*b))).filter(|&(_, y)| y >= y0 && y <= y1).collect();
+            let line: Vec<(f64, f64)> = (0..=40)
+                .map(|i| x0 * (x1 / x0).powf(i as f64 / 40.0))
+                .map(|x| (x, a * x.powf(*b)))
+                .filter(|&(_, y)| y >= y0 && y <= y1)
+                .collect();
             chart.draw_series(LineSeries::new(line, color.mix(0.7).stroke_width(1))).p()?;
         }
     }
@@ -468,7 +501,8 @@ pub fn significant(v: f64) -> String {
 /// Least-squares fit of `ln y = ln a + b ln x` over the points with `x, y > 0`: `(a, b)`, or `None`
 /// with fewer than two distinct x.
 pub fn power_fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
-    let logs: Vec<(f64, f64)> = points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0).map(|(x, y)| (x.ln(), y.ln())).collect();
+    let logs: Vec<(f64, f64)> =
+        points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0).map(|(x, y)| (x.ln(), y.ln())).collect();
     let n = logs.len() as f64;
     if logs.len() < 2 {
         return None;

@@ -31,7 +31,11 @@ pub fn binaries() -> Result<(PathBuf, PathBuf), ProcessRunError> {
     let dir = exe.parent().unwrap_or(Path::new("."));
     let find = |name: &'static str| {
         let path = dir.join(name);
-        if path.is_file() { Ok(path) } else { Err(ProcessRunError::MissingBinary { name, path: path.display().to_string() }) }
+        if path.is_file() {
+            Ok(path)
+        } else {
+            Err(ProcessRunError::MissingBinary { name, path: path.display().to_string() })
+        }
     };
     Ok((find("world")?, find("agent")?))
 }
@@ -83,11 +87,11 @@ fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path) -> Result<Proc, Pro
 
 /// Run to the end; the summary in the folder says how it ended in every case.
 pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, RunFailure> {
-    start(cfg, dir, show_progress).or_else(|e| {
+    start(cfg, dir, show_progress).map_err(|e| {
         // A run that could not start says so in its summary too.
         let line = e.to_string();
         let _ = Summary::new(cfg, RunStatus::Failed, Some(line.clone()), &RunTotals::default(), 0.0).write(dir.path());
-        Err(RunFailure::Failed(line))
+        RunFailure::Failed(line)
     })?
 }
 
@@ -181,9 +185,7 @@ fn finish(
     // A `running` summary is the launcher's own from before the start: the world wrote none.
     let world_summary = Summary::read(run_dir).filter(|s| s.status != RunStatus::Running);
     let causes: Vec<String> = procs.iter().filter_map(Proc::describe).collect();
-    let mut summary = world_summary
-        .clone()
-        .unwrap_or_else(|| Summary::new(cfg, RunStatus::Failed, None, seen, wall_s));
+    let mut summary = world_summary.clone().unwrap_or_else(|| Summary::new(cfg, RunStatus::Failed, None, seen, wall_s));
     summary.wall_s = wall_s;
     summary.steps_per_s = if wall_s > 0.0 { summary.steps as f64 / wall_s } else { 0.0 };
     let complete = causes.is_empty() && summary.status == RunStatus::Complete && matches!(ended, Ended::Normally);

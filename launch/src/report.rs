@@ -7,7 +7,10 @@
 //! the mean `mean ± t(0.975, n − 1) · std / √n` with Student's t (NaN for one run). A run's value for
 //! a block is the mean over that block's episodes (blocks of 100 by default).
 
-use crate::plot::{BoxGroup, BoxPanel, CurveFigure, Panel, PlotError, PowerPanel, ScalingFigure, Series, algo_color, power_fit, save_both};
+use crate::plot::{
+    BoxGroup, BoxPanel, CurveFigure, Panel, PlotError, PowerPanel, ScalingFigure, Series, algo_color, power_fit,
+    save_both,
+};
 use plotters::prelude::SeriesLabelPosition;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary, files};
 use std::collections::{BTreeMap, BTreeSet};
@@ -101,9 +104,9 @@ pub fn stat(values: &[f64]) -> Stat {
 /// error there is below 1e-6.
 pub fn t975(df: usize) -> f64 {
     const TABLE: [f64; 30] = [
-        12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004, 2.262157, 2.228139,
-        2.200985, 2.178813, 2.160369, 2.144787, 2.131450, 2.119905, 2.109816, 2.100922, 2.093024, 2.085963,
-        2.079614, 2.073873, 2.068658, 2.063899, 2.059539, 2.055529, 2.051831, 2.048407, 2.045230, 2.042272,
+        12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004, 2.262157, 2.228139, 2.200985,
+        2.178813, 2.160369, 2.144787, 2.131450, 2.119905, 2.109816, 2.100922, 2.093024, 2.085963, 2.079614, 2.073873,
+        2.068658, 2.063899, 2.059539, 2.055529, 2.051831, 2.048407, 2.045230, 2.042272,
     ];
     match df {
         0 => f64::NAN,
@@ -114,7 +117,8 @@ pub fn t975(df: usize) -> f64 {
             let g1 = (z.powi(3) + z) / 4.0;
             let g2 = (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / 96.0;
             let g3 = (3.0 * z.powi(7) + 19.0 * z.powi(5) + 17.0 * z.powi(3) - 15.0 * z) / 384.0;
-            let g4 = (79.0 * z.powi(9) + 776.0 * z.powi(7) + 1482.0 * z.powi(5) - 1920.0 * z.powi(3) - 945.0 * z) / 92160.0;
+            let g4 =
+                (79.0 * z.powi(9) + 776.0 * z.powi(7) + 1482.0 * z.powi(5) - 1920.0 * z.powi(3) - 945.0 * z) / 92160.0;
             z + g1 / v + g2 / v.powi(2) + g3 / v.powi(3) + g4 / v.powi(4)
         }
     }
@@ -234,7 +238,8 @@ pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
     let mut g: BTreeMap<GroupKey, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         let s = &r.summary;
-        let key = GroupKey { scenario: ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs }, algo: s.algo.clone() };
+        let key =
+            GroupKey { scenario: ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs }, algo: s.algo.clone() };
         g.entry(key).or_default().push(r);
     }
     g
@@ -242,8 +247,17 @@ pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
 
 /// The paper's algorithm order first, then any other by name.
 fn algo_rank(a: &str) -> (usize, String) {
-    const ORDER: [&str; 9] =
-        ["s2es-q", "s2es-h", "iql", "etl", "episode-sharing", "es-exp-er", "es-aexp-er", "es-exp-sync", "es-aexp-sync-all"];
+    const ORDER: [&str; 9] = [
+        "s2es-q",
+        "s2es-h",
+        "iql",
+        "etl",
+        "episode-sharing",
+        "es-exp-er",
+        "es-aexp-er",
+        "es-exp-sync",
+        "es-aexp-sync-all",
+    ];
     (ORDER.iter().position(|o| *o == a).unwrap_or(ORDER.len()), a.to_string())
 }
 
@@ -255,8 +269,16 @@ pub const ABLATION_GROUPS: [(&str, &str, &[&str]); 3] = [
         "Fig. 7: experience replay vs synchronized learning",
         &["es-exp-er", "es-exp-sync", "es-aexp-er", "es-aexp-sync-all"],
     ),
-    ("ablation_fig8_regular_vs_augmented", "Fig. 8: regular vs augmented experience", &["iql", "es-exp-sync", "es-aexp-sync-all"]),
-    ("ablation_fig9_when_to_share", "Fig. 9: when to share (triggers)", &["iql", "es-aexp-sync-all", "s2es-q", "s2es-h", "etl"]),
+    (
+        "ablation_fig8_regular_vs_augmented",
+        "Fig. 8: regular vs augmented experience",
+        &["iql", "es-exp-sync", "es-aexp-sync-all"],
+    ),
+    (
+        "ablation_fig9_when_to_share",
+        "Fig. 9: when to share (triggers)",
+        &["iql", "es-aexp-sync-all", "s2es-q", "s2es-h", "etl"],
+    ),
 ];
 
 /// What `write_report` produced.
@@ -289,7 +311,9 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
     std::fs::create_dir_all(out).map_err(|source| ReportError::Write { path: out.display().to_string(), source })?;
     let groups = group(&runs);
     let mut curves: Curves = BTreeMap::new();
-    let mut csv = String::from("algorithm,size,agents,bombs,metric,block,episode_from,episode_to,runs,mean,std,ci95_low,ci95_high\n");
+    let mut csv = String::from(
+        "algorithm,size,agents,bombs,metric,block,episode_from,episode_to,runs,mean,std,ci95_low,ci95_high\n",
+    );
     for (key, rs) in &groups {
         for m in Metric::ALL {
             let c = curve(rs, block, m);
@@ -345,10 +369,8 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
             .iter()
             .filter_map(|sc| {
                 let algos = algos_of(sc, only);
-                (algos.len() >= min_algos).then(|| Panel {
-                    title: sc.title(),
-                    series: algos.iter().map(|a| series(sc, a, metric)).collect(),
-                })
+                (algos.len() >= min_algos)
+                    .then(|| Panel { title: sc.title(), series: algos.iter().map(|a| series(sc, a, metric)).collect() })
             })
             .collect()
     };
@@ -388,7 +410,8 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
         panels: panels("communications", None, 1),
     };
     save_both(&comms, &out.join("communications"))?;
-    figures.push((out.join("communications"), "Knowledge-transfer communications per episode (Figs. 6, 10 style)".into()));
+    figures
+        .push((out.join("communications"), "Knowledge-transfer communications per episode (Figs. 6, 10 style)".into()));
 
     // Scalability: a (grid, mines) family with at least three tank counts.
     let mut families: BTreeMap<(u32, u32), BTreeSet<u32>> = BTreeMap::new();
@@ -397,7 +420,8 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
     }
     let mut scaling_notes = String::new();
     for ((size, bombs), ns) in families.iter().filter(|(_, ns)| ns.len() >= 3) {
-        let fam: Vec<&GroupKey> = groups.keys().filter(|k| k.scenario.size == *size && k.scenario.bombs == *bombs).collect();
+        let fam: Vec<&GroupKey> =
+            groups.keys().filter(|k| k.scenario.size == *size && k.scenario.bombs == *bombs).collect();
         let mut algos: Vec<String> = fam.iter().map(|k| k.algo.clone()).collect::<BTreeSet<_>>().into_iter().collect();
         algos.sort_by_key(|a| algo_rank(a));
         let mut boxes = Vec::new();
@@ -408,9 +432,13 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
             let mut t_pts = Vec::new();
             let mut c_pts = Vec::new();
             for &n in ns {
-                let key = GroupKey { scenario: ScenarioKey { size: *size, agents: n, bombs: *bombs }, algo: algo.clone() };
+                let key =
+                    GroupKey { scenario: ScenarioKey { size: *size, agents: n, bombs: *bombs }, algo: algo.clone() };
                 let Some(rs) = groups.get(&key) else { continue };
-                groups_n.push(BoxGroup { x: n as f64, values: rs.iter().map(|r| r.summary.success_rate_last_1000).collect() });
+                groups_n.push(BoxGroup {
+                    x: n as f64,
+                    values: rs.iter().map(|r| r.summary.success_rate_last_1000).collect(),
+                });
                 let t = stat(&rs.iter().map(|r| r.summary.wall_s).collect::<Vec<_>>());
                 t_pts.push((n as f64, t.mean, t.std));
                 let c = stat(&rs.iter().map(|r| r.summary.communications_per_episode).collect::<Vec<_>>());
@@ -440,7 +468,12 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
                 algos: boxes,
             },
             others: vec![
-                PowerPanel { title: "wall time per run (log-log)".into(), x_desc: "tanks n".into(), y_desc: "seconds".into(), algos: time },
+                PowerPanel {
+                    title: "wall time per run (log-log)".into(),
+                    x_desc: "tanks n".into(),
+                    y_desc: "seconds".into(),
+                    algos: time,
+                },
                 PowerPanel {
                     title: "communications per episode (log-log)".into(),
                     x_desc: "tanks n".into(),
@@ -451,11 +484,15 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
         };
         let stem = out.join(format!("scalability_{size}x{size}_b{bombs}"));
         save_both(&fig, &stem)?;
-        figures.push((stem, format!("Scalability on {size}x{size} with {bombs} mines: success, time and communications vs n")));
+        figures.push((
+            stem,
+            format!("Scalability on {size}x{size} with {bombs} mines: success, time and communications vs n"),
+        ));
     }
 
     // Tables: algorithms as rows, scenarios as columns.
-    let mut table_algos: Vec<String> = groups.keys().map(|k| k.algo.clone()).collect::<BTreeSet<_>>().into_iter().collect();
+    let mut table_algos: Vec<String> =
+        groups.keys().map(|k| k.algo.clone()).collect::<BTreeSet<_>>().into_iter().collect();
     table_algos.sort_by_key(|a| algo_rank(a));
     let table = |title: &str, note: &str, value: &dyn Fn(&RunRecord) -> f64, digits: usize| {
         let mut t = format!("### {title}\n\n{note}\n\n| algorithm |");
@@ -609,7 +646,9 @@ mod tests {
     #[test]
     fn t_quantiles_join_smoothly() {
         // Reference values of t(0.975, df).
-        for (df, t) in [(31, 2.039513), (40, 2.021075), (49, 2.009575), (60, 2.000298), (120, 1.979930), (1000, 1.962339)] {
+        for (df, t) in
+            [(31, 2.039513), (40, 2.021075), (49, 2.009575), (60, 2.000298), (120, 1.979930), (1000, 1.962339)]
+        {
             assert!((t975(df) - t).abs() < 2e-6, "df {df}: {} vs {t}", t975(df));
         }
         assert!(t975(30) > t975(31));
@@ -617,8 +656,9 @@ mod tests {
 
     #[test]
     fn blocks_average_their_episodes() {
-        let rows: Vec<EpisodeRow> =
-            (0..250).map(|e| EpisodeRow { episode: e, success_rate: if e < 100 { 0.0 } else { 1.0 }, ..Default::default() }).collect();
+        let rows: Vec<EpisodeRow> = (0..250)
+            .map(|e| EpisodeRow { episode: e, success_rate: if e < 100 { 0.0 } else { 1.0 }, ..Default::default() })
+            .collect();
         assert_eq!(block_means(&rows, 100, Metric::SuccessRate), vec![(0, 0.0), (1, 1.0), (2, 1.0)]);
     }
 }

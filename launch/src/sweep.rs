@@ -67,7 +67,8 @@ pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigEr
     let mut b = ConfigBuilder::new();
     if let Some(path) = &opts.config {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
         b.merge_toml(&text, &origin)?;
     }
     for (key, value) in run_flags(run, opts) {
@@ -167,7 +168,10 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                 match unknown.iter_mut().find(|(a, _)| *a == run.algo) {
                     Some((_, n)) => *n += 1,
                     None => {
-                        eprintln!("warning: skipping algorithm `{}`: this build does not know it ({})", run.algo, e.reason);
+                        eprintln!(
+                            "warning: skipping algorithm `{}`: this build does not know it ({})",
+                            run.algo, e.reason
+                        );
                         unknown.push((run.algo.clone(), 1));
                     }
                 }
@@ -455,8 +459,16 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         return usage(&"--episodes must be at least 1");
     }
     // The grid names each run folder; an override of a grid key would make the name lie.
-    const GRID_KEYS: [&str; 8] =
-        ["run.algo", "run.agents", "run.bombs", "run.size", "run.max_steps", "run.episodes", "run.seed", "transport.kind"];
+    const GRID_KEYS: [&str; 8] = [
+        "run.algo",
+        "run.agents",
+        "run.bombs",
+        "run.size",
+        "run.max_steps",
+        "run.episodes",
+        "run.seed",
+        "transport.kind",
+    ];
     if let Some(s) = args.sets.iter().find(|s| GRID_KEYS.contains(&s.split('=').next().unwrap_or("").trim())) {
         return usage(&format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
     }
@@ -476,7 +488,8 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         episodes,
         args.transport
     );
-    let opts = SweepOptions { out: args.out.clone(), jobs, transport: args.transport, config: args.config, sets: args.sets };
+    let opts =
+        SweepOptions { out: args.out.clone(), jobs, transport: args.transport, config: args.config, sets: args.sets };
     let started = Instant::now();
     match run(&runs, &opts) {
         Ok(o) => {

@@ -36,7 +36,8 @@ pub fn run_config(run: &Path) -> Result<Config, ShowError> {
     let path = run.join(files::CONFIG);
     let text = std::fs::read_to_string(&path)
         .map_err(|e| ShowError::Read { path: path.display().to_string(), reason: e.to_string() })?;
-    from_toml(&text, &path.display().to_string()).map_err(|e| ShowError::Read { path: path.display().to_string(), reason: e.to_string() })
+    from_toml(&text, &path.display().to_string())
+        .map_err(|e| ShowError::Read { path: path.display().to_string(), reason: e.to_string() })
 }
 
 /// The episodes tank 0 of a run has checkpoints of, sorted.
@@ -123,7 +124,8 @@ pub fn play(params: &Params, nets: &[Network], start: State) -> Trajectory {
     let mut sensed = Vec::with_capacity(n);
     loop {
         minefield::sense(params, &mut s, &mut sensed);
-        let joint: Vec<Option<u8>> = sensed.iter().zip(nets).map(|(sn, net)| sn.as_ref().map(|sn| greedy_action(net, sn))).collect();
+        let joint: Vec<Option<u8>> =
+            sensed.iter().zip(nets).map(|(sn, net)| sn.as_ref().map(|sn| greedy_action(net, sn))).collect();
         let result = minefield::step(params, &mut s, &joint);
         for i in 0..n {
             if let Some(a) = joint[i] {
@@ -211,7 +213,9 @@ pub fn render_ascii(t: &Trajectory) -> String {
         out.truncate(out.trim_end().len());
         out.push('\n');
     }
-    out.push_str("legend: [i] start of tank i, i its path (+ several tanks), T target, * mine, xi crashed, (i) timed out\n");
+    out.push_str(
+        "legend: [i] start of tank i, i its path (+ several tanks), T target, * mine, xi crashed, (i) timed out\n",
+    );
     for (i, path) in t.paths.iter().enumerate() {
         let (end, step) = t.ends[i];
         let acts: Vec<&str> = t.actions[i].iter().map(|&a| ACTION_NAMES[a as usize]).collect();
@@ -255,8 +259,16 @@ impl Figure for TrajectoryFigure<'_> {
         let center = |x: i32, y: i32| (m + x * c + c / 2, m + y * c + c / 2 - 10);
         let grey = RGBColor(215, 215, 215);
         for k in 0..=size {
-            body.draw(&PathElement::new(vec![(m + k * c, m - 10), (m + k * c, m + size * c - 10)], grey.stroke_width(1))).p()?;
-            body.draw(&PathElement::new(vec![(m, m + k * c - 10), (m + size * c, m + k * c - 10)], grey.stroke_width(1))).p()?;
+            body.draw(&PathElement::new(
+                vec![(m + k * c, m - 10), (m + k * c, m + size * c - 10)],
+                grey.stroke_width(1),
+            ))
+            .p()?;
+            body.draw(&PathElement::new(
+                vec![(m, m + k * c - 10), (m + size * c, m + k * c - 10)],
+                grey.stroke_width(1),
+            ))
+            .p()?;
         }
         for k in (0..size).step_by(if size > 20 { 5 } else { 2 }) {
             let (x, _) = center(k, 0);
@@ -268,7 +280,11 @@ impl Figure for TrajectoryFigure<'_> {
             body.draw(&Circle::new(center(x, y), c / 3, BLACK.filled())).p()?;
         }
         let (tx, ty) = center(t.start.target.0, t.start.target.1);
-        body.draw(&Rectangle::new([(tx - c / 2 + 3, ty - c / 2 + 3), (tx + c / 2 - 3, ty + c / 2 - 3)], RGBColor(230, 30, 30).filled())).p()?;
+        body.draw(&Rectangle::new(
+            [(tx - c / 2 + 3, ty - c / 2 + 3), (tx + c / 2 - 3, ty + c / 2 - 3)],
+            RGBColor(230, 30, 30).filled(),
+        ))
+        .p()?;
         fn centered(size: u32, color: &'static RGBColor) -> TextStyle<'static> {
             TextStyle::from((FONT, size).into_font()).color(color).pos(Pos::new(HPos::Center, VPos::Center))
         }
@@ -278,7 +294,8 @@ impl Figure for TrajectoryFigure<'_> {
             let color = palette(i);
             // A small per-tank offset keeps overlapping paths apart.
             let off = ((i as i32 % 5) - 2) * 2;
-            let pts: Vec<(i32, i32)> = path.iter().map(|&(x, y)| center(x, y)).map(|(x, y)| (x + off, y + off)).collect();
+            let pts: Vec<(i32, i32)> =
+                path.iter().map(|&(x, y)| center(x, y)).map(|(x, y)| (x + off, y + off)).collect();
             body.draw(&PathElement::new(pts.clone(), color.stroke_width(3))).p()?;
             let start = pts[0];
             body.draw(&Circle::new(start, 9, color.filled())).p()?;
@@ -287,11 +304,20 @@ impl Figure for TrajectoryFigure<'_> {
             match t.ends[i].0 {
                 EndKind::Mine | EndKind::Collision => {
                     let d = 7;
-                    body.draw(&PathElement::new(vec![(end.0 - d, end.1 - d), (end.0 + d, end.1 + d)], color.stroke_width(3))).p()?;
-                    body.draw(&PathElement::new(vec![(end.0 - d, end.1 + d), (end.0 + d, end.1 - d)], color.stroke_width(3))).p()?;
+                    body.draw(&PathElement::new(
+                        vec![(end.0 - d, end.1 - d), (end.0 + d, end.1 + d)],
+                        color.stroke_width(3),
+                    ))
+                    .p()?;
+                    body.draw(&PathElement::new(
+                        vec![(end.0 - d, end.1 + d), (end.0 + d, end.1 - d)],
+                        color.stroke_width(3),
+                    ))
+                    .p()?;
                 }
                 EndKind::Timeout => {
-                    body.draw(&Rectangle::new([(end.0 - 5, end.1 - 5), (end.0 + 5, end.1 + 5)], color.stroke_width(2))).p()?;
+                    body.draw(&Rectangle::new([(end.0 - 5, end.1 - 5), (end.0 + 5, end.1 + 5)], color.stroke_width(2)))
+                        .p()?;
                 }
                 _ => {}
             }
@@ -331,7 +357,12 @@ pub fn show_main(args: crate::cli::ShowArgs) -> i32 {
 }
 
 /// The ASCII rendering of checkpoint `episode` of `run`; also the PNG when `png` is given.
-pub fn show(run: &Path, episode: u32, seed: Option<u64>, png: Option<&Path>) -> Result<String, Box<dyn std::error::Error>> {
+pub fn show(
+    run: &Path,
+    episode: u32,
+    seed: Option<u64>,
+    png: Option<&Path>,
+) -> Result<String, Box<dyn std::error::Error>> {
     let cfg = run_config(run)?;
     let nets = load_policies(run, &cfg, episode)?;
     let params = Params::from_config(&cfg);
@@ -380,7 +411,10 @@ mod tests {
         for (i, p) in t.paths.iter().enumerate() {
             assert_eq!(p.len(), t.actions[i].len() + 1);
             for w in p.windows(2) {
-                assert!((w[0].0 - w[1].0).abs() <= 1 && (w[0].1 - w[1].1).abs() <= 1 && w[0] != w[1], "one cell a step");
+                assert!(
+                    (w[0].0 - w[1].0).abs() <= 1 && (w[0].1 - w[1].1).abs() <= 1 && w[0] != w[1],
+                    "one cell a step"
+                );
             }
             assert!(t.ends[i].1 <= params.max_steps);
         }

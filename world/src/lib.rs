@@ -1,4 +1,4 @@
+pub mod driver;
 pub mod layout;
 pub mod minefield;
-pub mod driver;
 pub mod process;

@@ -9,15 +9,15 @@
 //! | `knowledge/episodes` | slice of ≤ max_steps regular experiences | every agent → every agent |
 
 use super::{
-    Ipc, Pub, PubSub, Size, Sub, agent_name, is_dead, knowledge_size, mw, node_states, open_failure, open_pubsub,
-    open_pubsub_of, publisher, service_name, subscriber, version_verifier,
+    IoxConfig, Ipc, Pub, PubSub, Size, Sub, agent_name, is_dead, knowledge_size, mw, node_states, open_failure,
+    open_pubsub, open_pubsub_of, publisher, service_name, subscriber, version_verifier,
 };
 use crate::config::{Config, Shared};
 use crate::messages::{Answer, AugmentedExperience, Inquiry, Knowledge, KnowledgeKind, RegularExperience};
 use crate::transport::TransportError;
 use iceoryx2::config::Config as IceConfig;
-use iceoryx2::prelude::*;
 use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::prelude::*;
 use std::fmt::Debug;
 use std::time::Duration;
 
@@ -127,13 +127,11 @@ impl AgentKnowledge {
     pub(super) fn open(
         node: &Node<Ipc>,
         icfg: &IceConfig,
-        s: KnowledgeServices,
+        cfg: &IoxConfig,
         id: usize,
-        agents: usize,
-        per_phase: usize,
         version: u32,
-        timeout: Duration,
     ) -> Result<AgentKnowledge, TransportError> {
+        let (s, agents, per_phase, timeout) = (cfg.services, cfg.agents, cfg.knowledge_per_phase, cfg.timeout);
         let size = knowledge_size(agents, per_phase);
         let mut k = AgentKnowledge {
             id,
@@ -288,7 +286,10 @@ impl AgentKnowledge {
             }
         }
         if let Some(k) = out[before..].iter().find(|k| k.sender() == self.id) {
-            return Err(TransportError::Protocol(format!("a peer published in the name of {}", agent_name(k.sender()))));
+            return Err(TransportError::Protocol(format!(
+                "a peer published in the name of {}",
+                agent_name(k.sender())
+            )));
         }
         Ok(())
     }
