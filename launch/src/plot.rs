@@ -50,6 +50,20 @@ macro_rules! mesh {
     };
 }
 
+/// The legend box every chart of the report draws.
+macro_rules! legend {
+    ($chart:expr, $position:expr) => {
+        $chart
+            .configure_series_labels()
+            .position($position)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font((FONT, 13))
+            .draw()
+            .p()?
+    };
+}
+
 /// Register the bundled font with plotters (once per process).
 pub fn init_fonts() {
     static ONCE: Once = Once::new();
@@ -121,23 +135,15 @@ fn named(e: PlotError, path: &Path) -> PlotError {
     }
 }
 
+/// The paper's algorithm order: figures and tables list algorithms in it, and each keeps its colour.
+pub const ALGORITHM_ORDER: [&str; 9] =
+    ["s2es-q", "s2es-h", "iql", "etl", "episode-sharing", "es-exp-er", "es-aexp-er", "es-exp-sync", "es-aexp-sync-all"];
+
 /// A stable colour per algorithm, so one algorithm looks the same in every figure.
 pub fn algo_color(algo: &str) -> RGBColor {
-    const KNOWN: [&str; 9] = [
-        "s2es-q",
-        "s2es-h",
-        "iql",
-        "etl",
-        "episode-sharing",
-        "es-exp-er",
-        "es-aexp-er",
-        "es-exp-sync",
-        "es-aexp-sync-all",
-    ];
-    let i = KNOWN
-        .iter()
-        .position(|k| *k == algo)
-        .unwrap_or_else(|| KNOWN.len() + algo.bytes().fold(0usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize)));
+    let i = ALGORITHM_ORDER.iter().position(|k| *k == algo).unwrap_or_else(|| {
+        ALGORITHM_ORDER.len() + algo.bytes().fold(0usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize))
+    });
     palette(i)
 }
 
@@ -429,14 +435,7 @@ fn draw_boxes<DB: DrawingBackend>(p: &BoxPanel, area: &DrawingArea<DB, Shift>) -
             .label(label)
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.mix(0.5).filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 13))
-        .draw()
-        .p()?;
+    legend!(chart, SeriesLabelPosition::UpperRight);
     Ok(())
 }
 
@@ -477,14 +476,7 @@ fn draw_power<DB: DrawingBackend>(p: &PowerPanel, area: &DrawingArea<DB, Shift>)
             chart.draw_series(LineSeries::new(line, color.mix(0.7).stroke_width(1))).p()?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 13))
-        .draw()
-        .p()?;
+    legend!(chart, SeriesLabelPosition::UpperLeft);
     Ok(())
 }
 

@@ -247,18 +247,8 @@ pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
 
 /// The paper's algorithm order first, then any other by name.
 fn algo_rank(a: &str) -> (usize, String) {
-    const ORDER: [&str; 9] = [
-        "s2es-q",
-        "s2es-h",
-        "iql",
-        "etl",
-        "episode-sharing",
-        "es-exp-er",
-        "es-aexp-er",
-        "es-exp-sync",
-        "es-aexp-sync-all",
-    ];
-    (ORDER.iter().position(|o| *o == a).unwrap_or(ORDER.len()), a.to_string())
+    let order = crate::plot::ALGORITHM_ORDER;
+    (order.iter().position(|o| *o == a).unwrap_or(order.len()), a.to_string())
 }
 
 /// The ablation groups drawn as figures of their own (the paper's Figs. 7–9; which algorithms each
