@@ -308,14 +308,7 @@ fn draw_curves<DB: DrawingBackend>(
         }
     }
     if !panel.series.is_empty() {
-        chart
-            .configure_series_labels()
-            .position(fig.legend.clone())
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .label_font((FONT, 13))
-            .draw()
-            .p()?;
+        legend!(chart, fig.legend.clone());
     }
     Ok(())
 }
