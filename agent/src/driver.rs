@@ -46,7 +46,6 @@ pub struct AgentDriver {
     episode_log: Vec<RegularExperience>,
     succeeded: bool,
     inbox: Vec<Knowledge>,
-    batch: Vec<(usize, Experience)>,
     sorted: Vec<Experience>,
     row: TrafficRow,
     log: CsvWriter,
@@ -91,7 +90,6 @@ impl AgentDriver {
             episode_log: Vec::new(),
             succeeded: false,
             inbox: Vec::new(),
-            batch: Vec::new(),
             sorted: Vec::new(),
             row: TrafficRow::default(),
             log,
@@ -380,9 +378,15 @@ impl AgentDriver {
         let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
         let kind = if self.shared == Shared::Regular { KnowledgeKind::Regular } else { KnowledgeKind::Augmented };
         self.drain_checked(msg, kind, expected, Some(msg.step), bus)?;
-        self.batch.clear();
-        self.batch.extend(self.own.take().map(|e| (self.me, e)));
+        // The inbox is in sender order already; this tank's own experience takes its place among them.
+        self.sorted.clear();
+        let mut own = self.own.take();
         for k in &self.inbox {
+            if k.sender() > self.me
+                && let Some(e) = own.take()
+            {
+                self.sorted.push(e);
+            }
             if let Knowledge::Augmented(m) = k
                 && m.has_q != 0
             {
@@ -392,11 +396,9 @@ impl AgentDriver {
                 who: Role::Agent(self.me).to_string(),
                 what: format!("a {:?} message in the learn phase", k.kind()),
             })?;
-            self.batch.push((k.sender(), e));
+            self.sorted.push(e);
         }
-        self.batch.sort_by_key(|(sender, _)| *sender);
-        self.sorted.clear();
-        self.sorted.extend(self.batch.iter().map(|(_, e)| *e));
+        self.sorted.extend(own);
         self.learner.learn(&self.sorted);
         Ok(())
     }
