@@ -140,3 +140,36 @@ fn a_run_started_by_hand_equals_an_inproc_run() {
     assert_same_records(&inproc, &hand_run, 4);
     assert_no_shm_left(&hand_run);
 }
+
+#[test]
+fn probe_rounds_time_the_floor_and_change_no_record() {
+    let dir = Scratch::new("probe");
+    let args = ["--algo", "s2es-q", "--agents", "3", "--bombs", "5", "--episodes", "60", "--seed", "4"];
+    let plain = run_with(&dir, "plain", "inproc", &args);
+    let mut probed_args = args.to_vec();
+    probed_args.extend(["--set", "transport.probe_rounds=200"]);
+    let probed = run_with(&dir, "probed", "processes", &probed_args);
+    assert_same_records(&plain, &probed, 3);
+    let round_us = summary(&probed)["probe_round_us"].as_f64().expect("a probed run reports its round");
+    assert!(round_us > 0.0, "{round_us}");
+    assert!(summary(&plain).get("probe_round_us").is_none(), "an unprobed run reports no round");
+    assert!(summary(&probed)["stepping_s"].as_f64().unwrap() > 0.0);
+    assert_no_shm_left(&probed);
+}
+
+#[test]
+fn bench_compares_processes_with_inproc_and_prints_the_floor() {
+    let args = ["bench", "--agents", "2,3", "--wait", "yield", "--episodes", "20", "--probe-rounds", "100"];
+    let o = s2es_within(&args, RUN_LIMIT);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    for n in ["2", "3"] {
+        let row = text.lines().find(|l| l.starts_with(&format!("| {n} | Yield |"))).expect("a row per tank count");
+        let cells: Vec<&str> = row.split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
+        assert_eq!(cells.len(), 10, "{row}");
+        for c in &cells[2..] {
+            let v: f64 = c.parse().unwrap_or_else(|_| panic!("a number, not `{c}`, in {row}"));
+            assert!(v > 0.0, "{row}");
+        }
+    }
+}

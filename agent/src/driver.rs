@@ -114,8 +114,6 @@ impl AgentDriver {
         msg: &WorldMsg,
         bus: &mut B,
     ) -> Result<AgentMsg, AgentError> {
-        self.row.coord_received += 1;
-        self.row.coord_bytes_received += size_of::<WorldMsg>() as u64;
         let mut reply = AgentMsg::reply_to(self.me, msg);
         let phase = msg.phase().ok_or_else(|| self.protocol(format!("unknown phase {}", msg.phase)))?;
         let mut close = false;
@@ -157,7 +155,11 @@ impl AgentDriver {
                 close = true;
             }
             Phase::Stop => self.log.flush()?,
+            // Timing only: answered at once and counted nowhere.
+            Phase::Probe => return Ok(reply),
         }
+        self.row.coord_received += 1;
+        self.row.coord_bytes_received += size_of::<WorldMsg>() as u64;
         self.row.coord_sent += 1;
         self.row.coord_bytes_sent += size_of::<AgentMsg>() as u64;
         if close {

@@ -197,11 +197,20 @@ pub struct TransportConfig {
     /// A peer that is alive but silent this long (ms) fails the run; 0 = wait for a live peer as long
     /// as it takes (a tank paused in a debugger, an overloaded machine).
     pub stall_ms: u64,
+    /// Empty world↔agent rounds timed before the first episode: the cost of one round, the floor
+    /// under a step (reported in `summary.json` as `probe_round_us`; records are unchanged).
+    pub probe_rounds: u32,
 }
 
 impl Default for TransportConfig {
     fn default() -> Self {
-        TransportConfig { kind: TransportKind::Processes, wait: WaitMode::Yield, timeout_ms: 5000, stall_ms: 0 }
+        TransportConfig {
+            kind: TransportKind::Processes,
+            wait: WaitMode::Yield,
+            timeout_ms: 5000,
+            stall_ms: 0,
+            probe_rounds: 0,
+        }
     }
 }
 

@@ -10,7 +10,7 @@ pub const N_ACTIONS: usize = 5;
 /// One observation as the network reads it.
 pub type Observation = [f32; OBS_LEN];
 /// Bumped whenever a payload or the phase protocol changes; world and agents refuse a mismatch.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Which phase a world message opens (architecture.md, "One time step, in phases"). After every
 /// phase that ends with a tank ready to act (Start, Outcome without sharing, Learn) the tank either
@@ -35,10 +35,13 @@ pub enum Phase {
     EpisodeEnd = 6,
     /// The run is over: flush records and exit.
     Stop = 7,
+    /// An empty round, answered at once and counted nowhere: it times the transport's floor
+    /// (`transport.probe_rounds`, for `s2es bench`).
+    Probe = 8,
 }
 
 impl Phase {
-    pub const ALL: [Phase; 8] = [
+    pub const ALL: [Phase; 9] = [
         Phase::Hello,
         Phase::Start,
         Phase::Outcome,
@@ -47,6 +50,7 @@ impl Phase {
         Phase::Decide,
         Phase::EpisodeEnd,
         Phase::Stop,
+        Phase::Probe,
     ];
 
     pub fn from_u8(v: u8) -> Option<Phase> {

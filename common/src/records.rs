@@ -93,7 +93,8 @@ pub struct EpisodeRow {
     pub communications: u64,
     /// Coordination messages world ⇄ agents in the episode (kept apart from knowledge).
     pub coordination: u64,
-    /// Wall time since the run started (timing column: may differ between runs of one seed).
+    /// Wall time since the first episode started, after the handshake (timing column: may differ
+    /// between runs of one seed).
     pub elapsed_ms: f64,
 }
 
@@ -248,6 +249,12 @@ pub struct Summary {
     pub success_rate_last_1000: f64,
     pub wall_s: f64,
     pub steps_per_s: f64,
+    /// The world's own clock from the first episode to the last (no start-up or teardown).
+    #[serde(default)]
+    pub stepping_s: f64,
+    /// Mean µs of one empty world↔agent round, if `transport.probe_rounds` asked for it.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub probe_round_us: Option<f64>,
 }
 
 /// What the world counted over a run.
@@ -260,6 +267,9 @@ pub struct RunTotals {
     pub coordination: u64,
     /// Success rate of every episode, in order.
     pub success_rates: Vec<f64>,
+    /// `elapsed_ms` of the last episode.
+    pub elapsed_ms: f64,
+    pub probe_round_us: Option<f64>,
 }
 
 impl RunTotals {
@@ -270,6 +280,7 @@ impl RunTotals {
         self.communications += row.communications;
         self.coordination += row.coordination;
         self.success_rates.push(row.success_rate);
+        self.elapsed_ms = row.elapsed_ms;
     }
 }
 
@@ -302,6 +313,8 @@ impl Summary {
             success_rate_last_1000: l1000,
             wall_s,
             steps_per_s: if wall_s > 0.0 { t.steps as f64 / wall_s } else { 0.0 },
+            stepping_s: t.elapsed_ms / 1e3,
+            probe_round_us: t.probe_round_us,
         }
     }
 

@@ -17,12 +17,15 @@ pub struct BenchPlan {
     pub size: u32,
     pub episodes: u32,
     pub seed: u64,
+    /// Empty rounds each process run times before its first episode.
+    pub probe_rounds: u32,
     pub waits: Vec<WaitMode>,
 }
 
 fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) -> Result<Config, String> {
     let mut b = ConfigBuilder::new();
     let int = |v: u64| Value::Integer(v as i64);
+    let probes = if kind == TransportKind::Processes { plan.probe_rounds } else { 0 };
     let kind = format!("{kind:?}").to_lowercase();
     let wait = format!("{wait:?}").to_lowercase();
     for (key, value) in [
@@ -34,6 +37,7 @@ fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) ->
         ("run.seed", int(plan.seed)),
         ("transport.kind", Value::String(kind)),
         ("transport.wait", Value::String(wait)),
+        ("transport.probe_rounds", int(probes as u64)),
     ] {
         b.set_value(key, value).map_err(|e| e.to_string())?;
     }
@@ -63,33 +67,48 @@ pub fn run(plan: &BenchPlan) -> Result<(), String> {
     result
 }
 
+/// µs per step on the world's clock (episodes only: no start-up, handshake or teardown).
+fn stepping_us(s: &Summary) -> f64 {
+    s.stepping_s * 1e6 / s.steps.max(1) as f64
+}
+
+const HEADER: &str = "| N | wait | steps | rounds/step | in-process µs/step | processes µs/step | ratio | ratio with start-up \
+     | empty round µs | floor ratio |\n|---|---|---|---|---|---|---|---|---|---|";
+
 fn table(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
     println!(
-        "{} on {}x{}, {} mines, {} episodes, seed {}: wall time of processes / in-process",
+        "{} on {}x{}, {} mines, {} episodes, seed {}: processes against the in-process runner",
         plan.algo, plan.size, plan.size, plan.bombs, plan.episodes, plan.seed
     );
-    let mut header = String::from("| N | steps | rounds/step | in-process s | µs/step |");
-    let mut rule = String::from("|---|---|---|---|---|");
-    for w in &plan.waits {
-        header.push_str(&format!(" {w:?} s | {w:?} µs/step | {w:?} ratio |"));
-        rule.push_str("---|---|---|");
-    }
-    println!("{header}\n{rule}");
+    println!("{HEADER}");
     for &n in &plan.agents {
         let inproc_dir = scratch.join(format!("a{n}_inproc"));
         let base = timed_run(&config(plan, n, TransportKind::Inproc, WaitMode::Yield)?, &inproc_dir)?;
-        let per_step = |s: &Summary| s.wall_s * 1e6 / s.steps.max(1) as f64;
         let rounds = base.coordination as f64 / (2.0 * n as f64 * base.steps.max(1) as f64);
-        let mut line = format!("| {n} | {} | {rounds:.2} | {:.3} | {:.1} |", base.steps, base.wall_s, per_step(&base));
         for &w in &plan.waits {
             let dir = scratch.join(format!("a{n}_{w:?}"));
             let s = timed_run(&config(plan, n, TransportKind::Processes, w)?, &dir)?;
             if episodes_without_timing(&dir) != episodes_without_timing(&inproc_dir) {
                 return Err(format!("N={n} {w:?}: the processes wrote other records than the in-process run"));
             }
-            line.push_str(&format!(" {:.3} | {:.1} | {:.2} |", s.wall_s, per_step(&s), s.wall_s / base.wall_s));
+            let (floor, round) = match s.probe_round_us {
+                Some(us) => (format!("{:.2}", rounds * us / stepping_us(&base)), format!("{us:.1}")),
+                None => ("-".into(), "-".into()),
+            };
+            println!(
+                "| {n} | {w:?} | {} | {rounds:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {round} | {floor} |",
+                base.steps,
+                stepping_us(&base),
+                stepping_us(&s),
+                s.stepping_s / base.stepping_s,
+                s.wall_s / base.wall_s,
+            );
         }
-        println!("{line}");
     }
+    println!(
+        "ratio: processes / in-process on the world's clock (episodes only); with start-up: the launcher's wall \
+         time, spawning and teardown included; floor ratio: rounds/step × one empty round / in-process µs/step, \
+         the ratio a run would have if its learning cost nothing."
+    );
     Ok(())
 }

@@ -53,6 +53,9 @@ struct BenchArgs {
     episodes: u32,
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Empty rounds each process run times first: the floor under a step.
+    #[arg(long, default_value_t = 2000)]
+    probe_rounds: u32,
 }
 
 #[derive(Args)]
@@ -276,6 +279,7 @@ fn bench(args: BenchArgs) -> i32 {
         size: args.size,
         episodes: args.episodes,
         seed: args.seed,
+        probe_rounds: args.probe_rounds,
         waits,
     };
     match crate::bench::run(&plan) {

@@ -27,6 +27,7 @@ pub enum WorldError {
 pub struct WorldDriver {
     params: Params,
     episodes: u32,
+    probe_rounds: u32,
     shares: bool,
     rng: ChaCha8Rng,
     state: State,
@@ -55,6 +56,7 @@ impl WorldDriver {
         WorldDriver {
             params,
             episodes: cfg.run.episodes,
+            probe_rounds: cfg.transport.probe_rounds,
             shares: cfg.transfer().shares(),
             rng,
             state,
@@ -82,8 +84,9 @@ impl WorldDriver {
         progress: &mut dyn FnMut(&EpisodeRow) -> bool,
     ) -> Result<(), WorldError> {
         let mut out = CsvWriter::create(&run_dir.join(files::EPISODES), EpisodeRow::HEADER)?;
-        let started = Instant::now();
         self.hello(link)?;
+        self.probe(link)?;
+        let started = Instant::now();
         for episode in 0..self.episodes {
             let mut row = self.episode(link, episode)?;
             row.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -116,6 +119,20 @@ impl WorldDriver {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// Time `probe_rounds` empty rounds: what one round costs on this transport, with no work in it.
+    fn probe<L: WorldLink>(&mut self, link: &mut L) -> Result<(), WorldError> {
+        if self.probe_rounds == 0 {
+            return Ok(());
+        }
+        fill(&mut self.msgs, self.params.agents, |_| WorldMsg::new(Phase::Probe, 0, 0));
+        let started = Instant::now();
+        for _ in 0..self.probe_rounds {
+            link.round(&self.msgs, &mut self.replies)?;
+        }
+        self.totals.probe_round_us = Some(started.elapsed().as_secs_f64() * 1e6 / self.probe_rounds as f64);
         Ok(())
     }
 

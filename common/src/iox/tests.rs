@@ -205,7 +205,7 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
         match msg.phase() {
             Some(Phase::Hello) => reply.version = PROTOCOL_VERSION,
             Some(Phase::Start) => reply.action = 0,
-            Some(Phase::Advise | Phase::Decide | Phase::EpisodeEnd) => {}
+            Some(Phase::Advise | Phase::Decide | Phase::EpisodeEnd | Phase::Probe) => {}
             Some(Phase::Outcome) => {
                 if msg.reward != id as f32 {
                     return Err(TransportError::Protocol(format!("agent_{id} got agent_{}'s message", msg.reward)));
