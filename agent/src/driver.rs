@@ -122,19 +122,12 @@ impl AgentDriver {
                 reply.version = PROTOCOL_VERSION;
                 self.save_checkpoint(0)?;
             }
-            Phase::Start => {
-                self.row.episode = msg.episode;
-                self.episode_over = false;
-                self.succeeded = false;
-                self.episode_log.clear();
-                self.next = (msg.active != 0).then_some((msg.obs, msg.valid));
-                self.ready(msg, 0, bus, &mut reply)?;
-            }
+            Phase::Start => self.start(msg.episode, msg, bus, &mut reply)?,
             Phase::Outcome => {
                 let decision = self.outcome(msg);
                 if self.shared == Shared::Nothing {
                     self.learn_own_only();
-                    close = self.ready(msg, msg.step + 1, bus, &mut reply)?;
+                    close = self.ready(msg.episode, msg.step + 1, bus, &mut reply)?;
                 } else {
                     self.sent_this_phase = match decision {
                         Some(d) => self.share(msg, d, bus)?,
@@ -146,7 +139,7 @@ impl AgentDriver {
             }
             Phase::Learn => {
                 self.learn_with_peers(msg, bus)?;
-                close = self.ready(msg, msg.step + 1, bus, &mut reply)?;
+                close = self.ready(msg.episode, msg.step + 1, bus, &mut reply)?;
             }
             Phase::Advise => self.answer(msg, bus, &mut reply)?,
             Phase::Decide => reply.action = self.decide_with_advice(msg, bus)?,
@@ -166,6 +159,16 @@ impl AgentDriver {
             self.save_checkpoint(self.row.episode + 1)?;
             self.log.row(&self.row.csv())?;
             self.row = TrafficRow::default();
+        }
+        if msg.starts_next != 0 {
+            if !close {
+                return Err(self.protocol(format!(
+                    "episode {} starts before episode {} is over",
+                    msg.episode + 1,
+                    msg.episode
+                )));
+            }
+            self.start(msg.episode + 1, msg, bus, &mut reply)?;
         }
         Ok(reply)
     }
@@ -189,12 +192,29 @@ impl AgentDriver {
         AgentError::Protocol { who: self.who(), what }
     }
 
+    /// Episode `episode` starts with `msg`'s observation: act on it (or ask first).
+    fn start<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        episode: u32,
+        msg: &WorldMsg,
+        bus: &mut B,
+        reply: &mut AgentMsg,
+    ) -> Result<(), AgentError> {
+        self.row.episode = episode;
+        self.episode_over = false;
+        self.succeeded = false;
+        self.episode_log.clear();
+        self.next = (msg.active != 0).then_some((msg.obs, msg.valid));
+        self.ready(episode, 0, bus, reply)?;
+        Ok(())
+    }
+
     /// The tank is ready for step `step`: act on the next observation, or ask for advice first
     /// (eTL), or, once the episode is over, share it (episode sharing) or close it. Returns whether
     /// the episode's traffic row closes now.
     fn ready<B: KnowledgeBus + ?Sized>(
         &mut self,
-        msg: &WorldMsg,
+        episode: u32,
         step: u32,
         bus: &mut B,
         reply: &mut AgentMsg,
@@ -217,21 +237,15 @@ impl AgentDriver {
         if let Some(p_ask) = self.advice.as_ref().map(|a| a.p_ask)
             && self.learner.chance(p_ask)
         {
-            let inquiry = Knowledge::Inquiry(Inquiry {
-                sender: self.me as u32,
-                episode: msg.episode,
-                step,
-                valid,
-                _pad: [0; 3],
-                obs,
-            });
+            let inquiry =
+                Knowledge::Inquiry(Inquiry { sender: self.me as u32, episode, step, valid, _pad: [0; 3], obs });
             self.publish(&inquiry, bus)?;
             self.asking = Some((obs, valid));
             self.sent_this_phase = 1;
             reply.communications = 1;
             reply.packets = 1;
         } else {
-            let d = self.learner.decide(&obs, valid, msg.episode);
+            let d = self.learner.decide(&obs, valid, episode);
             self.pending = Some((obs, d));
             reply.action = d.action;
         }

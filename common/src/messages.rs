@@ -112,8 +112,12 @@ pub struct WorldMsg {
     pub valid: u8,
     /// The whole episode ends with this step (no tank active, or `max_steps` reached).
     pub episode_over: u8,
-    pub _pad: u8,
-    /// The observation to act on (Start) or the next observation (Outcome).
+    /// This Learn or EpisodeEnd closes the episode and also starts episode `episode + 1`: `active`,
+    /// `valid` and `obs` are its first observation (those phases use none of their own) and the reply
+    /// acts on it. It saves the Start round of every episode but the first.
+    pub starts_next: u8,
+    /// The observation to act on (Start, or a message that `starts_next`) or the next observation
+    /// (Outcome).
     pub obs: Observation,
 }
 
@@ -131,7 +135,7 @@ impl WorldMsg {
             active: 0,
             valid: 0,
             episode_over: 0,
-            _pad: 0,
+            starts_next: 0,
             obs: [0.0; OBS_LEN],
         }
     }

@@ -45,6 +45,15 @@ pub struct WorldDriver {
     row: EpisodeRow,
     /// Each tank's action of the step under way (NO_ACTION: none, or not yet).
     chosen: Vec<u8>,
+    /// The next episode already started in the last round of this one: what its tanks sent then.
+    started: Option<Sends>,
+}
+
+/// Knowledge sends of one round, as the rows count them.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sends {
+    communications: u32,
+    packets: u64,
 }
 
 impl WorldDriver {
@@ -72,6 +81,7 @@ impl WorldDriver {
             episode_sharing: cfg.episode_sharing(),
             row: EpisodeRow::default(),
             chosen: Vec::with_capacity(n),
+            started: None,
         }
     }
 
@@ -141,17 +151,24 @@ impl WorldDriver {
     fn episode<L: WorldLink>(&mut self, link: &mut L, episode: u32) -> Result<EpisodeRow, WorldError> {
         let rounds_before = self.rounds;
         self.row = EpisodeRow { episode, ..EpisodeRow::default() };
-        if episode > 0 {
-            self.state = minefield::reset(&self.params, &mut self.rng);
-        }
-        minefield::sense(&self.params, &mut self.state, &mut self.sensed);
-        let sensed = &self.sensed;
-        fill(&mut self.msgs, self.params.agents, |i| {
-            let mut m = WorldMsg::new(Phase::Start, episode, 0);
-            put_sensing(&mut m, sensed[i].as_ref());
-            m
-        });
-        let mut sent = self.round(link)?;
+        let mut sent = match self.started.take() {
+            Some(s) => {
+                self.row.communications += s.communications as u64;
+                self.row.packets += s.packets;
+                s.communications
+            }
+            None => {
+                if episode > 0 {
+                    self.state = minefield::reset(&self.params, &mut self.rng);
+                }
+                minefield::sense(&self.params, &mut self.state, &mut self.sensed);
+                fill(&mut self.msgs, self.params.agents, |_| WorldMsg::new(Phase::Start, episode, 0));
+                self.put_start();
+                self.round(link)?
+            }
+        };
+        // The round that closes this episode can start the next one, where its messages have room.
+        let closing_can_start = episode + 1 < self.episodes && (self.shares || self.episode_sharing);
         loop {
             let step = self.state.step;
             self.take_actions();
@@ -170,20 +187,22 @@ impl WorldDriver {
             });
             sent = self.round(link)?;
             if self.shares {
-                sent = self.broadcast(link, |_| {
+                fill(&mut self.msgs, self.params.agents, |_| {
                     let mut m = WorldMsg::new(Phase::Learn, episode, step);
                     m.knowledge = sent;
                     m.episode_over = over as u8;
                     m
-                })?;
+                });
+                sent = self.closing_round(link, over && closing_can_start && !self.episode_sharing)?;
             }
             if over {
                 if self.episode_sharing {
-                    self.broadcast(link, |_| {
+                    fill(&mut self.msgs, self.params.agents, |_| {
                         let mut m = WorldMsg::new(Phase::EpisodeEnd, episode, step);
                         m.knowledge = sent;
                         m
-                    })?;
+                    });
+                    self.closing_round(link, closing_can_start)?;
                 }
                 self.row.steps = step + 1;
                 break;
@@ -193,6 +212,32 @@ impl WorldDriver {
         row.success_rate = row.successes as f64 / self.params.agents as f64;
         row.coordination = (self.rounds - rounds_before) * 2 * self.params.agents as u64;
         Ok(row)
+    }
+
+    /// The round of `self.msgs`; with `start_next`, it also starts the next episode: the minefield is
+    /// reset, the messages carry each tank's first observation, and what the tanks send in reply
+    /// belongs to the next episode's row.
+    fn closing_round<L: WorldLink>(&mut self, link: &mut L, start_next: bool) -> Result<u32, WorldError> {
+        if !start_next {
+            return self.round(link);
+        }
+        self.state = minefield::reset(&self.params, &mut self.rng);
+        minefield::sense(&self.params, &mut self.state, &mut self.sensed);
+        self.put_start();
+        self.msgs.iter_mut().for_each(|m| m.starts_next = 1);
+        let sent = self.round(link)?;
+        let packets = self.replies.iter().map(|r| r.packets as u64).sum::<u64>();
+        self.row.communications -= sent as u64;
+        self.row.packets -= packets;
+        self.started = Some(Sends { communications: sent, packets });
+        Ok(0)
+    }
+
+    /// Each tank's first observation of the episode into its message of the round.
+    fn put_start(&mut self) {
+        for (m, s) in self.msgs.iter_mut().zip(&self.sensed) {
+            put_sensing(m, s.as_ref());
+        }
     }
 
     /// The actions of the round that made the tanks ready (NO_ACTION for askers and inactive tanks).
