@@ -176,15 +176,13 @@ fn bench_compares_processes_with_inproc_and_prints_the_floor() {
 
 /// Rounds per episode are the minimum the phases need: one per step without sharing, two with
 /// (outcome, then learn), one more for episode sharing's replay; the round that closes an episode
-/// starts the next wherever its messages have room (all but iql and eTL), so only the first
-/// episode of those pays a Start round. Hello and Stop are outside the episodes.
+/// also starts the next, so only the first episode pays a Start round. Hello and Stop are outside
+/// the episodes.
 #[test]
 fn each_episode_takes_the_fewest_rounds_its_phases_need() {
     let dir = Scratch::new("rounds");
-    // (algo, rounds per step, extra rounds per episode, whether the next episode starts in the closing round)
-    for (algo, per_step, extra, merged) in
-        [("iql", 1, 0, false), ("s2es-q", 2, 0, true), ("es-exp-er", 2, 0, true), ("episode-sharing", 1, 1, true)]
-    {
+    // (algo, rounds per step, extra rounds per episode)
+    for (algo, per_step, extra) in [("iql", 1, 0), ("s2es-q", 2, 0), ("es-exp-er", 2, 0), ("episode-sharing", 1, 1)] {
         let args = ["--algo", algo, "--agents", "3", "--bombs", "5", "--episodes", "40", "--seed", "8"];
         let inproc = run_with(&dir, &format!("{algo}-inproc"), "inproc", &args);
         let procs = run_with(&dir, &format!("{algo}-processes"), "processes", &args);
@@ -192,8 +190,7 @@ fn each_episode_takes_the_fewest_rounds_its_phases_need() {
         let eps = csv_without_timing(&procs.join("episodes.csv"));
         let (steps, coord) = (column(&eps, "steps"), column(&eps, "coordination"));
         for (e, (s, c)) in steps.iter().zip(&coord).enumerate() {
-            let start = if e == 0 || !merged { 1.0 } else { 0.0 };
-            let rounds = s * per_step as f64 + extra as f64 + start;
+            let rounds = s * per_step as f64 + extra as f64 + (e == 0) as u8 as f64;
             assert_eq!(*c, rounds * 2.0 * 3.0, "{algo} episode {e}: {s} steps");
         }
     }

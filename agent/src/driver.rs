@@ -192,7 +192,7 @@ impl AgentDriver {
         AgentError::Protocol { who: self.who(), what }
     }
 
-    /// Episode `episode` starts with `msg`'s observation: act on it (or ask first).
+    /// Episode `episode` starts with `msg`'s first observation: act on it (or ask first).
     fn start<B: KnowledgeBus + ?Sized>(
         &mut self,
         episode: u32,
@@ -204,7 +204,7 @@ impl AgentDriver {
         self.episode_over = false;
         self.succeeded = false;
         self.episode_log.clear();
-        self.next = (msg.active != 0).then_some((msg.obs, msg.valid));
+        self.next = (msg.first_active != 0).then_some((msg.first_obs, msg.first_valid));
         self.ready(episode, 0, bus, reply)?;
         Ok(())
     }
@@ -523,10 +523,10 @@ mod tests {
 
     fn world_msg(phase: Phase, step: u32, obs: Option<Observation>) -> WorldMsg {
         let mut m = WorldMsg::new(phase, 0, step);
-        if let Some(o) = obs {
-            m.obs = o;
-            m.valid = 0b11111;
-            m.active = 1;
+        match obs {
+            Some(o) if phase == Phase::Start => (m.first_obs, m.first_valid, m.first_active) = (o, 0b11111, 1),
+            Some(o) => (m.obs, m.valid, m.active) = (o, 0b11111, 1),
+            None => {}
         }
         m
     }

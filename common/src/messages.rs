@@ -106,19 +106,24 @@ pub struct WorldMsg {
     pub terminated: u8,
     /// The tank's episode was cut by `max_steps` in this step.
     pub truncated: u8,
-    /// The tank is on the field and acts on `obs`.
+    /// The tank is still on the field and acts on `obs` (Outcome).
     pub active: u8,
     /// Valid actions of `obs`, bit `a` for action `a`.
     pub valid: u8,
     /// The whole episode ends with this step (no tank active, or `max_steps` reached).
     pub episode_over: u8,
-    /// This Learn or EpisodeEnd closes the episode and also starts episode `episode + 1`: `active`,
-    /// `valid` and `obs` are its first observation (those phases use none of their own) and the reply
-    /// acts on it. It saves the Start round of every episode but the first.
+    /// The round that closes episode `episode` also starts episode `episode + 1` with `first_*`, and
+    /// the reply acts on it: only the first episode needs a Start round of its own.
     pub starts_next: u8,
-    /// The observation to act on (Start, or a message that `starts_next`) or the next observation
-    /// (Outcome).
+    /// The next observation (Outcome).
     pub obs: Observation,
+    /// The tank is on the field at the start of the episode this message starts (Start, `starts_next`).
+    pub first_active: u8,
+    /// Valid actions of `first_obs`.
+    pub first_valid: u8,
+    pub _pad: [u8; 2],
+    /// The first observation of the episode this message starts.
+    pub first_obs: Observation,
 }
 
 impl WorldMsg {
@@ -137,6 +142,10 @@ impl WorldMsg {
             episode_over: 0,
             starts_next: 0,
             obs: [0.0; OBS_LEN],
+            first_active: 0,
+            first_valid: 0,
+            _pad: [0; 2],
+            first_obs: [0.0; OBS_LEN],
         }
     }
     pub fn phase(&self) -> Option<Phase> {
@@ -336,7 +345,7 @@ mod tests {
 
     #[test]
     fn payload_sizes_are_stable() {
-        assert_eq!(size_of::<WorldMsg>(), 16 + 8 + 72);
+        assert_eq!(size_of::<WorldMsg>(), 16 + 8 + 72 + 4 + 72);
         assert_eq!(size_of::<AgentMsg>(), 40);
         assert_eq!(size_of::<Inquiry>(), 16 + 72);
         assert_eq!(size_of::<Answer>(), 24);

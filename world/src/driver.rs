@@ -167,8 +167,8 @@ impl WorldDriver {
                 self.round(link)?
             }
         };
-        // The round that closes this episode can start the next one, where its messages have room.
-        let closing_can_start = episode + 1 < self.episodes && (self.shares || self.episode_sharing);
+        // The round that closes this episode starts the next one.
+        let next = episode + 1 < self.episodes;
         loop {
             let step = self.state.step;
             self.take_actions();
@@ -185,7 +185,7 @@ impl WorldDriver {
             fill(&mut self.msgs, self.params.agents, |i| {
                 outcome_msg(episode, step, result, sensed[i].as_ref().or(timed_out[i].as_ref()), i)
             });
-            sent = self.round(link)?;
+            sent = self.closing_round(link, over && next && !self.shares && !self.episode_sharing)?;
             if self.shares {
                 fill(&mut self.msgs, self.params.agents, |_| {
                     let mut m = WorldMsg::new(Phase::Learn, episode, step);
@@ -193,7 +193,7 @@ impl WorldDriver {
                     m.episode_over = over as u8;
                     m
                 });
-                sent = self.closing_round(link, over && closing_can_start && !self.episode_sharing)?;
+                sent = self.closing_round(link, over && next && !self.episode_sharing)?;
             }
             if over {
                 if self.episode_sharing {
@@ -202,7 +202,7 @@ impl WorldDriver {
                         m.knowledge = sent;
                         m
                     });
-                    self.closing_round(link, closing_can_start)?;
+                    self.closing_round(link, next)?;
                 }
                 self.row.steps = step + 1;
                 break;
@@ -236,7 +236,11 @@ impl WorldDriver {
     /// Each tank's first observation of the episode into its message of the round.
     fn put_start(&mut self) {
         for (m, s) in self.msgs.iter_mut().zip(&self.sensed) {
-            put_sensing(m, s.as_ref());
+            if let Some(s) = s {
+                m.first_active = 1;
+                m.first_valid = s.valid;
+                m.first_obs = s.obs;
+            }
         }
     }
 
@@ -320,18 +324,13 @@ fn fill(msgs: &mut Vec<WorldMsg>, agents: usize, make: impl Fn(usize) -> WorldMs
     msgs.extend((0..agents).map(make));
 }
 
-fn put_sensing(m: &mut WorldMsg, s: Option<&Sensing>) {
-    if let Some(s) = s {
-        m.active = 1;
-        m.valid = s.valid;
-        m.obs = s.obs;
-    }
-}
-
 /// The next observation of an outcome: that of an active tank, or the o′ of a tank that just timed out
 /// (inactive, but a learner bootstrapping on timeouts needs it).
 fn put_next(m: &mut WorldMsg, s: Option<&Sensing>, still_active: bool) {
-    put_sensing(m, s);
+    if let Some(s) = s {
+        m.valid = s.valid;
+        m.obs = s.obs;
+    }
     m.active = still_active as u8;
 }
 
