@@ -618,4 +618,56 @@ mod tests {
         assert_eq!(networks[0], networks[1]);
         std::fs::remove_dir_all(&dir).ok();
     }
+
+    /// A closing round that starts the next episode does what a closing round and a Start round do
+    /// one after the other: the same first action, the same network, the same traffic rows but for
+    /// the one coordination message saved; and it is refused before the episode is over.
+    #[test]
+    fn a_closing_round_that_starts_the_next_episode_equals_a_separate_start() {
+        let mut b = ConfigBuilder::new();
+        for s in ["run.algo=iql", "run.agents=1", "run.checkpoints=[]"] {
+            b.set(s).unwrap();
+        }
+        let cfg = b.build().unwrap();
+        let obs: Vec<Observation> = (0..3).map(|k| std::array::from_fn(|i| ((i + k) % 5) as f32 / 5.0)).collect();
+        let mut last = world_msg(Phase::Outcome, 0, None);
+        (last.reward, last.end, last.terminated, last.episode_over) = (-1.0, EndKind::Mine as u8, 1, 1);
+        let mut start = world_msg(Phase::Start, 0, Some(obs[1]));
+        start.episode = 1;
+        let run = |merged: bool| {
+            let dir = std::env::temp_dir().join(format!("s2es-driver-merge-{merged}-{}", std::process::id()));
+            let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+            let mut bus = MemoryBus::new(1);
+            tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap();
+            let first = if merged {
+                let mut closing = last;
+                (closing.starts_next, closing.first_active, closing.first_valid, closing.first_obs) =
+                    (1, 1, start.first_valid, start.first_obs);
+                tank.on_message(&closing, &mut bus.port(0)).unwrap().action
+            } else {
+                assert_eq!(tank.on_message(&last, &mut bus.port(0)).unwrap().action, NO_ACTION);
+                tank.on_message(&start, &mut bus.port(0)).unwrap().action
+            };
+            let mut outcome = world_msg(Phase::Outcome, 0, Some(obs[2]));
+            outcome.episode = 1;
+            tank.on_message(&outcome, &mut bus.port(0)).unwrap();
+            tank.log.flush().unwrap();
+            let rows = std::fs::read_to_string(dir.join("traffic/agent_0.csv")).unwrap();
+            std::fs::remove_dir_all(&dir).ok();
+            (first, tank.learner().network().clone(), rows)
+        };
+        let (separate, merged) = (run(false), run(true));
+        assert_ne!(merged.0, NO_ACTION);
+        assert_eq!((separate.0, &separate.1), (merged.0, &merged.1));
+        assert_eq!(separate.2, merged.2, "episode 0's row: its Start and its closing outcome either way");
+        let dir = std::env::temp_dir().join(format!("s2es-driver-early-{}", std::process::id()));
+        let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+        let mut bus = MemoryBus::new(1);
+        tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap();
+        let mut early = world_msg(Phase::Outcome, 0, Some(obs[1]));
+        early.starts_next = 1;
+        let e = tank.on_message(&early, &mut bus.port(0)).unwrap_err().to_string();
+        assert!(e.contains("starts before episode 0 is over"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

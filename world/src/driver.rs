@@ -50,7 +50,7 @@ pub struct WorldDriver {
 }
 
 /// Knowledge sends of one round, as the rows count them.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct Sends {
     communications: u32,
     packets: u64,
