@@ -521,6 +521,15 @@ mod tests {
     use s2es_common::config::build::ConfigBuilder;
     use s2es_common::transport::MemoryBus;
 
+    /// A run of `agents` tanks of `algo`, without checkpoints.
+    fn config(algo: &str, agents: u32) -> Config {
+        let mut b = ConfigBuilder::new();
+        for s in [format!("run.algo={algo}"), format!("run.agents={agents}"), "run.checkpoints=[]".into()] {
+            b.set(&s).unwrap();
+        }
+        b.build().unwrap()
+    }
+
     fn world_msg(phase: Phase, step: u32, obs: Option<Observation>) -> WorldMsg {
         let mut m = WorldMsg::new(phase, 0, step);
         match obs {
@@ -533,11 +542,7 @@ mod tests {
 
     #[test]
     fn a_successful_tank_shares_exactly_its_episode() {
-        let mut b = ConfigBuilder::new();
-        for s in ["run.algo=episode-sharing", "run.agents=3", "run.checkpoints=[]"] {
-            b.set(s).unwrap();
-        }
-        let cfg = b.build().unwrap();
+        let cfg = config("episode-sharing", 3);
         let dir = std::env::temp_dir().join(format!("s2es-driver-test-{}", std::process::id()));
         let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
         let mut bus = MemoryBus::new(3);
@@ -578,11 +583,7 @@ mod tests {
     /// the batch is ordered by sender, so the network it ends with is the same.
     #[test]
     fn the_synchronized_batch_is_independent_of_arrival_order() {
-        let mut b = ConfigBuilder::new();
-        for s in ["run.algo=es-aexp-sync-all", "run.agents=4", "run.checkpoints=[]"] {
-            b.set(s).unwrap();
-        }
-        let cfg = b.build().unwrap();
+        let cfg = config("es-aexp-sync-all", 4);
         let dir = std::env::temp_dir().join(format!("s2es-driver-order-{}", std::process::id()));
         let peer = |sender: u32| {
             Knowledge::Augmented(AugmentedExperience {
@@ -624,11 +625,7 @@ mod tests {
     /// the one coordination message saved; and it is refused before the episode is over.
     #[test]
     fn a_closing_round_that_starts_the_next_episode_equals_a_separate_start() {
-        let mut b = ConfigBuilder::new();
-        for s in ["run.algo=iql", "run.agents=1", "run.checkpoints=[]"] {
-            b.set(s).unwrap();
-        }
-        let cfg = b.build().unwrap();
+        let cfg = config("iql", 1);
         let obs: Vec<Observation> = (0..3).map(|k| std::array::from_fn(|i| ((i + k) % 5) as f32 / 5.0)).collect();
         let mut last = world_msg(Phase::Outcome, 0, None);
         (last.reward, last.end, last.terminated, last.episode_over) = (-1.0, EndKind::Mine as u8, 1, 1);

@@ -152,11 +152,7 @@ impl WorldDriver {
         let rounds_before = self.rounds;
         self.row = EpisodeRow { episode, ..EpisodeRow::default() };
         let mut sent = match self.started.take() {
-            Some(s) => {
-                self.row.communications += s.communications as u64;
-                self.row.packets += s.packets;
-                s.communications
-            }
+            Some(sends) => self.count(sends),
             None => {
                 if episode > 0 {
                     self.state = minefield::reset(&self.params, &mut self.rng);
@@ -169,6 +165,7 @@ impl WorldDriver {
         };
         // The round that closes this episode starts the next one.
         let next = episode + 1 < self.episodes;
+        let last = self.last_phase();
         loop {
             let step = self.state.step;
             self.take_actions();
@@ -185,7 +182,7 @@ impl WorldDriver {
             fill(&mut self.msgs, self.params.agents, |i| {
                 outcome_msg(episode, step, result, sensed[i].as_ref().or(timed_out[i].as_ref()), i)
             });
-            sent = self.closing_round(link, over && next && !self.shares && !self.episode_sharing)?;
+            sent = self.closing_round(link, over && next && last == Phase::Outcome)?;
             if self.shares {
                 fill(&mut self.msgs, self.params.agents, |_| {
                     let mut m = WorldMsg::new(Phase::Learn, episode, step);
@@ -193,7 +190,7 @@ impl WorldDriver {
                     m.episode_over = over as u8;
                     m
                 });
-                sent = self.closing_round(link, over && next && !self.episode_sharing)?;
+                sent = self.closing_round(link, over && next && last == Phase::Learn)?;
             }
             if over {
                 if self.episode_sharing {
@@ -202,7 +199,7 @@ impl WorldDriver {
                         m.knowledge = sent;
                         m
                     });
-                    self.closing_round(link, next)?;
+                    self.closing_round(link, next && last == Phase::EpisodeEnd)?;
                 }
                 self.row.steps = step + 1;
                 break;
@@ -225,12 +222,18 @@ impl WorldDriver {
         minefield::sense(&self.params, &mut self.state, &mut self.sensed);
         self.put_start();
         self.msgs.iter_mut().for_each(|m| m.starts_next = 1);
-        let sent = self.round(link)?;
-        let packets = self.replies.iter().map(|r| r.packets as u64).sum::<u64>();
-        self.row.communications -= sent as u64;
-        self.row.packets -= packets;
-        self.started = Some(Sends { communications: sent, packets });
+        self.started = Some(self.exchange(link)?);
         Ok(0)
+    }
+
+    /// The phase whose round ends an episode: episode end (episode sharing), else learn (experience
+    /// sharing), else the outcome.
+    fn last_phase(&self) -> Phase {
+        match (self.episode_sharing, self.shares) {
+            (true, _) => Phase::EpisodeEnd,
+            (false, true) => Phase::Learn,
+            (false, false) => Phase::Outcome,
+        }
     }
 
     /// Each tank's first observation of the episode into its message of the round.
@@ -310,12 +313,25 @@ impl WorldDriver {
     /// One barrier round of the messages in `self.msgs`; returns the knowledge sends the agents made
     /// in it, which also count into the episode's row.
     fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<u32, WorldError> {
+        let sends = self.exchange(link)?;
+        Ok(self.count(sends))
+    }
+
+    /// One barrier round of `self.msgs`: the knowledge sends the agents made in it.
+    fn exchange<L: WorldLink>(&mut self, link: &mut L) -> Result<Sends, WorldError> {
         link.round(&self.msgs, &mut self.replies)?;
         self.rounds += 1;
-        let sends: u32 = self.replies.iter().map(|r| r.communications).sum();
-        self.row.communications += sends as u64;
-        self.row.packets += self.replies.iter().map(|r| r.packets as u64).sum::<u64>();
-        Ok(sends)
+        Ok(Sends {
+            communications: self.replies.iter().map(|r| r.communications).sum(),
+            packets: self.replies.iter().map(|r| r.packets as u64).sum(),
+        })
+    }
+
+    /// Count `sends` into the episode's row; returns their number.
+    fn count(&mut self, sends: Sends) -> u32 {
+        self.row.communications += sends.communications as u64;
+        self.row.packets += sends.packets;
+        sends.communications
     }
 }
 
