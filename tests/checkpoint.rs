@@ -3,7 +3,7 @@
 //! `s2es show --run DIR --episode K` plays and draws them.
 
 mod support;
-use s2es_agent::driver::{checkpoint_path, decode_network, encode_network};
+use s2es_agent::checkpoint::{checkpoint_path, decode_network, encode_network};
 use s2es_agent::learner::{Experience, Learner, Target};
 use s2es_common::config::build::{ConfigBuilder, from_toml};
 use s2es_common::{N_ACTIONS, OBS_LEN, Observation};

@@ -1,13 +1,19 @@
-//! The agent driver: one tank running the phases of a time step (architecture.md) over the transport
-//! traits, with its own traffic log. The same code serves the in-process runner and the agent process.
+//! The agent driver: one tank running the phases of a time step (docs/architecture.md) over the
+//! transport traits, with its own traffic log. The same code serves the in-process runner and the agent
+//! process.
+//!
+//! The driver is a state machine: each [`State`] accepts the phases listed in its handler and returns
+//! the next state; any other phase is a protocol error naming the state. A tank's life within an
+//! episode is `Idle → (Asked →) Acted → (Shared →) Acted … → (Ended →) Idle`, one time step per lap.
 
+use crate::checkpoint::{checkpoint_dir, encode_network};
 use crate::learner::{Decision, Experience, Learner, Target};
 use s2es_common::config::{EtlConfig, Shared};
 use s2es_common::records::{CsvWriter, RecordError, TrafficRow, files};
 use s2es_common::transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
 use s2es_common::{
-    AgentMsg, Answer, AugmentedExperience, Config, EndKind, Inquiry, Knowledge, KnowledgeKind, NO_ACTION, Observation,
-    PROTOCOL_VERSION, Phase, RegularExperience, Role, WorldMsg,
+    AgentMsg, Answer, AugmentedExperience, Config, EndKind, Inquiry, Knowledge, KnowledgeKind, Observation,
+    PROTOCOL_VERSION, Phase, RegularExperience, Role, WorldMsg, is_valid,
 };
 use std::path::{Path, PathBuf};
 
@@ -25,6 +31,54 @@ pub enum AgentError {
     Shortfall { who: String, episode: u32, step: u32, expected: u32, got: usize },
 }
 
+/// Where a tank is between two world messages.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum State {
+    /// Started, before the handshake: accepts Hello.
+    New,
+    /// Between episodes (or before the first): accepts Probe, Start, Stop.
+    Idle,
+    /// Acted on the observation with this decision (None: off the field, or advised to wait) and
+    /// waits for the step's outcome; with advice, the step's Advise and Decide rounds come first.
+    Acted(Option<(Observation, Decision)>),
+    /// eTL: asked its peers about this observation (valid mask beside it); acts in the Decide round.
+    Asked { obs: Observation, valid: u8 },
+    /// Published this step's experience (or not) and waits to learn from its peers'.
+    Shared(Sharing),
+    /// Episode sharing: the episode is over and was shared (`sent` = 1) or not; waits for the peers'.
+    Ended { sent: u32 },
+    /// Told to stop: accepts nothing.
+    Stopped,
+}
+
+/// What a tank holds between sharing its experience and learning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sharing {
+    own: Option<Experience>,
+    /// Experiences this tank published in the share phase (0 or 1).
+    sent: u32,
+    /// The observation to act on after learning (None: off the field).
+    next: Option<(Observation, u8)>,
+    episode_over: bool,
+}
+
+impl State {
+    fn name(&self) -> &'static str {
+        match self {
+            State::New => "new",
+            State::Idle => "idle",
+            State::Acted(_) => "acted",
+            State::Asked { .. } => "asked",
+            State::Shared(_) => "shared",
+            State::Ended { .. } => "ended",
+            State::Stopped => "stopped",
+        }
+    }
+}
+
+/// A handler's result: the next state, and whether the episode's traffic row closes with this round.
+type Next = (State, bool);
+
 pub struct AgentDriver {
     me: usize,
     learner: Learner,
@@ -32,16 +86,9 @@ pub struct AgentDriver {
     /// eTL settings, when the run advises.
     advice: Option<EtlConfig>,
     episode_sharing: bool,
-    /// The observation acted on and its decision, until the outcome completes the transition.
-    pending: Option<(Observation, Decision)>,
-    /// The observation to act on once this step's learning is done.
-    next: Option<(Observation, u8)>,
-    /// eTL: the observation this tank asked about; its action waits for the Decide phase.
-    asking: Option<(Observation, u8)>,
-    /// This step's own experience, waiting for the learn phase.
-    own: Option<Experience>,
-    sent_this_phase: u32,
-    episode_over: bool,
+    state: State,
+    /// (episode, step) of the step under way: the world's messages must name it.
+    at: (u32, u32),
     /// Episode sharing: this episode's own transitions, and whether the tank reached the target.
     episode_log: Vec<RegularExperience>,
     succeeded: bool,
@@ -51,23 +98,6 @@ pub struct AgentDriver {
     log: CsvWriter,
     /// This tank's checkpoint folder and the episodes after which it saves its network.
     checkpoints: (PathBuf, Vec<u32>),
-}
-
-/// Where tank `agent` of the run in `run_dir` keeps its network as it was after `episode` episodes.
-pub fn checkpoint_path(run_dir: &Path, agent: usize, episode: u32) -> PathBuf {
-    run_dir.join("checkpoints").join(format!("agent_{agent}")).join(format!("episode_{episode}.bin"))
-}
-
-/// A network as a checkpoint file holds it: serde + bincode (standard configuration).
-pub fn encode_network(net: &crate::network::Network) -> Vec<u8> {
-    bincode::serde::encode_to_vec(net, bincode::config::standard()).expect("a network serializes")
-}
-
-/// The network of a checkpoint file's bytes.
-pub fn decode_network(bytes: &[u8]) -> Result<crate::network::Network, String> {
-    let (net, used) =
-        bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| e.to_string())?;
-    if used != bytes.len() { Err(format!("{} trailing bytes after the network", bytes.len() - used)) } else { Ok(net) }
 }
 
 impl AgentDriver {
@@ -81,27 +111,24 @@ impl AgentDriver {
             learner,
             advice: cfg.advising().then(|| cfg.etl.clone()),
             episode_sharing: cfg.episode_sharing(),
-            pending: None,
-            next: None,
-            asking: None,
-            own: None,
-            sent_this_phase: 0,
-            episode_over: false,
+            state: State::New,
+            at: (0, 0),
             episode_log: Vec::new(),
             succeeded: false,
             inbox: Vec::new(),
             sorted: Vec::new(),
             row: TrafficRow::default(),
             log,
-            checkpoints: (
-                checkpoint_path(run_dir, me, 0).parent().expect("a folder").to_path_buf(),
-                cfg.checkpoint_episodes(),
-            ),
+            checkpoints: (checkpoint_dir(run_dir, me), cfg.checkpoint_episodes()),
         })
     }
 
     pub fn learner(&self) -> &Learner {
         &self.learner
+    }
+
+    pub fn state(&self) -> &State {
+        &self.state
     }
 
     fn who(&self) -> String {
@@ -116,41 +143,14 @@ impl AgentDriver {
     ) -> Result<AgentMsg, AgentError> {
         let mut reply = AgentMsg::reply_to(self.me, msg);
         let phase = msg.phase().ok_or_else(|| self.protocol(format!("unknown phase {}", msg.phase)))?;
-        let mut close = false;
-        match phase {
-            Phase::Hello => {
-                reply.version = PROTOCOL_VERSION;
-                self.save_checkpoint(0)?;
-            }
-            Phase::Start => self.start(msg.episode, msg, bus, &mut reply)?,
-            Phase::Outcome => {
-                let decision = self.outcome(msg);
-                if self.shared == Shared::Nothing {
-                    self.learn_own_only();
-                    close = self.ready(msg.episode, msg.step + 1, bus, &mut reply)?;
-                } else {
-                    self.sent_this_phase = match decision {
-                        Some(d) => self.share(msg, d, bus)?,
-                        None => 0,
-                    };
-                    reply.communications = self.sent_this_phase;
-                    reply.packets = self.sent_this_phase;
-                }
-            }
-            Phase::Learn => {
-                self.learn_with_peers(msg, bus)?;
-                close = self.ready(msg.episode, msg.step + 1, bus, &mut reply)?;
-            }
-            Phase::Advise => self.answer(msg, bus, &mut reply)?,
-            Phase::Decide => reply.action = self.decide_with_advice(msg, bus)?,
-            Phase::EpisodeEnd => {
-                self.replay_episodes(msg, bus)?;
-                close = true;
-            }
-            Phase::Stop => self.log.flush()?,
+        // On an error the tank stays stopped: the run is over.
+        let state = std::mem::replace(&mut self.state, State::Stopped);
+        if phase == Phase::Probe {
             // Timing only: answered at once and counted nowhere.
-            Phase::Probe => return Ok(reply),
+            self.state = self.expect(state == State::Idle, state, phase)?;
+            return Ok(reply);
         }
+        let (mut next, close) = self.handle(state, phase, msg, bus, &mut reply)?;
         self.row.coord_received += 1;
         self.row.coord_bytes_received += size_of::<WorldMsg>() as u64;
         self.row.coord_sent += 1;
@@ -164,13 +164,89 @@ impl AgentDriver {
             if !close {
                 return Err(self.protocol(format!(
                     "episode {} starts before episode {} is over",
-                    msg.episode + 1,
+                    msg.episode as u64 + 1,
                     msg.episode
                 )));
             }
-            self.start(msg.episode + 1, msg, bus, &mut reply)?;
+            next = self.start(msg.episode + 1, msg, bus, &mut reply)?;
         }
+        self.state = next;
         Ok(reply)
+    }
+
+    /// The state's handler of `phase`; a phase the state does not accept is a protocol error.
+    fn handle<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        state: State,
+        phase: Phase,
+        msg: &WorldMsg,
+        bus: &mut B,
+        reply: &mut AgentMsg,
+    ) -> Result<Next, AgentError> {
+        if !matches!(phase, Phase::Hello | Phase::Start | Phase::Stop) {
+            self.check_stamp(state, msg)?;
+        }
+        match (state, phase) {
+            (State::Stopped, _) => Err(self.refused(state, phase)),
+            (_, Phase::Stop) => {
+                self.log.flush()?;
+                Ok((State::Stopped, false))
+            }
+            (State::New, Phase::Hello) => {
+                reply.version = PROTOCOL_VERSION;
+                self.save_checkpoint(0)?;
+                Ok((State::Idle, false))
+            }
+            (State::Idle, Phase::Start) => Ok((self.start(msg.episode, msg, bus, reply)?, false)),
+            (State::Acted(pending), Phase::Outcome) => self.outcome(pending, msg, bus, reply),
+            (State::Acted(_) | State::Asked { .. }, Phase::Advise) => {
+                self.answer(msg, own_sends(&state), bus, reply)?;
+                Ok((state, false))
+            }
+            (State::Acted(_), Phase::Decide) => {
+                // Nobody answers a tank that did not ask: the world must announce none.
+                self.drain_checked(msg, KnowledgeKind::Answer, msg.knowledge, Some(msg.step), bus)?;
+                Ok((state, false))
+            }
+            (State::Asked { obs, valid }, Phase::Decide) => {
+                let d = self.decide_with_advice(msg, obs, valid, bus)?;
+                reply.action = d.action;
+                Ok((State::Acted(Some((obs, d))), false))
+            }
+            (State::Shared(s), Phase::Learn) => {
+                self.learn_with_peers(msg, s, bus)?;
+                self.ready(msg.episode, msg.step + 1, s.next, s.episode_over, bus, reply)
+            }
+            (State::Ended { sent }, Phase::EpisodeEnd) => {
+                self.replay_episodes(msg, sent, bus)?;
+                Ok((State::Idle, true))
+            }
+            _ => Err(self.refused(state, phase)),
+        }
+    }
+
+    fn expect(&self, ok: bool, state: State, phase: Phase) -> Result<State, AgentError> {
+        if ok { Ok(state) } else { Err(self.refused(state, phase)) }
+    }
+
+    fn refused(&self, state: State, phase: Phase) -> AgentError {
+        self.protocol(format!("a {phase:?} message while {}", state.name()))
+    }
+
+    /// A message of the step under way names its episode and step (an episode's end, its episode).
+    fn check_stamp(&self, state: State, msg: &WorldMsg) -> Result<(), AgentError> {
+        let ok = match state {
+            State::Ended { .. } => msg.episode == self.at.0,
+            _ => (msg.episode, msg.step) == self.at,
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(self.protocol(format!(
+                "a message of episode {} step {} during episode {} step {}",
+                msg.episode, msg.step, self.at.0, self.at.1
+            )))
+        }
     }
 
     /// Save the network as it is after `episodes` episodes, if that is a checkpoint (written aside
@@ -199,57 +275,55 @@ impl AgentDriver {
         msg: &WorldMsg,
         bus: &mut B,
         reply: &mut AgentMsg,
-    ) -> Result<(), AgentError> {
+    ) -> Result<State, AgentError> {
         self.row.episode = episode;
-        self.episode_over = false;
         self.succeeded = false;
         self.episode_log.clear();
-        self.next = (msg.first_active != 0).then_some((msg.first_obs, msg.first_valid));
-        self.ready(episode, 0, bus, reply)?;
-        Ok(())
+        let first = (msg.first_active != 0).then_some((msg.first_obs, msg.first_valid));
+        Ok(self.ready(episode, 0, first, false, bus, reply)?.0)
     }
 
-    /// The tank is ready for step `step`: act on the next observation, or ask for advice first
-    /// (eTL), or, once the episode is over, share it (episode sharing) or close it. Returns whether
-    /// the episode's traffic row closes now.
+    /// The tank is ready for step `step`: act on `next`, or ask for advice first (eTL), or, once the
+    /// episode is over, share it (episode sharing) or close it.
     fn ready<B: KnowledgeBus + ?Sized>(
         &mut self,
         episode: u32,
         step: u32,
+        next: Option<(Observation, u8)>,
+        episode_over: bool,
         bus: &mut B,
         reply: &mut AgentMsg,
-    ) -> Result<bool, AgentError> {
-        if self.episode_over {
+    ) -> Result<Next, AgentError> {
+        if episode_over {
             if !self.episode_sharing {
-                return Ok(true);
+                return Ok((State::Idle, true));
             }
+            let mut sent = 0;
             if self.succeeded {
                 let episode = Knowledge::Episode(std::mem::take(&mut self.episode_log));
                 self.publish(&episode, bus)?;
                 reply.communications = 1;
                 reply.packets = episode.packets();
-                self.sent_this_phase = 1;
+                sent = 1;
             }
             // The row closes once the shared episodes are replayed.
-            return Ok(false);
+            return Ok((State::Ended { sent }, false));
         }
-        let Some((obs, valid)) = self.next.take() else { return Ok(false) };
+        self.at = (episode, step);
+        let Some((obs, valid)) = next else { return Ok((State::Acted(None), false)) };
         if let Some(p_ask) = self.advice.as_ref().map(|a| a.p_ask)
             && self.learner.chance(p_ask)
         {
             let inquiry =
                 Knowledge::Inquiry(Inquiry { sender: self.me as u32, episode, step, valid, _pad: [0; 3], obs });
             self.publish(&inquiry, bus)?;
-            self.asking = Some((obs, valid));
-            self.sent_this_phase = 1;
             reply.communications = 1;
             reply.packets = 1;
-        } else {
-            let d = self.learner.decide(&obs, valid, episode);
-            self.pending = Some((obs, d));
-            reply.action = d.action;
+            return Ok((State::Asked { obs, valid }, false));
         }
-        Ok(false)
+        let d = self.learner.decide(&obs, valid, episode);
+        reply.action = d.action;
+        Ok((State::Acted(Some((obs, d))), false))
     }
 
     /// Publish to every peer and count it.
@@ -265,6 +339,13 @@ impl AgentDriver {
         c.packets += k.packets() as u64;
         c.deliveries += reached as u64;
         c.bytes_sent += k.bytes() as u64;
+    }
+
+    /// The peers' messages the world announced: `announced` in all, `own` of them this tank's.
+    fn peers_announced(&self, msg: &WorldMsg, own: u32) -> Result<u32, AgentError> {
+        msg.knowledge.checked_sub(own).ok_or_else(|| {
+            self.protocol(format!("the world announced {} messages, but this tank alone sent {own}", msg.knowledge))
+        })
     }
 
     /// Drain the bus's `kind` messages into `inbox` and check it holds exactly `expected` of them,
@@ -290,11 +371,11 @@ impl AgentDriver {
         }
         for k in &self.inbox {
             let (episode, at) = k.stamp();
-            if episode != msg.episode || step.is_some_and(|s| s != at) {
+            if k.kind() != kind || episode != msg.episode || step.is_some_and(|s| s != at) {
                 return Err(self.protocol(format!(
-                    "received agent_{}'s {:?} of episode {episode} step {at} during episode {} step {}",
+                    "received agent_{}'s {} of episode {episode} step {at} during episode {} step {}",
                     k.sender(),
-                    k.kind(),
+                    k.kind().label(),
                     msg.episode,
                     msg.step
                 )));
@@ -305,17 +386,43 @@ impl AgentDriver {
         }
         // Sender order makes what follows independent of arrival order.
         self.inbox.sort_by_key(Knowledge::sender);
+        if let Some(w) = self.inbox.windows(2).find(|w| w[0].sender() == w[1].sender()) {
+            return Err(self.protocol(format!("agent_{} sent two messages in one phase", w[0].sender())));
+        }
         Ok(())
     }
 
-    /// Complete the pending transition with the world's outcome; returns the decision it was made from.
-    fn outcome(&mut self, msg: &WorldMsg) -> Option<Decision> {
-        self.episode_over = msg.episode_over != 0;
-        self.next = (msg.active != 0).then_some((msg.obs, msg.valid));
-        let (obs, d) = self.pending.take()?;
+    /// The outcome of the step the tank acted in: complete its transition, then learn at once (no
+    /// sharing) or publish it if the trigger fires.
+    fn outcome<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        pending: Option<(Observation, Decision)>,
+        msg: &WorldMsg,
+        bus: &mut B,
+        reply: &mut AgentMsg,
+    ) -> Result<Next, AgentError> {
+        let next = (msg.active != 0).then_some((msg.obs, msg.valid));
+        let episode_over = msg.episode_over != 0;
+        let own = pending.map(|(obs, d)| (self.own_experience(msg, &obs, &d), d));
+        if self.shared == Shared::Nothing {
+            self.learner.learn(own.as_ref().map(|(e, _)| *e).as_slice());
+            return self.ready(msg.episode, msg.step + 1, next, episode_over, bus, reply);
+        }
+        let sent = match own {
+            Some((e, d)) => self.share(msg, e, d, bus)?,
+            None => 0,
+        };
+        reply.communications = sent;
+        reply.packets = sent;
+        Ok((State::Shared(Sharing { own: own.map(|(e, _)| e), sent, next, episode_over }), false))
+    }
+
+    /// This tank's experience of the step: its transition, with y fixed now when shared augmented
+    /// (exactly what peers receive); logged for episode sharing.
+    fn own_experience(&mut self, msg: &WorldMsg, obs: &Observation, d: &Decision) -> Experience {
         let e = self.learner.own_experience(
-            &d,
-            &obs,
+            d,
+            obs,
             msg.reward,
             (&msg.obs, msg.valid),
             msg.terminated != 0,
@@ -325,13 +432,11 @@ impl AgentDriver {
             self.succeeded |= msg.end == EndKind::Success as u8;
             self.episode_log.push(self.regular(msg, &e));
         }
-        self.own = Some(if self.shared == Shared::Augmented {
-            // Augmented: own y is fixed now, exactly what peers receive.
+        if self.shared == Shared::Augmented {
             Experience { target: Target::Fixed(self.learner.target(&e.target)), ..e }
         } else {
             e
-        });
-        Some(d)
+        }
     }
 
     /// This tank's transition of `msg`'s step as regular experience.
@@ -357,10 +462,10 @@ impl AgentDriver {
     fn share<B: KnowledgeBus + ?Sized>(
         &mut self,
         msg: &WorldMsg,
+        own: Experience,
         decision: Decision,
         bus: &mut B,
     ) -> Result<u32, AgentError> {
-        let own = self.own.expect("an outcome with a decision forms an experience");
         if !self.learner.should_share(&decision, msg.episode) {
             return Ok(0);
         }
@@ -383,20 +488,20 @@ impl AgentDriver {
         Ok(1)
     }
 
-    fn learn_own_only(&mut self) {
-        let own = self.own.take();
-        self.learner.learn(own.as_slice());
-    }
-
     /// The learn phase: drain every peer's experience of this step, check the count the world
     /// announced, order the batch by sender id and take one learning step.
-    fn learn_with_peers<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B) -> Result<(), AgentError> {
-        let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
+    fn learn_with_peers<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        s: Sharing,
+        bus: &mut B,
+    ) -> Result<(), AgentError> {
+        let expected = self.peers_announced(msg, s.sent)?;
         let kind = if self.shared == Shared::Regular { KnowledgeKind::Regular } else { KnowledgeKind::Augmented };
         self.drain_checked(msg, kind, expected, Some(msg.step), bus)?;
         // The inbox is in sender order already; this tank's own experience takes its place among them.
         self.sorted.clear();
-        let mut own = self.own.take();
+        let mut own = s.own;
         for k in &self.inbox {
             if k.sender() > self.me
                 && let Some(e) = own.take()
@@ -408,11 +513,9 @@ impl AgentDriver {
             {
                 self.learner.note_peer_q(k.sender(), m.q);
             }
-            let e = Experience::from_knowledge(k).ok_or_else(|| AgentError::Protocol {
-                who: Role::Agent(self.me).to_string(),
-                what: format!("a {:?} message in the learn phase", k.kind()),
-            })?;
-            self.sorted.push(e);
+            if let Some(e) = Experience::from_knowledge(k) {
+                self.sorted.push(e);
+            }
         }
         self.sorted.extend(own);
         self.learner.learn(&self.sorted);
@@ -423,21 +526,22 @@ impl AgentDriver {
     fn answer<B: KnowledgeBus + ?Sized>(
         &mut self,
         msg: &WorldMsg,
+        own: u32,
         bus: &mut B,
         reply: &mut AgentMsg,
     ) -> Result<(), AgentError> {
         let p_ans =
             self.advice.as_ref().ok_or_else(|| self.protocol("an advise phase in a run without advice".into()))?.p_ans;
-        let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
+        let expected = self.peers_announced(msg, own)?;
         self.drain_checked(msg, KnowledgeKind::Inquiry, expected, Some(msg.step), bus)?;
-        for i in 0..self.inbox.len() {
-            let Knowledge::Inquiry(q) = self.inbox[i] else {
-                return Err(self.protocol(format!("a {:?} message in the advise phase", self.inbox[i].kind())));
-            };
+        for k in std::mem::take(&mut self.inbox) {
+            let Knowledge::Inquiry(q) = k else { continue };
             if !self.learner.chance(p_ans) {
                 continue;
             }
-            let (action, value) = self.learner.advise(&q.obs, q.valid);
+            let Some((action, value)) = self.learner.advise(&q.obs, q.valid) else {
+                return Err(self.protocol(format!("agent_{}'s inquiry allows no action", q.sender)));
+            };
             self.row.forward_passes_for_others += 1;
             let answer = Knowledge::Answer(Answer {
                 sender: self.me as u32,
@@ -452,44 +556,71 @@ impl AgentDriver {
             self.count_sent(&answer, 1);
             reply.communications += 1;
             reply.packets += 1;
-            reply.answered |= 1 << q.sender;
+            reply.answered |= 1u64.checked_shl(q.sender).unwrap_or(0);
         }
         Ok(())
     }
 
-    /// eTL decide phase: an asker reads its answers and acts; the others acted already.
-    fn decide_with_advice<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B) -> Result<u8, AgentError> {
+    /// eTL decide phase: the asker reads its answers and acts on `obs`.
+    fn decide_with_advice<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        obs: Observation,
+        valid: u8,
+        bus: &mut B,
+    ) -> Result<Decision, AgentError> {
         self.drain_checked(msg, KnowledgeKind::Answer, msg.knowledge, Some(msg.step), bus)?;
-        let Some((obs, valid)) = self.asking.take() else { return Ok(NO_ACTION) };
+        let mut best: Option<(u8, f32)> = None;
         // The most confident advisor; on a tie the lowest id (the inbox is in sender order).
-        let best = self
-            .inbox
-            .iter()
-            .filter_map(|k| match k {
-                Knowledge::Answer(a) => Some((a.action, a.q)),
-                _ => None,
-            })
-            .fold(None, |best: Option<(u8, f32)>, a| if best.is_some_and(|b| b.1 >= a.1) { best } else { Some(a) });
+        for k in &self.inbox {
+            let Knowledge::Answer(a) = k else { continue };
+            if !is_valid(valid, a.action as usize) {
+                return Err(TransportError::rejected_knowledge(
+                    self.me,
+                    k,
+                    s2es_common::checks::Rejection {
+                        field: "action".into(),
+                        why: format!("is {}, not valid where this tank asked (mask {valid:#07b})", a.action),
+                    },
+                )
+                .into());
+            }
+            if best.is_none_or(|b| b.1 < a.q) {
+                best = Some((a.action, a.q));
+            }
+        }
         let kappa = self.advice.as_ref().map_or(1.0, |a| a.kappa);
-        let d = self.learner.decide_advised(&obs, valid, msg.episode, best, kappa);
-        self.pending = Some((obs, d));
-        Ok(d.action)
+        Ok(self.learner.decide_advised(&obs, valid, msg.episode, best, kappa))
     }
 
     /// Episode sharing: replay every shared episode of this episode, in sender then step order, one
     /// SGD step per transition with targets from this tank's own network.
-    fn replay_episodes<B: KnowledgeBus + ?Sized>(&mut self, msg: &WorldMsg, bus: &mut B) -> Result<(), AgentError> {
-        let expected = msg.knowledge.saturating_sub(std::mem::take(&mut self.sent_this_phase));
+    fn replay_episodes<B: KnowledgeBus + ?Sized>(
+        &mut self,
+        msg: &WorldMsg,
+        own: u32,
+        bus: &mut B,
+    ) -> Result<(), AgentError> {
+        let expected = self.peers_announced(msg, own)?;
         self.drain_checked(msg, KnowledgeKind::Episode, expected, None, bus)?;
         for k in std::mem::take(&mut self.inbox) {
-            let Knowledge::Episode(transitions) = k else {
-                return Err(self.protocol(format!("a {:?} message at the end of an episode", k.kind())));
-            };
+            let Knowledge::Episode(transitions) = k else { continue };
             for t in &transitions {
                 self.learner.learn(&[Experience::from_regular(t)]);
             }
         }
         Ok(())
+    }
+}
+
+/// Knowledge this tank published in the phase that `state` came out of, which the world's count of
+/// that phase includes.
+fn own_sends(state: &State) -> u32 {
+    match state {
+        State::Asked { .. } => 1,
+        State::Shared(s) => s.sent,
+        State::Ended { sent } => *sent,
+        _ => 0,
     }
 }
 
@@ -519,6 +650,8 @@ pub fn serve<L: AgentLink, B: KnowledgeBus>(
 mod tests {
     use super::*;
     use s2es_common::config::build::ConfigBuilder;
+    use s2es_common::NO_ACTION;
+    use s2es_common::checks::Limits;
     use s2es_common::transport::MemoryBus;
 
     /// A run of `agents` tanks of `algo`, without checkpoints.
@@ -545,7 +678,7 @@ mod tests {
         let cfg = config("episode-sharing", 3);
         let dir = std::env::temp_dir().join(format!("s2es-driver-test-{}", std::process::id()));
         let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
-        let mut bus = MemoryBus::new(3);
+        let mut bus = MemoryBus::new(Limits::for_agents(3));
         let obs: Vec<Observation> = (0..3).map(|k| std::array::from_fn(|i| ((i + k) % 4) as f32 / 4.0)).collect();
         let mut actions =
             vec![tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap().action];
@@ -602,7 +735,7 @@ mod tests {
             .iter()
             .map(|order| {
                 let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
-                let mut bus = MemoryBus::new(4);
+                let mut bus = MemoryBus::new(Limits::for_agents(4));
                 let obs: Observation = std::array::from_fn(|i| (i % 2) as f32);
                 tank.on_message(&world_msg(Phase::Start, 0, Some(obs)), &mut bus.port(0)).unwrap();
                 let sent =
@@ -634,7 +767,7 @@ mod tests {
         let run = |merged: bool| {
             let dir = std::env::temp_dir().join(format!("s2es-driver-merge-{merged}-{}", std::process::id()));
             let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
-            let mut bus = MemoryBus::new(1);
+            let mut bus = MemoryBus::new(Limits::for_agents(1));
             tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap();
             let first = if merged {
                 let mut closing = last;
@@ -659,7 +792,7 @@ mod tests {
         assert_eq!(separate.2, merged.2, "episode 0's row: its Start and its closing outcome either way");
         let dir = std::env::temp_dir().join(format!("s2es-driver-early-{}", std::process::id()));
         let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
-        let mut bus = MemoryBus::new(1);
+        let mut bus = MemoryBus::new(Limits::for_agents(1));
         tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap();
         let mut early = world_msg(Phase::Outcome, 0, Some(obs[1]));
         early.starts_next = 1;

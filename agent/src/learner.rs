@@ -125,16 +125,17 @@ impl Learner {
     }
 
     fn epsilon_greedy(&mut self, q: QValues, valid: u8, episode: u32) -> Decision {
-        debug_assert!(valid != 0, "the world never leaves a tank without a valid action");
         let explore = self.rng.random::<f64>() < self.epsilon(episode);
         let action = if explore {
-            let n = valid.count_ones() as usize;
+            // A world message with an empty mask for an active tank is refused before it gets here.
+            let n = (valid.count_ones() as usize).max(1);
             nth_valid(valid, self.rng.random_range(0..n))
         } else {
             let best = max_valid(&q, valid);
             let ties = (0..N_ACTIONS).filter(|&a| is_valid(valid, a) && q[a] == best).count();
-            let pick = if ties == 1 { 0 } else { self.rng.random_range(0..ties) };
-            (0..N_ACTIONS).filter(|&a| is_valid(valid, a) && q[a] == best).nth(pick).expect("a best action")
+            // No tie at all only if every Q is NaN; then the first valid action, which the world checks.
+            let pick = if ties <= 1 { 0 } else { self.rng.random_range(0..ties) };
+            (0..N_ACTIONS).filter(|&a| is_valid(valid, a) && q[a] == best).nth(pick).unwrap_or(nth_valid(valid, 0))
         };
         Decision { action: action as u8, q }
     }
@@ -152,12 +153,13 @@ impl Learner {
     }
 
     /// eTL advisor: the greedy valid action for another tank's observation and its Q (lowest action
-    /// on a tie). One forward pass, the work advising costs the advisor.
-    pub fn advise(&self, obs: &Observation, valid: u8) -> (u8, f32) {
+    /// on a tie); None when the mask allows no action. One forward pass, the work advising costs the
+    /// advisor.
+    pub fn advise(&self, obs: &Observation, valid: u8) -> Option<(u8, f32)> {
         let q = self.net.q_values(obs);
         let best = max_valid(&q, valid);
-        let a = (0..N_ACTIONS).find(|&a| is_valid(valid, a) && q[a] == best).expect("a valid action");
-        (a as u8, best)
+        let a = (0..N_ACTIONS).find(|&a| is_valid(valid, a) && q[a] == best)?;
+        Some((a as u8, best))
     }
 
     /// eTL asker: follow the best advice (action, Q_adv) with probability
@@ -223,7 +225,9 @@ impl Learner {
 
     /// Remember the Q a peer carried (Eq. 8); used from the next decision on.
     pub fn note_peer_q(&mut self, peer: usize, q: f32) {
-        self.peer_q[peer] = q;
+        if let Some(slot) = self.peer_q.get_mut(peer) {
+            *slot = q;
+        }
     }
 
     /// One learning step on this step's experiences, already in sender-id order: synchronized
@@ -264,7 +268,7 @@ pub fn max_valid(q: &QValues, valid: u8) -> f32 {
 }
 
 fn nth_valid(valid: u8, n: usize) -> usize {
-    (0..N_ACTIONS).filter(|&a| is_valid(valid, a)).nth(n).expect("n < number of valid actions")
+    (0..N_ACTIONS).filter(|&a| is_valid(valid, a)).nth(n).unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -359,7 +363,7 @@ mod tests {
     fn advice_is_greedy_and_followed_by_confidence() {
         let mut l = Learner::new(&cfg(&["run.algo=etl", "learner.epsilon_start=0.0", "learner.epsilon_floor=0.0"]), 0);
         let o = obs(4);
-        let (a, q) = l.advise(&o, 0b01110);
+        let (a, q) = l.advise(&o, 0b01110).unwrap();
         let own = l.network().q_values(&o);
         assert_eq!(q, max_valid(&own, 0b01110));
         assert!((1..4).contains(&(a as usize)) && own[a as usize] == q);

@@ -1,5 +1,6 @@
 //! One tank: its network, learner, triggers, replay, and the driver that runs it over a transport.
 
+pub mod checkpoint;
 pub mod driver;
 pub mod learner;
 pub mod network;

@@ -75,9 +75,10 @@ use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
 use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as ps_factory};
 
+use crate::checks::Limits;
 use crate::config::WaitMode;
 use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, WorldMsg};
-use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink};
+use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink, check_agent_msg, check_world_msg};
 
 mod knowledge;
 #[cfg(test)]
@@ -155,6 +156,8 @@ pub struct IoxConfig {
     /// A peer that is alive but silent this long fails the wait; `None`: wait for a live peer as long
     /// as it takes (a tank paused in a debugger, an overloaded machine). Dead peers are named at once.
     pub stall: Option<Duration>,
+    /// What a received message may say ([`crate::checks`]); its `agents` is always taken from `agents`.
+    pub limits: Limits,
 }
 
 impl IoxConfig {
@@ -168,6 +171,7 @@ impl IoxConfig {
             knowledge_per_phase: DEFAULT_KNOWLEDGE_PER_PHASE,
             services: KnowledgeServices::experience(),
             stall: None,
+            limits: Limits::for_agents(agents),
         }
     }
 
@@ -178,6 +182,7 @@ impl IoxConfig {
             timeout: Duration::from_millis(config.transport.timeout_ms),
             services: KnowledgeServices::of_run(config),
             stall: (config.transport.stall_ms > 0).then(|| Duration::from_millis(config.transport.stall_ms)),
+            limits: Limits::of_run(config),
             ..IoxConfig::new(namespace, config.run.agents as usize)
         }
     }
@@ -200,6 +205,11 @@ impl IoxConfig {
             return bad("timeout must be positive");
         }
         Ok(())
+    }
+
+    /// The checks of received messages, for this many agents.
+    fn checks(&self) -> Limits {
+        Limits { agents: self.agents, ..self.limits }
     }
 
     fn iceoryx(&self) -> Result<IceConfig, TransportError> {
@@ -768,6 +778,7 @@ impl IoxWorld {
     }
 
     fn accept(&mut self, msgs: &[WorldMsg], r: &AgentMsg) -> Result<(), TransportError> {
+        check_agent_msg(&self.cfg.checks(), r)?;
         let i = r.agent as usize;
         let Some(sent) = msgs.get(i) else {
             return Err(TransportError::Protocol(format!(
@@ -781,7 +792,10 @@ impl IoxWorld {
                 r.episode, r.step, r.phase, sent.episode, sent.step, sent.phase
             )));
         }
-        if self.slots[i].replace(*r).is_some() {
+        let Some(slot) = self.slots.get_mut(i) else {
+            return Err(TransportError::Protocol(format!("a reply from agent_{i} has no slot")));
+        };
+        if slot.replace(*r).is_some() {
             return Err(TransportError::Protocol(format!("agent_{i} answered twice in one round")));
         }
         Ok(())
@@ -836,7 +850,8 @@ impl WorldLink for IoxWorld {
             }
             pause(self.cfg.wait, &self.replies_listener, last_progress)?;
         }
-        replies.extend(self.slots.iter().map(|s| s.expect("every agent answered")));
+        // `got == n` replies, none twice, each in its own slot: every slot is filled.
+        replies.extend(self.slots.iter().flatten());
         Ok(())
     }
 }
@@ -850,6 +865,7 @@ pub struct IoxLink {
     wait: WaitMode,
     timeout: Duration,
     stall: Option<Duration>,
+    limits: Limits,
     icfg: IceConfig,
     sub: Sub<WorldMsg>,
     listener: Listener<Ipc>,
@@ -902,6 +918,7 @@ impl IoxAgent {
             wait: cfg.wait,
             timeout: cfg.timeout,
             stall: cfg.stall,
+            limits: cfg.checks(),
             icfg: icfg.clone(),
             sub: subscriber(&coord, &name, COORD_BUFFER)?,
             listener: listener(&coord_events, &name)?,
@@ -982,9 +999,7 @@ impl AgentLink for IoxLink {
                 let msg = *sample;
                 drop(sample);
                 self.world_seen = true;
-                if msg.phase().is_none() {
-                    return Err(TransportError::Protocol(format!("a world message with unknown phase {}", msg.phase)));
-                }
+                check_world_msg(&self.limits, self.id, &msg)?;
                 return Ok(msg);
             }
             let quiet = start.elapsed();

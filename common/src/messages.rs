@@ -286,6 +286,27 @@ pub enum KnowledgeKind {
     Episode,
 }
 
+impl KnowledgeKind {
+    pub const ALL: [KnowledgeKind; 5] = [
+        KnowledgeKind::Augmented,
+        KnowledgeKind::Regular,
+        KnowledgeKind::Inquiry,
+        KnowledgeKind::Answer,
+        KnowledgeKind::Episode,
+    ];
+
+    /// The kind in a user's words, as error lines name it.
+    pub fn label(self) -> &'static str {
+        match self {
+            KnowledgeKind::Augmented => "augmented experience",
+            KnowledgeKind::Regular => "regular experience",
+            KnowledgeKind::Inquiry => "an inquiry",
+            KnowledgeKind::Answer => "an answer",
+            KnowledgeKind::Episode => "an episode",
+        }
+    }
+}
+
 impl Knowledge {
     pub fn sender(&self) -> usize {
         match self {
@@ -334,9 +355,10 @@ impl Knowledge {
     }
 }
 
-/// Observation, valid mask and the action's bit, as the agent reads a mask.
+/// Whether `action` is one of the five and its bit is set in `mask` (an action ≥ 5 is never valid:
+/// `1 << action` on a u8 would wrap).
 pub fn is_valid(mask: u8, action: usize) -> bool {
-    mask & (1 << action) != 0
+    action < N_ACTIONS && mask & (1 << action) != 0
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 //! every agent's answer back. Knowledge (agent → agents) is a bus each agent publishes to and drains.
 //! A driver sees only these traits, so the in-process runner and the processes run the same code.
 
+use crate::checks::{Limits, Rejection};
 use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
 
 /// Why a transport operation failed.
@@ -21,6 +22,9 @@ pub enum TransportError {
     /// A send reached fewer receivers than are connected; nothing is silently lost.
     #[error("{what} reached {reached} of {expected} receivers")]
     Undelivered { what: String, reached: usize, expected: usize },
+    /// A message from another process failed a check ([`crate::checks`]); nothing acted on it.
+    #[error("{receiver} rejected {kind} from {sender}: {reason}")]
+    Rejected { receiver: String, sender: String, kind: &'static str, reason: Rejection },
     /// The agent handler of the in-process transport failed.
     #[error("{0}")]
     Handler(String),
@@ -60,15 +64,49 @@ pub trait AgentHandler {
     fn handle(&mut self, msg: &WorldMsg, bus: &mut dyn KnowledgeBus) -> Result<AgentMsg, String>;
 }
 
-/// In-memory knowledge bus: one inbox per agent.
-#[derive(Debug, Default)]
+impl TransportError {
+    /// Knowledge `k` that agent `receiver` refuses.
+    pub fn rejected_knowledge(receiver: usize, k: &Knowledge, reason: Rejection) -> TransportError {
+        TransportError::Rejected {
+            receiver: crate::Role::Agent(receiver).to_string(),
+            sender: crate::Role::Agent(k.sender()).to_string(),
+            kind: k.kind().label(),
+            reason,
+        }
+    }
+}
+
+/// Check a world message as agent `receiver` gets it.
+pub fn check_world_msg(limits: &Limits, receiver: usize, m: &WorldMsg) -> Result<(), TransportError> {
+    limits.world_msg(m).map_err(|reason| TransportError::Rejected {
+        receiver: crate::Role::Agent(receiver).to_string(),
+        sender: crate::Role::World.to_string(),
+        kind: "a world message",
+        reason,
+    })
+}
+
+/// Check a reply as the world gets it.
+pub fn check_agent_msg(limits: &Limits, m: &AgentMsg) -> Result<(), TransportError> {
+    limits.agent_msg(m).map_err(|reason| TransportError::Rejected {
+        receiver: crate::Role::World.to_string(),
+        sender: crate::Role::Agent(m.agent as usize).to_string(),
+        kind: "a reply",
+        reason,
+    })
+}
+
+/// In-memory knowledge bus: one inbox per agent; a drain checks what it hands out, as the iceoryx2
+/// transport does.
+#[derive(Debug)]
 pub struct MemoryBus {
+    limits: Limits,
     inboxes: Vec<Vec<Knowledge>>,
 }
 
 impl MemoryBus {
-    pub fn new(agents: usize) -> MemoryBus {
-        MemoryBus { inboxes: vec![Vec::new(); agents] }
+    pub fn new(limits: Limits) -> MemoryBus {
+        MemoryBus { limits, inboxes: vec![Vec::new(); limits.agents] }
     }
     /// The bus as agent `me` sees it.
     pub fn port(&mut self, me: usize) -> MemoryPort<'_> {
@@ -102,21 +140,31 @@ impl KnowledgeBus for MemoryPort<'_> {
         }
     }
     fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        out.extend(self.bus.inboxes[self.me].extract_if(.., |k| k.kind() == kind));
+        let (me, limits) = (self.me, self.bus.limits);
+        let Some(inbox) = self.bus.inboxes.get_mut(me) else {
+            return Err(TransportError::Protocol(format!("agent_{me} has no inbox")));
+        };
+        let before = out.len();
+        out.extend(inbox.extract_if(.., |k| k.kind() == kind));
+        for k in &out[before..] {
+            limits.knowledge(k, me).map_err(|r| TransportError::rejected_knowledge(me, k, r))?;
+        }
         Ok(())
     }
 }
 
 /// World and agents in one process: a round calls every agent's handler in id order. Sequential and
 /// therefore deterministic; the barrier is implicit because each phase finishes before the next starts.
+/// Every message is checked as a process would check it.
 pub struct InProcess<H> {
     pub agents: Vec<H>,
     bus: MemoryBus,
 }
 
 impl<H: AgentHandler> InProcess<H> {
-    pub fn new(agents: Vec<H>) -> InProcess<H> {
-        let bus = MemoryBus::new(agents.len());
+    /// `limits.agents` must be `agents.len()`.
+    pub fn new(agents: Vec<H>, limits: Limits) -> InProcess<H> {
+        let bus = MemoryBus::new(Limits { agents: agents.len(), ..limits });
         InProcess { agents, bus }
     }
 }
@@ -124,10 +172,23 @@ impl<H: AgentHandler> InProcess<H> {
 impl<H: AgentHandler> WorldLink for InProcess<H> {
     fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError> {
         replies.clear();
+        if msgs.len() != self.agents.len() {
+            return Err(TransportError::Protocol(format!(
+                "a round of {} messages for {} agents",
+                msgs.len(),
+                self.agents.len()
+            )));
+        }
+        let limits = self.bus.limits;
         for (i, (agent, msg)) in self.agents.iter_mut().zip(msgs).enumerate() {
+            check_world_msg(&limits, i, msg)?;
             let reply = agent
                 .handle(msg, &mut self.bus.port(i))
                 .map_err(|e| TransportError::Handler(format!("agent_{i}: {e}")))?;
+            check_agent_msg(&limits, &reply)?;
+            if reply.agent as usize != i {
+                return Err(TransportError::Protocol(format!("agent_{i} replies in the name of agent_{}", reply.agent)));
+            }
             replies.push(reply);
         }
         Ok(())
@@ -155,7 +216,7 @@ mod tests {
 
     #[test]
     fn memory_bus_delivers_to_every_peer_but_the_sender() {
-        let mut bus = MemoryBus::new(3);
+        let mut bus = MemoryBus::new(Limits::for_agents(3));
         assert_eq!(bus.port(1).publish(&exp(1)).unwrap(), 2);
         let mut got = Vec::new();
         bus.port(1).drain(KnowledgeKind::Augmented, &mut got).unwrap();

@@ -19,7 +19,7 @@ pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, R
         .map(|i| AgentDriver::new(cfg, i, dir.path()))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| RunFailure::Failed(e.to_string()))?;
-    let mut link = InProcess::new(agents);
+    let mut link = InProcess::new(agents, s2es_common::checks::Limits::of_run(cfg));
     let mut world = WorldDriver::new(cfg);
     let mut progress = Progress::new(cfg.run.episodes, show_progress);
     s2es_common::signals::catch_termination();

@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use s2es_agent::driver::{checkpoint_path, decode_network};
+use s2es_agent::checkpoint::{checkpoint_path, decode_network};
 use s2es_agent::learner::max_valid;
 use s2es_agent::network::Network;
 use s2es_common::config::build::from_toml;

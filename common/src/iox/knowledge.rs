@@ -12,6 +12,7 @@ use super::{
     IoxConfig, Ipc, Pub, PubSub, Size, Sub, agent_name, is_dead, knowledge_size, mw, node_states, open_failure,
     open_pubsub, open_pubsub_of, publisher, service_name, subscriber, version_verifier,
 };
+use crate::checks::Limits;
 use crate::config::{Config, Shared};
 use crate::messages::{Answer, AugmentedExperience, Inquiry, Knowledge, KnowledgeKind, RegularExperience};
 use crate::transport::TransportError;
@@ -106,6 +107,7 @@ fn broadcast<T: Debug + ZeroCopySend + Copy + 'static>(
 pub(super) struct AgentKnowledge {
     id: usize,
     agents: usize,
+    limits: Limits,
     icfg: IceConfig,
     augmented: Option<Broadcast<AugmentedExperience>>,
     regular: Option<Broadcast<RegularExperience>>,
@@ -136,6 +138,7 @@ impl AgentKnowledge {
         let mut k = AgentKnowledge {
             id,
             agents,
+            limits: cfg.checks(),
             icfg: icfg.clone(),
             augmented: s.augmented.then(|| broadcast(node, AUGMENTED_SERVICE, size, version, timeout)).transpose()?,
             regular: s.regular.then(|| broadcast(node, REGULAR_SERVICE, size, version, timeout)).transpose()?,
@@ -285,11 +288,9 @@ impl AgentKnowledge {
                 }
             }
         }
-        if let Some(k) = out[before..].iter().find(|k| k.sender() == self.id) {
-            return Err(TransportError::Protocol(format!(
-                "a peer published in the name of {}",
-                agent_name(k.sender())
-            )));
+        // Own publications were skipped by publisher id, so one that names this agent is a peer's lie.
+        for k in &out[before..] {
+            self.limits.knowledge(k, self.id).map_err(|r| TransportError::rejected_knowledge(self.id, k, r))?;
         }
         Ok(())
     }
