@@ -5,6 +5,7 @@ use crate::driver::{AgentDriver, AgentError, serve};
 use s2es_common::config::ConfigError;
 use s2es_common::config::build::from_run_dir;
 use s2es_common::iox::{IoxAgent, IoxConfig, cleanup_namespace, namespace_for};
+use s2es_common::records::files;
 use s2es_common::transport::TransportError;
 use s2es_common::{Role, logging, signals};
 use std::path::Path;
@@ -36,8 +37,13 @@ pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), A
         let mut iox = IoxAgent::create(&IoxConfig::from_run(&cfg, namespace.as_str()), id)?;
         let mut driver = AgentDriver::new(&cfg, id, run_dir)?;
         let (link, bus) = iox.split();
-        serve(&mut driver, link, bus)?;
-        Ok(())
+        let served = serve(&mut driver, link, bus);
+        if let Err(e) = &served {
+            // Written while this tank's node is still alive: once the world sees it gone, the
+            // cause is on disk for the world to name.
+            let _ = std::fs::write(run_dir.join(files::failure(&me)), format!("{e}\n"));
+        }
+        Ok(served?)
     })();
     match &result {
         Ok(()) => tracing::info!("{me} done"),

@@ -19,6 +19,11 @@ pub mod files {
     pub fn traffic(agent: usize) -> String {
         format!("{TRAFFIC_DIR}/agent_{agent}.csv")
     }
+    /// The one-line cause a process leaves when it stops the run (e.g. a message it rejected), so
+    /// the world can name it in the summary instead of only "agent_1 is dead".
+    pub fn failure(role: &str) -> String {
+        format!("{LOGS_DIR}/{role}.failure")
+    }
 }
 
 /// Why a record could not be written.

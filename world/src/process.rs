@@ -4,11 +4,11 @@
 use crate::driver::{WorldDriver, WorldError};
 use s2es_common::config::ConfigError;
 use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for};
-use s2es_common::records::{RecordError, RunStatus, Summary};
+use s2es_common::records::{RecordError, RunStatus, Summary, files};
 use s2es_common::transport::TransportError;
 use s2es_common::{config::build::from_run_dir, logging, signals};
 use std::path::Path;
-use std::time::Instant;
+use std::time::{Instant, SystemTime};
 
 #[derive(Debug, thiserror::Error)]
 pub enum WorldProcessError {
@@ -30,13 +30,14 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
     tracing::info!(%namespace, agents = cfg.run.agents, "world starting");
     let started = Instant::now();
+    let since = SystemTime::now();
     let mut world = WorldDriver::new(&cfg);
     let result = IoxWorld::create(&IoxConfig::from_run(&cfg, namespace.as_str()))
         .map_err(WorldError::from)
         .and_then(|mut link| world.run(&mut link, run_dir, &mut |_| !signals::stop_requested()));
     let (status, error) = match &result {
         Ok(()) => (RunStatus::Complete, None),
-        Err(e) => (RunStatus::Failed, Some(e.to_string())),
+        Err(e) => (RunStatus::Failed, Some(cause_of(run_dir, e, since))),
     };
     let summary = Summary::new(&cfg, status, error, world.totals(), started.elapsed().as_secs_f64());
     summary.write(run_dir)?;
@@ -44,4 +45,24 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     tracing::info!(?status, ?cleaned, "world done");
     result?;
     Ok(summary)
+}
+
+/// The line that says why the run failed. When a tank is gone, the first tank that stopped the run
+/// on purpose (it rejected a message, or found one missing) left its line before it went, and what
+/// the others found after that is a consequence: the earliest line since the world started is named.
+fn cause_of(run_dir: &Path, e: &WorldError, since: SystemTime) -> String {
+    let WorldError::Transport(TransportError::PeerDead { .. }) = e else { return e.to_string() };
+    let first = std::fs::read_dir(run_dir.join(files::LOGS_DIR))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|f| f.path().extension().is_some_and(|x| x == "failure"))
+        .filter_map(|f| Some((f.metadata().ok()?.modified().ok()?, f.path())))
+        .filter(|(at, _)| *at >= since)
+        .min()
+        .and_then(|(_, path)| std::fs::read_to_string(path).ok());
+    match first {
+        Some(line) if !line.trim().is_empty() => line.trim().to_string(),
+        _ => e.to_string(),
+    }
 }

@@ -194,14 +194,8 @@ impl AgentKnowledge {
 
     /// Publish to every peer; `send` also reaches this agent's own subscriber, so N receivers means
     /// all N − 1 peers.
+    /// Whom a message names as its sender is for its receivers to check ([`crate::checks`]).
     pub(super) fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
-        if msg.sender() != self.id {
-            return Err(TransportError::Protocol(format!(
-                "{} publishes in the name of agent_{}",
-                agent_name(self.id),
-                msg.sender()
-            )));
-        }
         let (what, sent) = match msg {
             Knowledge::Augmented(m) => {
                 let b = self.augmented.as_ref().ok_or_else(|| self.missing("augmented experience"))?;
