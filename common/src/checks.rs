@@ -242,3 +242,179 @@ fn mask(field: &str, m: u8, nonempty: bool) -> Result<(), Rejection> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::OBS_LEN;
+    use proptest::prelude::*;
+
+    const N: usize = 4;
+    const ME: usize = 1;
+
+    fn lim() -> Limits {
+        Limits { agents: N, episodes: 100, max_steps: 30, max_y: 1.9 }
+    }
+
+    fn aug() -> AugmentedExperience {
+        AugmentedExperience { sender: 2, episode: 3, step: 4, y: 1.5, q: 0.5, action: 4, has_q: 1, _pad: [0; 2], obs: [0.5; OBS_LEN] }
+    }
+
+    fn field_of(r: Result<(), Rejection>) -> String {
+        r.err().map(|r| r.field).unwrap_or_default()
+    }
+
+    /// One valid message, then each field made wrong: the rejection names that field.
+    #[test]
+    fn each_wrong_field_is_named() {
+        let l = lim();
+        let k = |m: AugmentedExperience| field_of(l.knowledge(&Knowledge::Augmented(m), ME));
+        assert_eq!(k(aug()), "");
+        assert_eq!(k(AugmentedExperience { sender: 99, ..aug() }), "sender");
+        assert_eq!(k(AugmentedExperience { sender: ME as u32, ..aug() }), "sender");
+        assert_eq!(k(AugmentedExperience { episode: 100, ..aug() }), "episode");
+        assert_eq!(k(AugmentedExperience { step: 30, ..aug() }), "step");
+        for y in [f32::NAN, f32::INFINITY, -0.1, 1e30] {
+            assert_eq!(k(AugmentedExperience { y, ..aug() }), "y");
+        }
+        assert_eq!(k(AugmentedExperience { q: f32::NAN, ..aug() }), "q");
+        assert_eq!(k(AugmentedExperience { has_q: 2, ..aug() }), "has_q");
+        assert_eq!(k(AugmentedExperience { action: 5, ..aug() }), "action");
+        let mut obs = aug();
+        obs.obs[17] = f32::NEG_INFINITY;
+        assert_eq!(k(obs), "obs[17]");
+
+        let reg = RegularExperience {
+            sender: 0,
+            episode: 0,
+            step: 0,
+            reward: 0.0,
+            action: 0,
+            next_valid: 0,
+            terminal: 1,
+            _pad: 0,
+            obs: [0.0; OBS_LEN],
+            next_obs: [1.0; OBS_LEN],
+        };
+        let r = |m: RegularExperience| field_of(l.knowledge(&Knowledge::Regular(m), ME));
+        assert_eq!(r(reg), "", "a terminal transition needs no next mask");
+        assert_eq!(r(RegularExperience { terminal: 0, ..reg }), "next_valid", "a bootstrapped one does");
+        assert_eq!(r(RegularExperience { next_valid: 0b100000, ..reg }), "next_valid");
+        assert_eq!(r(RegularExperience { reward: 1.5, ..reg }), "reward");
+        let ep = |e: Vec<RegularExperience>| field_of(l.knowledge(&Knowledge::Episode(e), ME));
+        let second = RegularExperience { step: 1, ..reg };
+        assert_eq!(ep(vec![reg, second]), "");
+        assert_eq!(ep(vec![]), "length");
+        assert_eq!(ep(vec![reg; 31]), "length");
+        assert_eq!(ep(vec![second, reg]), "transition 0");
+        assert_eq!(ep(vec![reg, RegularExperience { sender: 3, ..second }]), "transition 1");
+        assert_eq!(ep(vec![reg, RegularExperience { reward: f32::NAN, ..second }]), "transition 1: reward");
+
+        let inq = Inquiry { sender: 0, episode: 0, step: 0, valid: 0b101, _pad: [0; 3], obs: [0.0; OBS_LEN] };
+        assert_eq!(field_of(l.knowledge(&Knowledge::Inquiry(inq), ME)), "");
+        assert_eq!(field_of(l.knowledge(&Knowledge::Inquiry(Inquiry { valid: 0, ..inq }), ME)), "valid");
+        let ans = Answer { sender: 3, asker: ME as u32, episode: 0, step: 0, q: 1.0, action: 2, _pad: [0; 3] };
+        assert_eq!(field_of(l.knowledge(&Knowledge::Answer(ans), ME)), "");
+        assert_eq!(field_of(l.knowledge(&Knowledge::Answer(Answer { asker: 2, ..ans }), ME)), "asker");
+
+        let mut w = WorldMsg::new(Phase::Outcome, 3, 4);
+        (w.active, w.valid, w.obs) = (1, 0b11, [0.25; OBS_LEN]);
+        assert_eq!(field_of(l.world_msg(&w)), "");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { phase: 9, ..w })), "phase");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { valid: 0, ..w })), "valid");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { end: 5, ..w })), "end");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 5, ..w })), "knowledge");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { starts_next: 1, episode: 99, ..w })), "starts_next");
+        assert_eq!(field_of(l.world_msg(&WorldMsg::new(Phase::Stop, 0, 0))), "");
+
+        let mut a = AgentMsg::reply_to(2, &w);
+        assert_eq!(field_of(l.agent_msg(&a)), "");
+        a.action = 4;
+        assert_eq!(field_of(l.agent_msg(&a)), "");
+        for (f, bad) in [
+            ("action", AgentMsg { action: 9, ..a }),
+            ("action", AgentMsg { action: 250, ..a }),
+            ("agent", AgentMsg { agent: 4, ..a }),
+            ("answered", AgentMsg { answered: 1 << 2, ..a }),
+            ("answered", AgentMsg { answered: 1 << 4, ..a }),
+            ("communications", AgentMsg { communications: 5, ..a }),
+            ("packets", AgentMsg { packets: 31, ..a }),
+        ] {
+            assert_eq!(field_of(l.agent_msg(&bad)), f, "{bad:?}");
+        }
+    }
+
+    /// Any bytes as a payload: never a panic.
+    fn from_bytes<T: Copy>(bytes: &[u8]) -> T {
+        assert!(bytes.len() >= size_of::<T>());
+        // SAFETY: every payload is repr(C) of integers and floats only, for which any bits are a value.
+        unsafe { std::ptr::read_unaligned(bytes.as_ptr().cast::<T>()) }
+    }
+
+    fn unit(v: f32) -> bool {
+        (0.0..=1.0).contains(&v)
+    }
+
+    /// The rules of an augmented experience as one expression, written apart from the checks.
+    fn augmented_ok(m: &AugmentedExperience) -> bool {
+        (m.sender as usize) < N
+            && m.sender as usize != ME
+            && m.episode < 100
+            && m.step < 30
+            && (0.0..=1.9).contains(&m.y)
+            && unit(m.q)
+            && m.has_q <= 1
+            && m.action < 5
+            && m.obs.iter().all(|&v| unit(v))
+    }
+
+    fn regular_ok(m: &RegularExperience) -> bool {
+        (m.sender as usize) < N
+            && m.sender as usize != ME
+            && m.episode < 100
+            && m.step < 30
+            && unit(m.reward)
+            && m.action < 5
+            && m.terminal <= 1
+            && m.next_valid < 32
+            && (m.terminal == 1 || m.next_valid != 0)
+            && m.obs.iter().chain(&m.next_obs).all(|&v| unit(v))
+    }
+
+    fn agent_ok(m: &AgentMsg) -> bool {
+        (m.agent as usize) < N
+            && m.phase <= 8
+            && m.communications as usize <= N
+            && m.packets <= 30
+            && m.answered & !0b1111 == 0
+            && m.answered & (1 << m.agent.min(63)) == 0
+            && (m.action < 5 || m.action == NO_ACTION)
+    }
+
+    /// Small values, so random draws are valid often enough to test acceptance, not only refusal.
+    fn nearly_valid() -> impl Strategy<Value = Vec<u8>> {
+        let byte = prop_oneof![Just(0u8), Just(1), Just(2), Just(4), Just(255), any::<u8>()];
+        let float = prop_oneof![Just(0.0f32), Just(0.5), Just(1.0), Just(1.8), Just(2.0), Just(f32::NAN), any::<f32>()];
+        proptest::collection::vec(prop_oneof![byte.prop_map(|b| vec![b, 0, 0, 0]), float.prop_map(|f| f.to_le_bytes().to_vec())], 48)
+            .prop_map(|words| words.concat())
+    }
+
+    proptest! {
+        #[test]
+        fn random_payloads_are_accepted_exactly_when_valid(bytes in prop_oneof![nearly_valid(), proptest::collection::vec(any::<u8>(), 192)]) {
+            let l = lim();
+            let m: AugmentedExperience = from_bytes(&bytes);
+            prop_assert_eq!(l.knowledge(&Knowledge::Augmented(m), ME).is_ok(), augmented_ok(&m), "{:?}", m);
+            let m: RegularExperience = from_bytes(&bytes);
+            prop_assert_eq!(l.knowledge(&Knowledge::Regular(m), ME).is_ok(), regular_ok(&m), "{:?}", m);
+            let m: AgentMsg = from_bytes(&bytes);
+            prop_assert_eq!(l.agent_msg(&m).is_ok(), agent_ok(&m), "{:?}", m);
+            // The other kinds: no panic whatever the bytes.
+            let _ = l.knowledge(&Knowledge::Inquiry(from_bytes(&bytes)), ME);
+            let _ = l.knowledge(&Knowledge::Answer(from_bytes(&bytes)), ME);
+            let _ = l.world_msg(&from_bytes(&bytes));
+            let e: Vec<RegularExperience> = bytes.chunks_exact(size_of::<RegularExperience>()).map(from_bytes).collect();
+            let _ = l.knowledge(&Knowledge::Episode(e), ME);
+        }
+    }
+}

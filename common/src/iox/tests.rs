@@ -46,8 +46,13 @@ fn mode_of(s: &str) -> WaitMode {
     }
 }
 
+/// The default checks, but episodes of any length: the tests step far past 30.
+fn long_episodes(agents: usize) -> Limits {
+    Limits { max_steps: u32::MAX, ..Limits::for_agents(agents) }
+}
+
 fn config(ns: &str, agents: usize, wait: WaitMode) -> IoxConfig {
-    IoxConfig { timeout: Duration::from_secs(1), wait, ..IoxConfig::new(ns, agents) }
+    IoxConfig { timeout: Duration::from_secs(1), wait, limits: long_episodes(agents), ..IoxConfig::new(ns, agents) }
 }
 
 /// Files of the namespace left in `/dev/shm` and whether its root directory exists.
@@ -153,6 +158,7 @@ fn child_process() {
         knowledge_per_phase: DEFAULT_KNOWLEDGE_PER_PHASE,
         services: KnowledgeServices::experience(),
         stall: None,
+        limits: long_episodes(f[2].parse().unwrap()),
     };
     let id: usize = f[3].parse().unwrap();
     let extra: u64 = f[6].parse().unwrap();
@@ -173,12 +179,17 @@ fn child_process() {
     std::process::exit(code);
 }
 
+/// A value in [0, 1) that tells the agents apart (any y a receiver accepts).
+fn tag(id: usize) -> f32 {
+    id as f32 / 64.0
+}
+
 fn experience(id: usize, msg: &WorldMsg) -> Knowledge {
     Knowledge::Augmented(AugmentedExperience {
         sender: id as u32,
         episode: msg.episode,
         step: msg.step,
-        y: id as f32,
+        y: tag(id),
         q: 0.0,
         action: 0,
         has_q: 0,
@@ -207,8 +218,8 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
             Some(Phase::Start) => reply.action = 0,
             Some(Phase::Advise | Phase::Decide | Phase::EpisodeEnd | Phase::Probe) => {}
             Some(Phase::Outcome) => {
-                if msg.reward != id as f32 {
-                    return Err(TransportError::Protocol(format!("agent_{id} got agent_{}'s message", msg.reward)));
+                if msg.reward != tag(id) {
+                    return Err(TransportError::Protocol(format!("agent_{id} got another agent's message")));
                 }
                 let reached = agent.publish(&experience(id, &msg))?;
                 if reached != n - 1 {
@@ -225,7 +236,7 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
                 senders.sort_unstable();
                 senders.dedup();
                 let this_step = inbox.iter().all(|k| match k {
-                    Knowledge::Augmented(m) => (m.episode, m.step, m.y) == (msg.episode, msg.step, m.sender as f32),
+                    Knowledge::Augmented(m) => (m.episode, m.step, m.y) == (msg.episode, msg.step, tag(m.sender as usize)),
                     _ => false,
                 });
                 if inbox.len() != expected || senders.len() != expected || senders.contains(&id) || !this_step {
@@ -278,7 +289,7 @@ fn drive(world: &mut IoxWorld, n: usize, steps: u32, episode: u32) -> Result<(),
     let (mut published, mut received) = (0u64, 0u64);
     for step in 0..steps {
         msgs.clear();
-        msgs.extend((0..n).map(|i| WorldMsg { reward: i as f32, ..WorldMsg::new(Phase::Outcome, episode, step) }));
+        msgs.extend((0..n).map(|i| WorldMsg { reward: tag(i), ..WorldMsg::new(Phase::Outcome, episode, step) }));
         world.round(&msgs, &mut replies)?;
         check_replies(&replies, n, Phase::Outcome, episode, step);
         let sends: u32 = replies.iter().map(|r| r.communications).sum();
