@@ -4,7 +4,8 @@
 use crate::driver::{AgentDriver, AgentError, serve};
 use s2es_common::config::ConfigError;
 use s2es_common::config::build::from_run_dir;
-use s2es_common::iox::{IoxAgent, IoxConfig, cleanup_namespace, namespace_for};
+use s2es_common::iox::{IoxAgent, IoxConfig, cleanup_namespace, namespace_for, seal_namespace};
+use s2es_common::runlock::RunLock;
 use s2es_common::transport::TransportError;
 use s2es_common::{Role, logging, signals};
 use std::path::Path;
@@ -27,13 +28,19 @@ pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), A
     if id >= cfg.run.agents as usize {
         return Err(AgentProcessError::BadId { id, agents: cfg.run.agents });
     }
+    // Spawned by the launcher: keep the run folder locked while this tank writes into it. Started
+    // by hand: the world holds the lock.
+    let _lock = RunLock::inherited_only(run_dir);
     let me = Role::Agent(id).to_string();
     logging::init(run_dir, &me);
-    // An agent leaves when its world says stop, or when the world is gone: not on a terminal's Ctrl-C.
+    // An agent leaves when its world says stop, when the world is gone, or on SIGTERM (at its next
+    // wait, its records flushed): not on a terminal's Ctrl-C, which is the world's to handle.
+    signals::catch_termination();
     signals::ignore_interrupt();
     let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
     let result = (|| {
         let mut iox = IoxAgent::create(&IoxConfig::from_run(&cfg, namespace.as_str()), id)?;
+        seal_namespace(&namespace);
         let mut driver = AgentDriver::new(&cfg, id, run_dir)?;
         let (link, bus) = iox.split();
         serve(&mut driver, link, bus)?;

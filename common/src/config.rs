@@ -194,8 +194,8 @@ pub struct TransportConfig {
     /// Bound, in ms, on waiting for a peer that is not known alive (dead, gone, or never started); a
     /// dead peer is noticed within ~0.1 s whatever this says.
     pub timeout_ms: u64,
-    /// A peer that is alive but silent this long (ms) fails the run; 0 = wait for a live peer as long
-    /// as it takes (a tank paused in a debugger, an overloaded machine).
+    /// A peer that is alive but silent this long (ms) fails the run, even when shorter than
+    /// `timeout_ms`; 0 = wait for a live peer as long as it takes (a tank paused in a debugger).
     pub stall_ms: u64,
     /// Empty world↔agent rounds timed before the first episode: the cost of one round, the floor
     /// under a step (reported in `summary.json` as `probe_round_us`; records are unchanged).
@@ -208,7 +208,8 @@ impl Default for TransportConfig {
             kind: TransportKind::Processes,
             wait: WaitMode::Yield,
             timeout_ms: 5000,
-            stall_ms: 0,
+            // A live but silent peer is bounded too; 0 (wait forever) only when asked for.
+            stall_ms: 60_000,
             probe_rounds: 0,
         }
     }
@@ -369,6 +370,15 @@ impl Transfer {
 
 /// Most tanks a run may have (every iceoryx2 service is sized from it).
 pub const MAX_AGENTS: u32 = 64;
+/// Longest episode: the world and every tank hold an episode's steps in memory.
+pub const MAX_STEPS: u32 = 100_000;
+/// Largest `learner.init_range` and `learner.learning_rate`: beyond them the network's sums leave
+/// f32's range within a few updates, so the run could only end in NaN.
+pub const MAX_INIT_RANGE: f64 = 10.0;
+pub const MAX_LEARNING_RATE: f64 = 10.0;
+/// Shared memory the episode service of episode sharing may take (every tank publishes slices of
+/// `max_steps` transitions into every peer's queue), so a run that cannot allocate it is refused.
+pub const MAX_EPISODE_SEGMENTS_BYTES: u64 = 1 << 30;
 
 impl Config {
     /// The learner's (shared × learned × when): the algorithm's, with any override applied.
@@ -410,6 +420,14 @@ impl Config {
         k
     }
 
+    /// Shared memory of the episode service, roughly: every tank's publisher holds a slice of
+    /// `max_steps` transitions for each slot of every peer's queue.
+    pub fn episode_segments_bytes(&self) -> u64 {
+        let n = self.run.agents as u64;
+        let slots = n * crate::iox::DEFAULT_KNOWLEDGE_PER_PHASE as u64 + 3;
+        n * slots * self.max_steps() as u64 * std::mem::size_of::<crate::messages::RegularExperience>() as u64
+    }
+
     /// Fill in derived defaults so `config.toml` states everything the run used.
     pub fn resolved(mut self) -> Config {
         self.run.max_steps = self.max_steps();
@@ -446,18 +464,36 @@ impl Config {
         if r.episodes == 0 {
             return Err(err("run.episodes", "must be at least 1"));
         }
+        if self.max_steps() > MAX_STEPS {
+            return Err(err("run.max_steps", format!("must be at most {MAX_STEPS}, got {}", r.max_steps)));
+        }
+        if self.episode_sharing() && self.episode_segments_bytes() > MAX_EPISODE_SEGMENTS_BYTES {
+            return Err(err(
+                "run.max_steps",
+                format!(
+                    "episode sharing of {} tanks with {} steps needs {} MiB of shared memory, more than {} MiB",
+                    r.agents,
+                    self.max_steps(),
+                    self.episode_segments_bytes() >> 20,
+                    MAX_EPISODE_SEGMENTS_BYTES >> 20
+                ),
+            ));
+        }
         let l = &self.learner;
         unit("learner.epsilon_start", l.epsilon_start)?;
         unit("learner.epsilon_floor", l.epsilon_floor)?;
         unit("learner.epsilon_decay", l.epsilon_decay)?;
-        if !(l.learning_rate > 0.0 && l.learning_rate.is_finite()) {
-            return Err(err("learner.learning_rate", format!("must be > 0, got {}", l.learning_rate)));
+        if !(l.learning_rate > 0.0 && l.learning_rate <= MAX_LEARNING_RATE) {
+            return Err(err(
+                "learner.learning_rate",
+                format!("must be in (0, {MAX_LEARNING_RATE}], got {}", l.learning_rate),
+            ));
         }
         if !(0.0..1.0).contains(&l.gamma) {
             return Err(err("learner.gamma", format!("must be in [0, 1), got {}", l.gamma)));
         }
-        if !(l.init_range > 0.0 && l.init_range.is_finite()) {
-            return Err(err("learner.init_range", format!("must be > 0, got {}", l.init_range)));
+        if !(l.init_range > 0.0 && l.init_range <= MAX_INIT_RANGE) {
+            return Err(err("learner.init_range", format!("must be in (0, {MAX_INIT_RANGE}], got {}", l.init_range)));
         }
         let t = &self.transfer;
         if !(t.a > 0.0 && t.a.is_finite()) {

@@ -222,9 +222,38 @@ fn check_namespace(ns: &str) -> Result<(), TransportError> {
     }
 }
 
+/// A namespace's iceoryx2 root: `<tmp>/s2es-<euid>/<namespace>`, inside a folder only this user
+/// can write (see [`private_user_dir`]), so another user can neither block nor touch its runs.
 fn root_dir_of(namespace: &str) -> PathBuf {
-    let default = IceConfig::default().global.root_path().to_string();
-    PathBuf::from(default).join(namespace)
+    user_dir().join(namespace)
+}
+
+/// `<tmp>/s2es-<euid>`, where `<tmp>` holds iceoryx2's default root (`/tmp`).
+fn user_dir() -> PathBuf {
+    let default = PathBuf::from(IceConfig::default().global.root_path().to_string());
+    let tmp = default.parent().map(StdPath::to_path_buf).unwrap_or_else(std::env::temp_dir);
+    // SAFETY: geteuid has no preconditions.
+    tmp.join(format!("s2es-{}", unsafe { libc::geteuid() }))
+}
+
+/// Create [`user_dir`] mode 0700, or accept it only if it is a real folder of this user that no
+/// one else can write: a folder planted by another user would let them reach into this user's runs.
+fn private_user_dir() -> Result<PathBuf, TransportError> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    let dir = user_dir();
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    let meta = std::fs::symlink_metadata(&dir).map_err(|e| mw(format!("iceoryx2 folder {}: {e}", dir.display())))?;
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    if !meta.is_dir() || meta.uid() != me || meta.mode() & 0o022 != 0 {
+        return Err(mw(format!(
+            "{} is not a private folder of uid {me} (owner uid {}, mode {:o}); remove it or fix it with chmod 700",
+            dir.display(),
+            meta.uid(),
+            meta.mode() & 0o7777
+        )));
+    }
+    Ok(dir)
 }
 
 /// The iceoryx2 configuration of a namespace: defaults (no config file lookup), the namespace as the
@@ -240,7 +269,7 @@ fn iceoryx_config(namespace: &str) -> Result<IceConfig, TransportError> {
     cfg.global.service.cleanup_dead_nodes_on_open = false;
     cfg.global.prefix =
         FileName::new(namespace.as_bytes()).map_err(|e| mw(format!("namespace {namespace:?}: {e:?}")))?;
-    let mut root = root_dir_of(namespace).to_string_lossy().into_owned();
+    let mut root = private_user_dir()?.join(namespace).to_string_lossy().into_owned();
     root.push('/');
     let root = Path::new(root.as_bytes()).map_err(|e| mw(format!("iceoryx2 root {root:?}: {e:?}")))?;
     cfg.global.set_root_path(&root);
@@ -308,9 +337,14 @@ pub fn cleanup_namespace(namespace: &str) -> CleanupReport {
         tracing::warn!(namespace, alive = report.alive_nodes, "iceoryx2 namespace still in use; files kept");
         return report;
     }
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for entry in entries.flatten() {
-            if entry.file_name().as_encoded_bytes().starts_with(namespace.as_bytes())
+            // Only this user's files: another user's run may share the prefix, never its files.
+            let mine = entry.metadata().is_ok_and(|m| std::os::unix::fs::MetadataExt::uid(&m) == me);
+            if mine
+                && entry.file_name().as_encoded_bytes().starts_with(namespace.as_bytes())
                 && std::fs::remove_file(entry.path()).is_ok()
             {
                 report.removed += 1;
@@ -322,6 +356,25 @@ pub fn cleanup_namespace(namespace: &str) -> CleanupReport {
         report.removed += 1;
     }
     report
+}
+
+/// Make this user's `/dev/shm` files of the namespace owner-only. iceoryx2 creates the node counter
+/// (`*.global_mgmt`) readable and writable by everyone on purpose; a run's processes are one user,
+/// so nobody else needs it. Call it once this process's node exists.
+pub fn seal_namespace(namespace: &str) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else { return };
+    for entry in entries.flatten() {
+        let Ok(meta) = entry.metadata() else { continue };
+        if entry.file_name().as_encoded_bytes().starts_with(namespace.as_bytes())
+            && meta.uid() == me
+            && meta.mode() & 0o077 != 0
+        {
+            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
 }
 
 fn mw(what: impl Into<String>) -> TransportError {
@@ -454,16 +507,16 @@ fn publisher<T: Debug + ZeroCopySend>(
         .publisher_builder()
         .max_loaned_samples(1)
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-        // Retry until delivered, but not forever: a receiver that is dead with a full queue fails the send.
-        .set_backpressure_handler(move |info: &BackpressureInfo| {
-            if info.elapsed_time >= timeout {
-                BackpressureAction::DiscardDataAndFail
-            } else {
-                BackpressureAction::Retry
-            }
-        })
+        .set_backpressure_handler(retry_for(timeout))
         .create()
         .map_err(|e| mw(format!("cannot create a publisher on {name}: {e:?}")))
+}
+
+/// Retry until delivered, but not forever: a receiver that is dead with a full queue fails the send.
+fn retry_for(timeout: Duration) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send + 'static {
+    move |info: &BackpressureInfo| {
+        if info.elapsed_time >= timeout { BackpressureAction::DiscardDataAndFail } else { BackpressureAction::Retry }
+    }
 }
 
 fn subscriber<T: Debug + ZeroCopySend>(
@@ -817,14 +870,18 @@ impl WorldLink for IoxWorld {
                 break;
             }
             let quiet = last_progress.elapsed();
-            if quiet >= self.cfg.timeout || last_check.elapsed() >= LIVENESS_EVERY {
+            // A stall bound shorter than the timeout counts on its own.
+            let due = quiet >= self.cfg.timeout || !patient(self.cfg.stall, quiet);
+            if due || last_check.elapsed() >= LIVENESS_EVERY {
                 if let Some(dead) = self.dead_among(self.missing()) {
                     return Err(dead);
                 }
-                if quiet >= self.cfg.timeout {
+                if due {
                     let first = self.missing().next().unwrap_or(0);
                     let waited_ms = millis(quiet);
-                    if !patient(self.cfg.stall, quiet) || !self.all_alive(self.missing()) {
+                    if !patient(self.cfg.stall, quiet)
+                        || (quiet >= self.cfg.timeout && !self.all_alive(self.missing()))
+                    {
                         return Err(TransportError::Timeout { who: agent_name(first), waited_ms });
                     }
                     if warned.elapsed() >= self.cfg.timeout {
@@ -987,9 +1044,14 @@ impl AgentLink for IoxLink {
                 }
                 return Ok(msg);
             }
+            if crate::signals::stop_requested() {
+                return Err(TransportError::Stopped);
+            }
             let quiet = start.elapsed();
-            if quiet >= self.timeout * AGENT_PATIENCE {
-                if !patient(self.stall, quiet) || !self.world_alive() {
+            // The world names a stalled agent first, so the agents allow it more of both bounds.
+            let stall = self.stall.map(|s| s * AGENT_PATIENCE);
+            if quiet >= self.timeout * AGENT_PATIENCE || !patient(stall, quiet) {
+                if !patient(stall, quiet) || !self.world_alive() {
                     return Err(self.world_failure(quiet));
                 }
                 if warned.elapsed() >= self.timeout {

@@ -6,6 +6,7 @@ pub mod iox;
 pub mod logging;
 pub mod messages;
 pub mod records;
+pub mod runlock;
 pub mod signals;
 pub mod transport;
 

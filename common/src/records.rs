@@ -321,17 +321,27 @@ impl Summary {
     pub fn write(&self, dir: &Path) -> Result<(), RecordError> {
         let path = dir.join(files::SUMMARY);
         let tmp = dir.join(".summary.json.tmp");
-        let text = serde_json::to_string_pretty(self).expect("summary serializes");
+        let text = serde_json::to_string_pretty(self).expect("summary serializes") + "\n";
         // Written aside and renamed, so a reader never sees half a summary.
-        std::fs::write(&tmp, text + "\n")
-            .and_then(|_| std::fs::rename(&tmp, &path))
-            .map_err(|source| RecordError { path, source })
+        let aside = std::fs::write(&tmp, &text).and_then(|_| std::fs::rename(&tmp, &path));
+        let Err(source) = aside else { return Ok(()) };
+        let _ = std::fs::remove_file(&tmp);
+        // A full disk has no room for a second copy, but the old summary's blocks take the new one.
+        overwrite_in_place(&path, text.as_bytes()).map_err(|_| RecordError { path, source })
     }
 
     pub fn read(dir: &Path) -> Option<Summary> {
         let text = std::fs::read_to_string(dir.join(files::SUMMARY)).ok()?;
         serde_json::from_str(&text).ok()
     }
+}
+
+/// Replace an existing file's bytes without allocating new blocks where the old ones suffice.
+fn overwrite_in_place(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let mut f = std::fs::OpenOptions::new().write(true).open(path)?;
+    f.write_all(bytes)?;
+    f.set_len(bytes.len() as u64)?;
+    f.sync_data()
 }
 
 /// Mean success rate of the first and last `k` of a run's episodes.

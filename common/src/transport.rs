@@ -27,6 +27,9 @@ pub enum TransportError {
     /// The underlying middleware failed.
     #[error("transport: {0}")]
     Middleware(String),
+    /// This process was asked to stop (SIGTERM) while it waited; it leaves with its records flushed.
+    #[error("stopped by a termination signal")]
+    Stopped,
 }
 
 /// The world's end of coordination.

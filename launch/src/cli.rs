@@ -6,6 +6,7 @@ use clap::{Args, Parser, Subcommand};
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{ConfigError, TransportKind};
 use s2es_common::records::{RunStatus, Summary};
+use s2es_common::runlock::LockError;
 use std::path::PathBuf;
 use toml::Value;
 
@@ -186,13 +187,15 @@ fn config_from(args: &RunArgs) -> Result<s2es_common::Config, ConfigError> {
 }
 
 fn run(args: RunArgs) -> i32 {
+    s2es_common::signals::one_line_panics("s2es");
     let cfg = match config_from(&args) {
         Ok(c) => c,
         Err(e) => return usage(e),
     };
     let dir = match RunDir::prepare(&args.out, &cfg, args.force) {
         Ok(d) => d,
-        Err(e @ RunDirError::Occupied(_)) => return usage(e),
+        // A folder that holds a run, or whose run is live, is a choice of --out: nothing was touched.
+        Err(e @ (RunDirError::Occupied(_) | RunDirError::Lock(LockError::Busy(_)))) => return usage(e),
         Err(e) => return failed(e),
     };
     if args.prepare_only {

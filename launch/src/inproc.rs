@@ -8,6 +8,7 @@ use s2es_common::Config;
 use s2es_common::records::{RunStatus, Summary};
 use s2es_common::transport::InProcess;
 use s2es_world::driver::{WorldDriver, WorldError};
+use std::panic::AssertUnwindSafe;
 use std::time::Instant;
 
 /// Run to the end and mark the summary; on failure the summary says `failed` with the reason.
@@ -23,22 +24,27 @@ pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, R
     let mut world = WorldDriver::new(cfg);
     let mut progress = Progress::new(cfg.run.episodes, show_progress);
     s2es_common::signals::catch_termination();
-    let result = world.run(&mut link, dir.path(), &mut |row| {
-        progress.episode(row);
-        !s2es_common::signals::stop_requested()
-    });
+    // A panic that slips through (a bug) still ends in a failed summary, never a `running` one.
+    let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+        world.run(&mut link, dir.path(), &mut |row| {
+            progress.episode(row);
+            !s2es_common::signals::stop_requested()
+        })
+    }));
     progress.finish();
     drop(link); // flushes every traffic log
     let wall_s = started.elapsed().as_secs_f64();
-    let (status, error) = match &result {
-        Ok(()) => (RunStatus::Complete, None),
-        Err(e) => (RunStatus::Failed, Some(e.to_string())),
+    let error = match &result {
+        Ok(Ok(())) => None,
+        Ok(Err(e)) => Some(e.to_string()),
+        Err(panic) => Some(format!("panic: {}", s2es_common::signals::panic_text(panic.as_ref()))),
     };
-    let summary = Summary::new(cfg, status, error, world.totals(), wall_s);
-    summary.write(dir.path()).map_err(|e| RunFailure::Failed(e.to_string()))?;
-    match result {
-        Ok(()) => Ok(summary),
-        Err(e @ WorldError::Interrupted(_)) => Err(RunFailure::Interrupted(e.to_string())),
-        Err(e) => Err(RunFailure::Failed(e.to_string())),
+    let status = if error.is_none() { RunStatus::Complete } else { RunStatus::Failed };
+    let summary = Summary::new(cfg, status, error.clone(), world.totals(), wall_s);
+    let written = summary.write(dir.path());
+    match (result, error) {
+        (Ok(Err(e @ WorldError::Interrupted(_))), _) => Err(RunFailure::Interrupted(e.to_string())),
+        (_, Some(line)) => Err(RunFailure::Failed(line)),
+        (_, None) => written.map(|_| summary).map_err(|e| RunFailure::Failed(e.to_string())),
     }
 }

@@ -9,7 +9,9 @@ use s2es_common::records::{EpisodeRow, RunStatus, RunTotals, Summary, files};
 use s2es_common::signals;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
-use std::os::unix::process::ExitStatusExt;
+use s2es_common::runlock;
+use std::os::fd::{AsRawFd, RawFd};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -44,7 +46,15 @@ struct Proc {
     who: String,
     child: Child,
     exit: Option<ExitStatus>,
+    stderr: PathBuf,
 }
+
+/// How long a tank asked to stop (SIGTERM) has to flush and leave before it is killed.
+const STOP_GRACE: Duration = Duration::from_secs(2);
+/// Once the world has exited, the tanks notice within ~0.1 s; this bounds a tank that does not.
+const FOLLOW_WORLD: Duration = Duration::from_secs(2);
+/// Bytes of a child's stderr file reserved up front, so its last line fits even on a full disk.
+const STDERR_RESERVE: libc::off_t = 4096;
 
 impl Proc {
     fn poll(&mut self) -> Option<ExitStatus> {
@@ -52,6 +62,12 @@ impl Proc {
             self.exit = self.child.try_wait().ok().flatten();
         }
         self.exit
+    }
+    fn signal(&mut self, sig: libc::c_int) {
+        if self.poll().is_none() {
+            // SAFETY: kill has no memory effects; the child is ours and not yet reaped.
+            unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+        }
     }
     fn kill(&mut self) {
         if self.poll().is_none() {
@@ -64,25 +80,65 @@ impl Proc {
         if st.success() {
             return None;
         }
-        Some(match (st.code(), st.signal()) {
+        let what = match (st.code(), st.signal()) {
             (_, Some(sig)) => format!("{} was killed by signal {sig}", self.who),
             (Some(code), _) => format!("{} exited with code {code}", self.who),
             _ => format!("{} ended abnormally", self.who),
+        };
+        // The child's own last word says why (its error or panic line).
+        let prefix = format!("{}: ", self.who);
+        Some(match last_line(&self.stderr) {
+            Some(line) => format!("{what}: {}", line.strip_prefix(&prefix).unwrap_or(&line)),
+            None => what,
         })
     }
 }
 
-fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path) -> Result<Proc, ProcessRunError> {
-    let err_log = File::create(dir.join(files::LOGS_DIR).join(format!("{who}.stderr")))
-        .map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
-    let child = Command::new(bin)
-        .args(args)
+/// Stop every process still alive: SIGTERM (with SIGCONT, so a stopped one can act on it), a grace
+/// period to flush its records and leave, then SIGKILL.
+fn stop_all(procs: &mut [Proc]) {
+    for p in procs.iter_mut() {
+        p.signal(libc::SIGTERM);
+        p.signal(libc::SIGCONT);
+    }
+    let end = Instant::now() + STOP_GRACE;
+    while Instant::now() < end && procs.iter_mut().any(|p| p.poll().is_none()) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    procs.iter_mut().for_each(Proc::kill);
+}
+
+/// The last line a process printed on stderr, if any (a trailing `note:` of a panic trace aside).
+pub fn last_line(path: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(path).ok()?;
+    text.lines().rev().map(str::trim).find(|l| !l.is_empty() && !l.starts_with("note:")).map(String::from)
+}
+
+fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path, lock_fd: RawFd) -> Result<Proc, ProcessRunError> {
+    let stderr = dir.join(files::LOGS_DIR).join(format!("{who}.stderr"));
+    let err_log = File::create(&stderr).map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
+    // SAFETY: fallocate on an fd we own; failure (e.g. no space) only loses the reservation.
+    unsafe { libc::fallocate(err_log.as_raw_fd(), libc::FALLOC_FL_KEEP_SIZE, 0, STDERR_RESERVE) };
+    let launcher = std::process::id() as libc::pid_t;
+    let mut cmd = Command::new(bin);
+    cmd.args(args)
+        .env(runlock::INHERITED_FD_ENV, lock_fd.to_string())
+        .env(signals::LAUNCHER_PID_ENV, launcher.to_string())
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(err_log)
-        .spawn()
-        .map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
-    Ok(Proc { who: who.to_string(), child, exit: None })
+        .stderr(err_log);
+    // SAFETY: the closure calls only async-signal-safe functions (fcntl, prctl, getppid).
+    unsafe {
+        cmd.pre_exec(move || {
+            // The child keeps the run folder's lock (the same open file) for as long as it lives.
+            if libc::fcntl(lock_fd, libc::F_SETFD, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            signals::die_with_parent(launcher)
+        });
+    }
+    let child = cmd.spawn().map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
+    Ok(Proc { who: who.to_string(), child, exit: None, stderr })
 }
 
 /// Run to the end; the summary in the folder says how it ended in every case.
@@ -109,10 +165,11 @@ fn start(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Result<Summa
     let run_arg = run_dir.display().to_string();
     let mut procs = Vec::with_capacity(cfg.run.agents as usize + 1);
     let spawned = (|| -> Result<(), ProcessRunError> {
-        procs.push(spawn(&world_bin, "world", &["--run".into(), run_arg.clone()], &run_dir)?);
+        let lock = dir.lock_fd();
+        procs.push(spawn(&world_bin, "world", &["--run".into(), run_arg.clone()], &run_dir, lock)?);
         for i in 0..cfg.run.agents as usize {
             let args = ["--run".into(), run_arg.clone(), "--id".into(), i.to_string()];
-            procs.push(spawn(&agent_bin, &format!("agent_{i}"), &args, &run_dir)?);
+            procs.push(spawn(&agent_bin, &format!("agent_{i}"), &args, &run_dir, lock)?);
         }
         Ok(())
     })();
@@ -122,7 +179,7 @@ fn start(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Result<Summa
         return Err(e);
     }
     let (outcome, seen) = supervise(cfg, &run_dir, &mut procs, show_progress);
-    procs.iter_mut().for_each(Proc::kill);
+    stop_all(&mut procs);
     cleanup_namespace(&namespace);
     Ok(finish(cfg, &run_dir, &procs, outcome, &seen, started.elapsed().as_secs_f64()))
 }
@@ -158,8 +215,12 @@ fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc], show_progress: bo
         if alive == 0 {
             break;
         }
-        // Someone is gone: the rest must follow within the bound, or be stopped.
-        if procs.iter().any(|p| p.exit.is_some()) {
+        // Someone is gone: the rest must follow within the bound, or be stopped. Once the world is
+        // gone, tanks have nothing to wait for.
+        if procs[0].exit.is_some() {
+            let follow = Instant::now() + FOLLOW_WORLD.min(grace);
+            deadline = Some(deadline.map_or(follow, |d| d.min(follow)));
+        } else if procs.iter().any(|p| p.exit.is_some()) {
             deadline.get_or_insert(Instant::now() + grace);
         }
         if deadline.is_some_and(|d| Instant::now() > d) {

@@ -1,9 +1,10 @@
-//! A run folder (architecture.md, "Records"): created before the run, `summary.json` marked
-//! `running` until the run ends, so an interrupted run never looks complete.
+//! A run folder (architecture.md, "Records"): locked, then created before the run, `summary.json`
+//! marked `running` until the run ends, so an interrupted run never looks complete.
 
 use s2es_common::Config;
 use s2es_common::config::build::to_toml;
 use s2es_common::records::{RecordError, RunStatus, Summary, files};
+use s2es_common::runlock::{LockError, RunLock};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -14,6 +15,8 @@ pub enum RunDirError {
     Create { path: String, source: std::io::Error },
     #[error("{0}")]
     Record(#[from] RecordError),
+    #[error("{0}")]
+    Lock(#[from] LockError),
 }
 
 /// How a started run ended without completing, as the one line the user sees.
@@ -25,21 +28,25 @@ pub enum RunFailure {
     Interrupted(String),
 }
 
+/// A prepared run folder, locked for as long as this value (and the children it is handed to) live.
 pub struct RunDir {
     path: PathBuf,
+    lock: RunLock,
 }
 
 impl RunDir {
-    /// Create the folder with `config.toml` and a `running` summary.
+    /// Lock the folder, then create it with `config.toml` and a `running` summary. Nothing in it is
+    /// read or removed before the lock is held, so a live run's folder is never touched.
     pub fn prepare(path: &Path, cfg: &Config, force: bool) -> Result<RunDir, RunDirError> {
-        let holds_run = [files::EPISODES, files::SUMMARY, files::CONFIG].iter().any(|f| path.join(f).exists());
-        if holds_run && !force {
-            return Err(RunDirError::Occupied(path.display().to_string()));
-        }
         let create = |p: &Path| {
             std::fs::create_dir_all(p).map_err(|source| RunDirError::Create { path: p.display().to_string(), source })
         };
         create(path)?;
+        let lock = RunLock::acquire(path)?;
+        let holds_run = [files::EPISODES, files::SUMMARY, files::CONFIG].iter().any(|f| path.join(f).exists());
+        if holds_run && !force {
+            return Err(RunDirError::Occupied(path.display().to_string()));
+        }
         if holds_run {
             for f in [files::EPISODES, files::SUMMARY] {
                 let _ = std::fs::remove_file(path.join(f));
@@ -51,12 +58,17 @@ impl RunDir {
         create(&path.join(files::LOGS_DIR))?;
         std::fs::write(path.join(files::CONFIG), to_toml(cfg))
             .map_err(|source| RunDirError::Create { path: path.join(files::CONFIG).display().to_string(), source })?;
-        let dir = RunDir { path: path.to_path_buf() };
+        let dir = RunDir { path: path.to_path_buf(), lock };
         Summary::new(cfg, RunStatus::Running, None, &Default::default(), 0.0).write(&dir.path)?;
         Ok(dir)
     }
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The lock's fd, for the run's children to inherit.
+    pub fn lock_fd(&self) -> std::os::fd::RawFd {
+        self.lock.fd()
     }
 }

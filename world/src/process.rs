@@ -1,10 +1,13 @@
-//! The world as its own process: read the run folder's configuration, wait for the agents over
-//! iceoryx2, run the driver, write the summary, leave no shared memory behind.
+//! The world as its own process: lock the run folder (or keep the launcher's lock), read its
+//! configuration, wait for the agents over iceoryx2, run the driver, write the summary, leave no
+//! shared memory behind.
 
 use crate::driver::{WorldDriver, WorldError};
 use s2es_common::config::ConfigError;
-use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for};
+use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for, seal_namespace};
 use s2es_common::records::{RecordError, RunStatus, Summary};
+use s2es_common::runlock::{LockError, RunLock};
+use s2es_common::signals::Launcher;
 use s2es_common::transport::TransportError;
 use s2es_common::{config::build::from_run_dir, logging, signals};
 use std::path::Path;
@@ -15,33 +18,51 @@ pub enum WorldProcessError {
     #[error("{0}")]
     Config(#[from] ConfigError),
     #[error("{0}")]
+    Lock(#[from] LockError),
+    #[error("{0}")]
     Transport(#[from] TransportError),
     #[error("{0}")]
     World(#[from] WorldError),
     #[error("{0}")]
     Record(#[from] RecordError),
+    #[error("{0}")]
+    LauncherGone(String),
 }
 
 /// Run the world of the run in `run_dir`; the summary says how it ended, whatever the result.
 pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldProcessError> {
     let cfg = from_run_dir(run_dir)?;
+    // Before the first byte: a folder whose run is live is refused untouched.
+    let _lock = RunLock::inherited_or_acquire(run_dir)?;
     logging::init(run_dir, "world");
     signals::catch_termination();
+    let launcher = Launcher::from_env();
     let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
     tracing::info!(%namespace, agents = cfg.run.agents, "world starting");
     let started = Instant::now();
     let mut world = WorldDriver::new(&cfg);
     let result = IoxWorld::create(&IoxConfig::from_run(&cfg, namespace.as_str()))
         .map_err(WorldError::from)
-        .and_then(|mut link| world.run(&mut link, run_dir, &mut |_| !signals::stop_requested()));
+        .and_then(|mut link| {
+            seal_namespace(&namespace);
+            world.run(&mut link, run_dir, &mut |_| !signals::stop_requested() && launcher.gone().is_none())
+        })
+        .map_err(WorldProcessError::from);
+    // A launcher that died is the cause of whatever followed (a stop, tanks leaving).
+    let result = match (result, launcher.gone()) {
+        (Err(e), Some(gone)) => Err(WorldProcessError::LauncherGone(format!("{gone}; the world stopped: {e}"))),
+        (r, _) => r,
+    };
     let (status, error) = match &result {
         Ok(()) => (RunStatus::Complete, None),
         Err(e) => (RunStatus::Failed, Some(e.to_string())),
     };
     let summary = Summary::new(&cfg, status, error, world.totals(), started.elapsed().as_secs_f64());
-    summary.write(run_dir)?;
+    let written = summary.write(run_dir);
     let cleaned = cleanup_namespace(&namespace);
     tracing::info!(?status, ?cleaned, "world done");
+    // The run's own failure first; a summary that could not be written after it.
     result?;
+    written?;
     Ok(summary)
 }

@@ -21,10 +21,11 @@ struct Args {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
+    s2es_common::signals::one_line_panics(&format!("agent_{}", args.id));
     match s2es_agent::process::run(&args.run, args.id, args.namespace) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("agent_{}: error: {e}", args.id);
+            s2es_common::signals::say(&format!("agent_{}: error: {e}", args.id));
             std::process::ExitCode::FAILURE
         }
     }

@@ -163,6 +163,7 @@ impl AgentKnowledge {
                 .initial_max_slice_len(s.max_episode_len.max(1))
                 .max_loaned_samples(1)
                 .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(super::retry_for(timeout))
                 .create()
                 .map_err(|e| mw(format!("cannot create a publisher on {EPISODE_SERVICE}: {e:?}")))?;
             let subscriber = service

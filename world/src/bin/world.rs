@@ -16,11 +16,12 @@ struct Args {
 }
 
 fn main() -> std::process::ExitCode {
+    s2es_common::signals::one_line_panics("world");
     let args = Args::parse();
     match s2es_world::process::run(&args.run, args.namespace) {
         Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("world: error: {e}");
+            s2es_common::signals::say(&format!("world: error: {e}"));
             std::process::ExitCode::FAILURE
         }
     }
