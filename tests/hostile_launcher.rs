@@ -46,7 +46,7 @@ fn rows(run: &Path, file: &str) -> usize {
 fn force_onto_a_live_run_is_refused_and_the_live_run_completes_intact() {
     let dir = Scratch::new("force-live");
     let run = dir.path("run");
-    let mut live = Background::start(&run, &args(&["--episodes", "3000", "--seed", "1"]));
+    let mut live = Background::start(&run, &args(&["--episodes", "20000", "--seed", "1"]));
     assert!(live.wait_rows(5, START_LIMIT), "no episodes: {}", live.stderr_text());
     let out = run.display().to_string();
     let forced = s2es_within(&["run", "--out", &out, "--force", "--seed", "2", "--episodes", "5"], EXIT_LIMIT);
@@ -56,7 +56,7 @@ fn force_onto_a_live_run_is_refused_and_the_live_run_completes_intact() {
     let st = live.wait(RUN_LIMIT);
     assert!(st.success(), "the live run failed: {}", live.stderr_text());
     assert_eq!(summary(&run)["status"], "complete");
-    assert_eq!(rows(&run, "episodes.csv"), 3000, "every episode of the live run is kept");
+    assert_eq!(rows(&run, "episodes.csv"), 20000, "every episode of the live run is kept");
     let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(config.contains("seed = 1"), "config.toml is the live run's own");
     assert_no_shm_left(&run);

@@ -75,7 +75,8 @@ impl Proc {
             self.exit = self.child.wait().ok();
         }
     }
-    fn describe(&self) -> Option<String> {
+    /// How it ended, if not well; with `detail`, its last stderr line too (its own error or panic).
+    fn describe(&self, detail: bool) -> Option<String> {
         let st = self.exit?;
         if st.success() {
             return None;
@@ -85,10 +86,12 @@ impl Proc {
             (Some(code), _) => format!("{} exited with code {code}", self.who),
             _ => format!("{} ended abnormally", self.who),
         };
-        // The child's own last word says why (its error or panic line).
         let prefix = format!("{}: ", self.who);
-        Some(match last_line(&self.stderr) {
-            Some(line) => format!("{what}: {}", line.strip_prefix(&prefix).unwrap_or(&line)),
+        Some(match last_line(&self.stderr).filter(|_| detail) {
+            Some(line) => {
+                let line = line.strip_prefix(&prefix).unwrap_or(&line);
+                format!("{what}: {}", line.strip_prefix("error: ").unwrap_or(line))
+            }
             None => what,
         })
     }
@@ -245,7 +248,10 @@ fn finish(
 ) -> Result<Summary, RunFailure> {
     // A `running` summary is the launcher's own from before the start: the world wrote none.
     let world_summary = Summary::read(run_dir).filter(|s| s.status != RunStatus::Running);
-    let causes: Vec<String> = procs.iter().filter_map(Proc::describe).collect();
+    // A world that wrote its error into the summary need not repeat it from its stderr.
+    let world_said = world_summary.as_ref().is_some_and(|s| s.error.is_some());
+    let mut causes: Vec<(usize, String)> =
+        procs.iter().enumerate().filter_map(|(i, p)| Some((i, p.describe(!(i == 0 && world_said))?))).collect();
     let mut summary = world_summary.clone().unwrap_or_else(|| Summary::new(cfg, RunStatus::Failed, None, seen, wall_s));
     summary.wall_s = wall_s;
     summary.steps_per_s = if wall_s > 0.0 { summary.steps as f64 / wall_s } else { 0.0 };
@@ -256,11 +262,21 @@ fn finish(
     }
     summary.status = RunStatus::Failed;
     let world_error = world_summary.and_then(|s| s.error);
-    let line = match (&world_error, causes.is_empty()) {
-        (Some(e), true) => e.clone(),
-        (Some(e), false) => format!("{e} ({})", causes.join("; ")),
-        (None, false) => causes.join("; "),
-        (None, true) => "the world ended without a summary".to_string(),
+    // A tank the world found dead that said why itself (a full disk, a panic) is the root cause.
+    let first = world_error.as_ref().and_then(|e| {
+        let said = |i: &usize| procs[*i].exit.is_some_and(|st| st.code().is_some()) && *i > 0;
+        causes.iter().position(|(i, c)| said(i) && e.starts_with(&format!("{} is dead", procs[*i].who)) && c.contains(": "))
+    });
+    let line = match (&world_error, first) {
+        (Some(e), Some(k)) => {
+            let (_, blamed) = causes.remove(k);
+            let rest: Vec<String> = std::iter::once(e.clone()).chain(causes.into_iter().map(|(_, c)| c)).collect();
+            format!("{blamed} (then: {})", rest.join("; "))
+        }
+        (Some(e), None) if causes.is_empty() => e.clone(),
+        (Some(e), None) => format!("{e} ({})", causes.into_iter().map(|(_, c)| c).collect::<Vec<_>>().join("; ")),
+        (None, _) if !causes.is_empty() => causes.into_iter().map(|(_, c)| c).collect::<Vec<_>>().join("; "),
+        (None, _) => "the world ended without a summary".to_string(),
     };
     summary.error = Some(line.clone());
     let _ = summary.write(run_dir);

@@ -56,8 +56,12 @@ impl RunDir {
         }
         create(&path.join(files::TRAFFIC_DIR))?;
         create(&path.join(files::LOGS_DIR))?;
-        std::fs::write(path.join(files::CONFIG), to_toml(cfg))
-            .map_err(|source| RunDirError::Create { path: path.join(files::CONFIG).display().to_string(), source })?;
+        let config = path.join(files::CONFIG);
+        if let Err(source) = std::fs::write(&config, to_toml(cfg)) {
+            // A half-written config.toml would make the folder look like it holds a run.
+            let _ = std::fs::remove_file(&config);
+            return Err(RecordError { path: config, source }.into());
+        }
         let dir = RunDir { path: path.to_path_buf(), lock };
         Summary::new(cfg, RunStatus::Running, None, &Default::default(), 0.0).write(&dir.path)?;
         Ok(dir)
