@@ -242,3 +242,19 @@ fn another_user_can_neither_open_a_root_run_nor_be_blocked_from_its_own() {
     assert!(loose.is_empty(), "world-writable: {loose:?}");
     let _ = bg.child.kill();
 }
+
+#[test]
+fn a_world_started_by_hand_on_a_live_runs_folder_is_refused_untouched() {
+    let dir = Scratch::new("hand-world");
+    let run = dir.path("run");
+    let mut live = Background::start(&run, &args(&["--episodes", "20000"]));
+    assert!(live.wait_rows(5, START_LIMIT), "no episodes: {}", live.stderr_text());
+    let world_log = std::fs::read(run.join("logs/world.log")).unwrap();
+    let o = Command::new(bin_dir().join("world")).arg("--run").arg(&run).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let line = one_line(&o.stderr);
+    assert!(line.starts_with("world: error: ") && line.contains("in use by a live run"), "{line}");
+    assert!(std::fs::read(run.join("logs/world.log")).unwrap().starts_with(&world_log), "the live world's log is kept");
+    assert!(live.wait(RUN_LIMIT).success(), "{}", live.stderr_text());
+    assert_eq!(rows(&run, "episodes.csv"), 20000);
+}

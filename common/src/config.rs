@@ -755,6 +755,24 @@ mod tests {
     }
 
     #[test]
+    fn values_that_cannot_run_are_refused() {
+        let cases: &[(&[&str], &str)] = &[
+            (&["learner.init_range=1e39"], "learner.init_range"),
+            (&["learner.init_range=inf"], "learner.init_range"),
+            (&["learner.learning_rate=1e30"], "learner.learning_rate"),
+            (&["learner.learning_rate=nan"], "learner.learning_rate"),
+            (&["run.max_steps=4294967295"], "run.max_steps"),
+            (&["run.algo=episode-sharing", "run.agents=64", "run.max_steps=100000"], "run.max_steps"),
+        ];
+        for (sets, field) in cases {
+            let e = with(sets).unwrap_err();
+            assert_eq!(&e.field, field, "{sets:?}: {e}");
+        }
+        assert!(with(&["learner.init_range=10", "learner.learning_rate=10", "run.max_steps=100000"]).is_ok());
+        assert!(with(&["run.algo=episode-sharing", "run.agents=30", "run.size=25"]).is_ok());
+    }
+
+    #[test]
     fn resolved_config_round_trips() {
         let c = with(&["run.algo=es-exp-er", "transfer.b=100", "run.seed=7"]).unwrap();
         let back = from_toml(&to_toml(&c), "config.toml").unwrap();
