@@ -70,9 +70,8 @@ fn two_runs_racing_for_one_new_folder_start_exactly_one() {
         let run = dir.path(&format!("run{attempt}"));
         let out = run.display().to_string();
         let full = [&["run", "--out", out.as_str(), "--episodes", "30"][..], SHORT].concat();
-        let spawn = || {
-            Command::new(&bin).args(&full).stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn()
-        };
+        let spawn =
+            || Command::new(&bin).args(&full).stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::piped()).spawn();
         let (a, b) = (spawn().unwrap(), spawn().unwrap());
         let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
         let ok: Vec<bool> = [&a, &b].iter().map(|o| o.status.success()).collect();
@@ -105,7 +104,8 @@ fn a_killed_launcher_takes_its_processes_down_and_leaves_a_failed_summary() {
     assert!(wait_until(Duration::from_secs(5), || shm_leftovers(&run).is_empty()), "{:?}", shm_leftovers(&run));
     // The folder is free again: a --force run takes it.
     let out = run.display().to_string();
-    let again = s2es_within(&[&["run", "--out", out.as_str(), "--force", "--episodes", "3"][..], SHORT].concat(), RUN_LIMIT);
+    let again =
+        s2es_within(&[&["run", "--out", out.as_str(), "--force", "--episodes", "3"][..], SHORT].concat(), RUN_LIMIT);
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
 }
 
@@ -145,7 +145,7 @@ fn a_full_disk_ends_in_one_line_a_failed_summary_and_no_tmp_file() {
         let line = one_line(&o.stderr);
         assert!(line.contains("No space left on device"), "{transport}: {line}");
         assert!(line.contains(&out), "{transport}: the line names the file: {line}");
-        if let Some(s) = std::fs::read_to_string(run.join("summary.json")).ok() {
+        if let Ok(s) = std::fs::read_to_string(run.join("summary.json")) {
             let s: serde_json::Value = serde_json::from_str(&s).expect("summary.json is JSON");
             assert_eq!(s["status"], "failed", "{transport}");
             assert!(s["error"].as_str().unwrap_or_default().contains("No space left"), "{transport}: {s}");
@@ -213,7 +213,8 @@ fn another_user_can_neither_open_a_root_run_nor_be_blocked_from_its_own() {
     assert!(bg.wait_rows(5, START_LIMIT), "no episodes: {}", bg.stderr_text());
     let data: Vec<String> = shm_leftovers(&run).iter().map(|p| p.display().to_string()).collect();
     assert!(!data.is_empty(), "the live run has shared memory");
-    let mut probe = String::from("for f in \"$@\"; do if head -c1 \"$f\" >/dev/null 2>&1; then echo \"OPENED $f\"; fi; done");
+    let mut probe =
+        String::from("for f in \"$@\"; do if head -c1 \"$f\" >/dev/null 2>&1; then echo \"OPENED $f\"; fi; done");
     probe.push_str("; ls /tmp/s2es-0 >/dev/null 2>&1 && echo LISTED; true");
     let mut sh_args = vec!["-c", probe.as_str(), "sh"];
     sh_args.extend(data.iter().map(String::as_str));
@@ -233,12 +234,12 @@ fn another_user_can_neither_open_a_root_run_nor_be_blocked_from_its_own() {
     assert!(o.status.success(), "nobody's own run failed: {}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(summary(&open.join("run"))["status"], "complete");
     // Nothing either run made is writable by others.
-    let find = Command::new("find").args(["/tmp/s2es-0", "/tmp/s2es-65534", "/dev/shm", "-perm", "-o+w", "-not", "-type", "l"]).output().unwrap();
-    let loose: Vec<String> = String::from_utf8_lossy(&find.stdout)
-        .lines()
-        .filter(|l| l.contains("s2es"))
-        .map(String::from)
-        .collect();
+    let find = Command::new("find")
+        .args(["/tmp/s2es-0", "/tmp/s2es-65534", "/dev/shm", "-perm", "-o+w", "-not", "-type", "l"])
+        .output()
+        .unwrap();
+    let loose: Vec<String> =
+        String::from_utf8_lossy(&find.stdout).lines().filter(|l| l.contains("s2es")).map(String::from).collect();
     assert!(loose.is_empty(), "world-writable: {loose:?}");
     let _ = bg.child.kill();
 }

@@ -879,8 +879,7 @@ impl WorldLink for IoxWorld {
                 if due {
                     let first = self.missing().next().unwrap_or(0);
                     let waited_ms = millis(quiet);
-                    if !patient(self.cfg.stall, quiet)
-                        || (quiet >= self.cfg.timeout && !self.all_alive(self.missing()))
+                    if !patient(self.cfg.stall, quiet) || (quiet >= self.cfg.timeout && !self.all_alive(self.missing()))
                     {
                         return Err(TransportError::Timeout { who: agent_name(first), waited_ms });
                     }

@@ -6,10 +6,10 @@ use crate::rundir::{RunDir, RunFailure};
 use s2es_common::Config;
 use s2es_common::iox::{cleanup_namespace, namespace_for};
 use s2es_common::records::{EpisodeRow, RunStatus, RunTotals, Summary, files};
+use s2es_common::runlock;
 use s2es_common::signals;
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
-use s2es_common::runlock;
 use std::os::fd::{AsRawFd, RawFd};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
@@ -265,7 +265,9 @@ fn finish(
     // A tank the world found dead that said why itself (a full disk, a panic) is the root cause.
     let first = world_error.as_ref().and_then(|e| {
         let said = |i: &usize| procs[*i].exit.is_some_and(|st| st.code().is_some()) && *i > 0;
-        causes.iter().position(|(i, c)| said(i) && e.starts_with(&format!("{} is dead", procs[*i].who)) && c.contains(": "))
+        causes
+            .iter()
+            .position(|(i, c)| said(i) && e.starts_with(&format!("{} is dead", procs[*i].who)) && c.contains(": "))
     });
     let line = match (&world_error, first) {
         (Some(e), Some(k)) => {
