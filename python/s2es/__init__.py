@@ -1,0 +1,11 @@
+"""The S²ES reproduction's Minefield Navigation Task for Python.
+
+- ``s2es.mnt.parallel_env(...)``: the minefield as a PettingZoo ``ParallelEnv``, stepped by the
+  project's Rust world crate (the same dynamics its conformance fixtures check).
+- ``s2es.runs.read(dir)``: a run folder or a sweep folder of ``s2es run`` / ``s2es experiment`` as
+  pandas DataFrames.
+"""
+
+from s2es import mnt, runs
+
+__all__ = ["mnt", "runs"]
