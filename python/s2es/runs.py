@@ -1,0 +1,121 @@
+"""Run folders of ``s2es run`` and sweep folders of ``s2es experiment`` as pandas DataFrames.
+
+The column meanings are those of the README's "Records" section; nothing is renamed or recomputed,
+each frame only gains a ``run`` column (and ``agent`` for traffic) saying where a row came from.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+CONFIG = "config.toml"
+EPISODES = "episodes.csv"
+SUMMARY = "summary.json"
+TRAFFIC_DIR = "traffic"
+
+
+@dataclass
+class Records:
+    """Every run found under one folder, one frame per kind of record.
+
+    - ``episodes``: ``episodes.csv`` rows (one per episode), with ``run``.
+    - ``traffic``: ``traffic/agent_<i>.csv`` rows (one per episode per tank), with ``run`` and ``agent``.
+    - ``config``: one row per run, the resolved ``config.toml`` as ``section.key`` columns.
+    - ``summary``: one row per run, the fields of ``summary.json`` (``status`` says complete, running
+      or failed; only complete runs are whole).
+
+    ``run`` is ``<algorithm>__<scenario>/seed_<k>`` for a run of a sweep (its path inside the folder
+    read) and the folder's own name when a single run folder is read; join on it, e.g.
+    ``r.episodes.merge(r.summary[["run", "algo", "agents", "seed"]], on="run")``.
+    """
+
+    episodes: pd.DataFrame
+    traffic: pd.DataFrame
+    config: pd.DataFrame
+    summary: pd.DataFrame
+
+
+def _is_run(d: Path) -> bool:
+    return (d / CONFIG).is_file() and (d / EPISODES).is_file()
+
+
+def run_folders(root) -> list[Path]:
+    """The run folders at or under ``root``, in sorted order (a run folder's own subfolders are
+    never runs)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: no such folder")
+    if _is_run(root):
+        return [root]
+    found = []
+    for here, dirs, _ in os.walk(root):
+        dirs.sort()
+        if _is_run(Path(here)):
+            found.append(Path(here))
+            dirs.clear()
+    return found
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _with_run(frame: pd.DataFrame, name: str, **extra) -> pd.DataFrame:
+    frame.insert(0, "run", name)
+    for i, (k, v) in enumerate(extra.items(), start=1):
+        frame.insert(i, k, v)
+    return frame
+
+
+def _read_csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        # A run killed before its header was flushed: no rows, no columns.
+        return pd.DataFrame()
+
+
+def read(folder) -> Records:
+    """Reads a run folder, or every run folder under a sweep folder (at any depth, as ``s2es report``
+    does). Raises ``FileNotFoundError`` for a missing folder and ``ValueError`` when it holds no run."""
+    root = Path(folder)
+    dirs = run_folders(root)
+    if not dirs:
+        raise ValueError(f"{root}: no run folder ({CONFIG} + {EPISODES}) in it or under it")
+    episodes, traffic, config, summary = [], [], [], []
+    for d in dirs:
+        name = d.name if d == root else d.relative_to(root).as_posix()
+        episodes.append(_with_run(_read_csv(d / EPISODES), name))
+        tdir = d / TRAFFIC_DIR
+        files = sorted(tdir.glob("agent_*.csv"), key=lambda p: int(p.stem.split("_")[1])) if tdir.is_dir() else []
+        for f in files:
+            traffic.append(_with_run(_read_csv(f), name, agent=int(f.stem.split("_")[1])))
+        with open(d / CONFIG, "rb") as fh:
+            try:
+                cfg = tomllib.load(fh)
+            except tomllib.TOMLDecodeError as e:
+                raise ValueError(f"{d / CONFIG}: not TOML: {e}") from None
+        config.append({"run": name, **_flatten(cfg)})
+        s = {"run": name}
+        if (d / SUMMARY).is_file():
+            s.update(json.loads((d / SUMMARY).read_text()))
+        summary.append(s)
+    concat = lambda frames: pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()  # noqa: E731
+    return Records(
+        episodes=concat(episodes),
+        traffic=concat(traffic),
+        config=pd.DataFrame(config),
+        summary=pd.DataFrame(summary),
+    )
