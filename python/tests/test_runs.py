@@ -1,0 +1,91 @@
+"""`s2es.runs.read` on real run folders made by the release binary, alone and as a sweep."""
+
+import shutil
+import subprocess
+
+import pandas as pd
+import pytest
+
+from s2es import runs
+
+EPISODE_COLUMNS = "episode,successes,success_rate,mines,collisions,timeouts,steps,packets,communications,coordination,elapsed_ms"
+
+
+def make_run(s2es_bin, out, seed):
+    subprocess.run(
+        [s2es_bin, "run", "--transport", "inproc", "--algo", "s2es-q", "--agents", "2", "--bombs", "2",
+         "--episodes", "20", "--seed", str(seed), "--out", out],
+        check=True, capture_output=True,
+    )
+    return out
+
+
+@pytest.fixture(scope="module")
+def run_dir(s2es_bin, tmp_path_factory):
+    return make_run(s2es_bin, tmp_path_factory.mktemp("runs") / "demo", 1)
+
+
+def test_one_run(run_dir):
+    r = runs.read(run_dir)
+    assert list(r.episodes.columns) == ["run", *EPISODE_COLUMNS.split(",")]
+    assert len(r.episodes) == 20 and set(r.episodes.run) == {"demo"}
+    assert list(r.episodes.episode) == list(range(20))
+    # Each tank ends each episode exactly once (README, Records).
+    ends = r.episodes[["successes", "mines", "collisions", "timeouts"]].sum(axis=1)
+    assert (ends == 2).all()
+    assert (r.episodes.success_rate == r.episodes.successes / 2).all()
+
+    assert len(r.traffic) == 40 and sorted(set(r.traffic.agent)) == [0, 1]
+    assert list(r.traffic.columns[:3]) == ["run", "agent", "episode"]
+    assert r.traffic.columns[-1] == "forward_passes_for_others"
+    assert {"augmented_sent", "augmented_packets", "augmented_deliveries", "regular_bytes_received"} <= set(r.traffic.columns)
+    # Knowledge sends counted by the tanks are the world's communications of the episode.
+    per_episode = r.traffic.groupby("episode")[[c for c in r.traffic.columns if c.endswith("_sent") and not c.startswith("coord") and "bytes" not in c]].sum().sum(axis=1)
+    assert list(per_episode) == list(r.episodes.communications)
+
+    (c,) = r.config.to_dict("records")
+    assert c["run"] == "demo" and c["run.agents"] == 2 and c["run.bombs"] == 2 and c["run.seed"] == 1
+    assert c["run.algo"] == "s2es-q" and c["run.max_steps"] == 30 and c["learner.gamma"] == 0.9
+
+    (s,) = r.summary.to_dict("records")
+    assert s["status"] == "complete" and s["episodes_done"] == 20 and s["algo"] == "s2es-q"
+    assert s["steps"] == r.episodes.steps.sum() and s["packets"] == r.episodes.packets.sum()
+
+
+def test_a_sweep_folder(s2es_bin, run_dir, tmp_path):
+    sweep = tmp_path / "sweep"
+    group = sweep / "s2es-q__16x16_a2_b2"
+    shutil.copytree(run_dir, group / "seed_1")
+    make_run(s2es_bin, group / "seed_2", 2)
+    (sweep / "report").mkdir()  # not a run: ignored
+    r = runs.read(sweep)
+    names = ["s2es-q__16x16_a2_b2/seed_1", "s2es-q__16x16_a2_b2/seed_2"]
+    assert list(r.summary.run) == names and list(r.config.run) == names
+    assert list(r.config["run.seed"]) == [1, 2]
+    assert r.episodes.groupby("run").size().to_dict() == dict.fromkeys(names, 20)
+    assert r.traffic.groupby(["run", "agent"]).size().to_dict() == {(n, a): 20 for n in names for a in (0, 1)}
+    # Seeds differ, so the runs do.
+    one, two = (r.episodes[r.episodes.run == n].reset_index(drop=True) for n in names)
+    assert not one.steps.equals(two.steps)
+    # The merge the docstring shows: episodes beside their run's settings.
+    merged = r.episodes.merge(r.summary[["run", "algo", "agents", "seed"]], on="run")
+    assert len(merged) == 40 and set(merged.seed) == {1, 2}
+
+
+def test_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such folder"):
+        runs.read(tmp_path / "missing")
+    with pytest.raises(ValueError, match="no run folder"):
+        runs.read(tmp_path)
+
+
+def test_a_failed_run_is_read_with_its_status(run_dir, tmp_path):
+    broken = tmp_path / "broken"
+    shutil.copytree(run_dir, broken)
+    text = (broken / "summary.json").read_text().replace('"complete"', '"failed"')
+    (broken / "summary.json").write_text(text)
+    lines = (broken / "episodes.csv").read_text().splitlines()[:6]
+    (broken / "episodes.csv").write_text("\n".join(lines) + "\n")
+    r = runs.read(broken)
+    assert r.summary.status[0] == "failed" and len(r.episodes) == 5
+    assert isinstance(r.episodes, pd.DataFrame)
