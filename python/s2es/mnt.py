@@ -189,13 +189,18 @@ class MinefieldEnv(ParallelEnv):
         for agent in self.agents:
             i = index[agent]
             end = ends[i]
-            observations[agent] = obs[i]
             rew[agent] = rewards[i]
             terminations[agent] = 0 < end < _TIMEOUT
             truncations[agent] = end == _TIMEOUT
             if end:
-                infos[agent] = {"action_mask": mask[i], "end": END_NAMES[end]}
+                # A tank that reached the target or crashed is not sensed: zeros (a timed-out tank
+                # has its o′).
+                o = obs[i] if obs[i] is not None else np.zeros(_native.OBS_LEN, np.float32)
+                m = mask[i] if mask[i] is not None else np.zeros(_native.N_ACTIONS, np.int8)
+                observations[agent] = o
+                infos[agent] = {"action_mask": m, "end": END_NAMES[end]}
             else:
+                observations[agent] = obs[i]
                 infos[agent] = {"action_mask": mask[i]}
                 still.append(agent)
         self.agents = still

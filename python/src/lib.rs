@@ -2,8 +2,8 @@
 //! step, observations and masks out as numpy arrays. The PettingZoo surface is Python
 //! (`s2es/mnt.py`); every rule of the game is `s2es_world::minefield`'s, none is restated here.
 
-use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray2, PyArray3};
+use numpy::ndarray::Array3;
+use numpy::{IntoPyArray, PyArray1, PyArray3};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rand::SeedableRng;
@@ -16,8 +16,9 @@ use s2es_world::minefield::{self, DIRECTIONS, Params, Sensing, State, Status, St
 /// `ends[i]` of a tank that was not active before the step (the other codes are `EndKind`'s).
 const NOT_ACTING: u8 = 255;
 
-/// Observations `(n, 18)` float32 and valid-action masks `(n, 5)` int8, zero rows for tanks not sensed.
-type Arrays<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<i8>>);
+/// Per tank its observation (float32, 18) and valid-action mask (int8, 5), `None` for a tank not
+/// sensed. One array each, made here: cheaper than Python slicing rows out of a shared block.
+type Arrays<'py> = (Vec<Option<Bound<'py, PyArray1<f32>>>>, Vec<Option<Bound<'py, PyArray1<i8>>>>);
 
 /// One minefield: its settings, the episode's state and the seeded stream its layouts are drawn from.
 #[pyclass(module = "s2es._native")]
@@ -66,23 +67,23 @@ impl World {
     /// (sensed as the world process senses them), which a learner bootstrapping on timeouts needs.
     fn arrays<'py>(&mut self, py: Python<'py>, with_timeouts: bool) -> Arrays<'py> {
         let n = self.params.agents;
-        let mut obs = Array2::<f32>::zeros((n, OBS_LEN));
-        let mut mask = Array2::<i8>::zeros((n, N_ACTIONS));
+        let (mut obs, mut masks) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let state = self.state.as_mut().expect("arrays of an existing state");
         for i in 0..n {
             let sn = match self.sensed[i] {
-                Some(sn) => sn,
+                Some(sn) => Some(sn),
                 None if with_timeouts && self.result.outcomes[i].is_some_and(|o| o.truncated) => {
-                    minefield::sense_tank(&self.params, state, i)
+                    Some(minefield::sense_tank(&self.params, state, i))
                 }
-                None => continue,
+                None => None,
             };
-            obs.row_mut(i).as_slice_mut().expect("a standard-layout row").copy_from_slice(&sn.obs);
-            for a in 0..N_ACTIONS {
-                mask[[i, a]] = (sn.valid >> a & 1) as i8;
-            }
+            obs.push(sn.map(|sn| PyArray1::from_slice(py, &sn.obs)));
+            masks.push(sn.map(|sn| {
+                let bits: [i8; N_ACTIONS] = std::array::from_fn(|a| (sn.valid >> a & 1) as i8);
+                PyArray1::from_slice(py, &bits)
+            }));
         }
-        (obs.into_pyarray(py), mask.into_pyarray(py))
+        (obs, masks)
     }
 
     fn active(&self) -> Vec<bool> {
