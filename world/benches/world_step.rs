@@ -1,5 +1,6 @@
 //! Time per `reset`+`sense` and per `step`+`sense` of the minefield, with random valid actions, on the
-//! paper's smallest scenario and its largest (`cargo bench -p s2es-world`).
+//! paper's smallest scenario, its most crowded 16x16 one and its largest (`cargo bench -p s2es-world`;
+//! `python/bench.py` prints the first two beside the Python binding's steps per second).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -87,5 +88,6 @@ fn bench(name: &str, p: &Params) {
 
 fn main() {
     bench("16x16, 3 tanks, 5 mines", &params(16, 3, 5));
+    bench("16x16, 15 tanks, 3 mines", &params(16, 15, 3));
     bench("25x25, 30 tanks, 10 mines", &params(25, 30, 10));
 }
