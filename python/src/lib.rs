@@ -345,7 +345,11 @@ fn picture(p: &Params, s: &State, cell: usize) -> Array3<u8> {
                 let (dx, dy) = DIRECTIONS[t.heading as usize];
                 let (cx, cy) = ((x * cell + cell / 2) as i64, (y * cell + cell / 2) as i64);
                 for k in 0..(cell / 2 - 1) as i64 {
-                    cv.put((cx + dx as i64 * k) as usize, (cy + dy as i64 * k) as usize, [255, 255, 255]);
+                    let (px, py) = ((cx + dx as i64 * k) as usize, (cy + dy as i64 * k) as usize);
+                    // Two pixels wide, so it reads at small cell sizes too.
+                    for (ox, oy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        cv.put(px + ox - 1, py + oy - 1, [255, 255, 255]);
+                    }
                 }
             }
         }
