@@ -283,3 +283,31 @@ def test_bad_layouts(options, error, text):
 def test_bad_seeds(seed, error):
     with pytest.raises(error, match="seed"):
         mnt.parallel_env().reset(seed=seed)
+
+
+def _mutations():
+    """Broken variants of a valid one-tank layout: each must be refused with a ValueError."""
+    tank = {"x": 3, "y": 3, "heading": 0, "status": "active"}
+    base = {"tanks": [tank], "target": [8, 8], "mines": [[1, 1]]}
+    yield {**base, "tanks": [{**tank, "heading": 9}]}, "headings are 0..=7"
+    yield {**base, "tanks": [{**tank, "status": "flying"}]}, "unknown status"
+    yield {**base, "tanks": [{**tank, "x": -1}]}, "off the 16x16 grid"
+    yield {**base, "tanks": [{**tank, "y": 2**40}]}, "off the 16x16 grid"
+    yield {**base, "tanks": [{**tank, "x": 1, "y": 1}]}, "stands on the mine"
+    yield {**base, "tanks": [{**tank, "status": "crashed"}]}, "neither a mine nor another crashed tank"
+    yield {**base, "tanks": [{**tank, "status": "done"}]}, "not on the target"
+    yield {**base, "mines": [[8, 8]]}, "mine on the target"
+    yield {**base, "mines": [[1, 1], [1, 1]]}, "two mines"
+    yield {**base, "target": [1]}, "layout:"
+    yield {**base, "tanks": [{"x": 3, "y": 3}]}, "missing field"
+    yield {**base, "gamma": "high"}, "layout:"
+    yield {**base, "wind": 3}, "unknown field"
+    yield {**base, "elapsed_steps": 30}, "leaves no step"
+    yield {**base, "size": 5000}, "size 5000 is outside"
+
+
+@pytest.mark.parametrize("layout, text", list(_mutations()))
+def test_broken_layouts_are_value_errors_not_panics(layout, text):
+    env = mnt.parallel_env(agents=1, bombs=1)
+    with pytest.raises(ValueError, match=re.escape(text)):
+        env.reset(options={"layout": layout})
