@@ -179,7 +179,7 @@ class MinefieldEnv(ParallelEnv):
                 a = operator.index(a)
             except TypeError:
                 raise TypeError(f"{agent}: an action is an integer 0..4, got {type(a).__name__} {a!r}") from None
-            if a < 0:
+            if not 0 <= a < _native.N_ACTIONS:
                 raise ValueError(f"{agent}: action {a} is not one of 0..=4 (L LF F RF R)")
             slots[i] = a
         (obs, mask), rewards, ends = self._world.step(slots)

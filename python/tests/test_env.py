@@ -196,6 +196,7 @@ def test_refused_actions_change_nothing():
         ({"tank_0": 2, "tank_1": 2}, ValueError, "action 2 (F) would leave the grid; valid now: R"),
         ({"tank_0": 7, "tank_1": 2}, ValueError, "not one of 0..=4"),
         ({"tank_0": -1, "tank_1": 2}, ValueError, "not one of 0..=4"),
+        ({"tank_0": 2**70, "tank_1": 2}, ValueError, "not one of 0..=4"),
         ({"tank_0": 2.0, "tank_1": 2}, TypeError, "an action is an integer"),
         ({"tank_0": "F", "tank_1": 2}, TypeError, "an action is an integer"),
         ({"tank_1": 2}, ValueError, "tank_0 is active and got no action"),
