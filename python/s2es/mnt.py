@@ -45,10 +45,13 @@ def parallel_env(
     return MinefieldEnv(agents, bombs, size, max_steps, reward, crashed_visible, render_mode, gamma)
 
 
-def _int(name, v):
+def _int(name, v, limit=2**32):
+    """``v`` as an int in ``0..limit`` (the native type's range, so no OverflowError reaches the caller)."""
     # bool is an int in Python, but `agents=True` is a mistake, not one tank.
     if isinstance(v, bool) or not isinstance(v, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(v).__name__} {v!r}")
+    if not 0 <= v < limit:
+        raise ValueError(f"{name} must be an integer in 0..{limit - 1}, got {v}")
     return int(v)
 
 
@@ -130,9 +133,7 @@ class MinefieldEnv(ParallelEnv):
         starts from a layout instead (a dict, or JSON text, in the shape ``s2es show --layout`` reads;
         settings it leaves out are this environment's, settings it states must match them)."""
         if seed is not None:
-            seed = _int("seed", seed)
-            if not 0 <= seed < 2**64:
-                raise ValueError(f"seed must be in 0..2**64, got {seed}")
+            seed = _int("seed", seed, 2**64)
         elif not self._seeded:
             seed = int.from_bytes(os.urandom(8), "little")
         if seed is not None:

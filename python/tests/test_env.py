@@ -243,7 +243,8 @@ def test_step_before_reset_and_after_the_end():
     [
         ({"agents": 0}, ValueError, "run.agents: must be at least 1"),
         ({"agents": 65}, ValueError, "at most 64 tanks"),
-        ({"agents": -2}, ValueError, "agents must be a non-negative integer"),
+        ({"agents": -2}, ValueError, "agents must be an integer in 0..4294967295, got -2"),
+        ({"bombs": 2**70}, ValueError, "bombs must be an integer in 0..4294967295"),
         ({"agents": "3"}, TypeError, "agents must be an integer"),
         ({"agents": True}, TypeError, "agents must be an integer"),
         ({"agents": 3.0}, TypeError, "agents must be an integer"),
