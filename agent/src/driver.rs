@@ -649,9 +649,9 @@ pub fn serve<L: AgentLink, B: KnowledgeBus>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use s2es_common::config::build::ConfigBuilder;
     use s2es_common::NO_ACTION;
     use s2es_common::checks::Limits;
+    use s2es_common::config::build::ConfigBuilder;
     use s2es_common::transport::MemoryBus;
 
     /// A run of `agents` tanks of `algo`, without checkpoints.
@@ -661,6 +661,13 @@ mod tests {
             b.set(&s).unwrap();
         }
         b.build().unwrap()
+    }
+
+    /// A tank past its handshake.
+    fn idle(cfg: &Config, me: usize, dir: &Path) -> AgentDriver {
+        let mut tank = AgentDriver::new(cfg, me, dir).unwrap();
+        tank.state = State::Idle;
+        tank
     }
 
     fn world_msg(phase: Phase, step: u32, obs: Option<Observation>) -> WorldMsg {
@@ -677,7 +684,7 @@ mod tests {
     fn a_successful_tank_shares_exactly_its_episode() {
         let cfg = config("episode-sharing", 3);
         let dir = std::env::temp_dir().join(format!("s2es-driver-test-{}", std::process::id()));
-        let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+        let mut tank = idle(&cfg, 0, &dir);
         let mut bus = MemoryBus::new(Limits::for_agents(3));
         let obs: Vec<Observation> = (0..3).map(|k| std::array::from_fn(|i| ((i + k) % 4) as f32 / 4.0)).collect();
         let mut actions =
@@ -699,7 +706,7 @@ mod tests {
             vec![(0, 0.0, 0), (1, 1.0, 1)]
         );
         // A tank that did not succeed shares nothing; the episode closes at the end phase.
-        let mut other = AgentDriver::new(&cfg, 1, &dir).unwrap();
+        let mut other = idle(&cfg, 1, &dir);
         other.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(1)).unwrap();
         let mut crash = world_msg(Phase::Outcome, 0, None);
         (crash.end, crash.terminated, crash.episode_over) = (EndKind::Mine as u8, 1, 1);
@@ -734,7 +741,7 @@ mod tests {
         let networks: Vec<_> = [[1, 2, 3], [3, 1, 2]]
             .iter()
             .map(|order| {
-                let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+                let mut tank = idle(&cfg, 0, &dir);
                 let mut bus = MemoryBus::new(Limits::for_agents(4));
                 let obs: Observation = std::array::from_fn(|i| (i % 2) as f32);
                 tank.on_message(&world_msg(Phase::Start, 0, Some(obs)), &mut bus.port(0)).unwrap();
@@ -766,7 +773,7 @@ mod tests {
         start.episode = 1;
         let run = |merged: bool| {
             let dir = std::env::temp_dir().join(format!("s2es-driver-merge-{merged}-{}", std::process::id()));
-            let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+            let mut tank = idle(&cfg, 0, &dir);
             let mut bus = MemoryBus::new(Limits::for_agents(1));
             tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap();
             let first = if merged {
@@ -791,13 +798,53 @@ mod tests {
         assert_eq!((separate.0, &separate.1), (merged.0, &merged.1));
         assert_eq!(separate.2, merged.2, "episode 0's row: its Start and its closing outcome either way");
         let dir = std::env::temp_dir().join(format!("s2es-driver-early-{}", std::process::id()));
-        let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+        let mut tank = idle(&cfg, 0, &dir);
         let mut bus = MemoryBus::new(Limits::for_agents(1));
         tank.on_message(&world_msg(Phase::Start, 0, Some(obs[0])), &mut bus.port(0)).unwrap();
         let mut early = world_msg(Phase::Outcome, 0, Some(obs[1]));
         early.starts_next = 1;
         let e = tank.on_message(&early, &mut bus.port(0)).unwrap_err().to_string();
         assert!(e.contains("starts before episode 0 is over"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Each state accepts exactly its phases; any other is refused naming the state, and nothing
+    /// about the tank changes but that it stops.
+    #[test]
+    fn each_state_accepts_exactly_its_phases() {
+        use Phase::*;
+        let cfg = config("etl", 2);
+        let dir = std::env::temp_dir().join(format!("s2es-driver-states-{}", std::process::id()));
+        let sharing = Sharing { own: None, sent: 0, next: None, episode_over: false };
+        let table: [(State, &[Phase]); 7] = [
+            (State::New, &[Hello, Stop]),
+            (State::Idle, &[Start, Probe, Stop]),
+            (State::Acted(None), &[Outcome, Advise, Decide, Stop]),
+            (State::Asked { obs: [0.0; 18], valid: 0b1 }, &[Advise, Decide, Stop]),
+            (State::Shared(sharing), &[Learn, Stop]),
+            (State::Ended { sent: 0 }, &[EpisodeEnd, Stop]),
+            (State::Stopped, &[]),
+        ];
+        for (state, accepted) in table {
+            for phase in Phase::ALL {
+                let mut tank = AgentDriver::new(&cfg, 0, &dir).unwrap();
+                let mut bus = MemoryBus::new(Limits::for_agents(2));
+                tank.state = state;
+                let mut msg = WorldMsg::new(phase, 0, 0);
+                msg.knowledge = if matches!(phase, Advise | Learn | EpisodeEnd) { own_sends(&state) } else { 0 };
+                let result = tank.on_message(&msg, &mut bus.port(0));
+                assert_eq!(result.is_ok(), accepted.contains(&phase), "{phase:?} while {}: {result:?}", state.name());
+                if let Err(e) = result {
+                    assert!(e.to_string().contains(&format!("while {}", state.name())), "{e}");
+                    assert_eq!(tank.state(), &State::Stopped);
+                }
+            }
+        }
+        // A message of another step than the one under way is refused too.
+        let mut tank = idle(&cfg, 0, &dir);
+        tank.state = State::Acted(None);
+        let e = tank.on_message(&WorldMsg::new(Outcome, 0, 3), &mut MemoryBus::new(Limits::for_agents(2)).port(0));
+        assert!(e.unwrap_err().to_string().contains("episode 0 step 3 during episode 0 step 0"));
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -120,7 +120,10 @@ impl Limits {
             if (t.sender, t.episode) != (e[0].sender, e[0].episode) || t.step as usize != k {
                 return Err(reject(
                     format!("transition {k}"),
-                    format!("is agent_{}'s step {} of episode {}, not step {k} of the same episode", t.sender, t.step, t.episode),
+                    format!(
+                        "is agent_{}'s step {} of episode {}, not step {k} of the same episode",
+                        t.sender, t.step, t.episode
+                    ),
                 ));
             }
         }
@@ -134,7 +137,10 @@ impl Limits {
             self.stamp(m.episode, m.step)?;
         }
         if m.knowledge as usize > self.agents {
-            return Err(reject("knowledge", format!("is {}, more than the run's {} tanks send", m.knowledge, self.agents)));
+            return Err(reject(
+                "knowledge",
+                format!("is {}, more than the run's {} tanks send", m.knowledge, self.agents),
+            ));
         }
         bounded("reward", m.reward, 0.0, 1.0)?;
         EndKind::from_u8(m.end).ok_or_else(|| reject("end", format!("is {}, not an end kind", m.end)))?;
@@ -149,7 +155,10 @@ impl Limits {
             flag(field, v)?;
         }
         if m.starts_next != 0 && m.episode.checked_add(1).is_none_or(|e| e >= self.episodes) {
-            return Err(reject("starts_next", format!("starts episode {} of a run of {}", m.episode as u64 + 1, self.episodes)));
+            return Err(reject(
+                "starts_next",
+                format!("starts episode {} of a run of {}", m.episode as u64 + 1, self.episodes),
+            ));
         }
         mask("valid", m.valid, m.active != 0)?;
         observation("obs", &m.obs)?;
@@ -170,7 +179,10 @@ impl Limits {
         }
         let allowed = if self.agents >= 64 { u64::MAX } else { (1u64 << self.agents) - 1 } & !(1u64 << agent);
         if m.answered & !allowed != 0 {
-            return Err(reject("answered", format!("{:#x} names tanks outside the run or the tank itself", m.answered)));
+            return Err(reject(
+                "answered",
+                format!("{:#x} names tanks outside the run or the tank itself", m.answered),
+            ));
         }
         if m.action != NO_ACTION {
             action("action", m.action)?;
@@ -257,7 +269,17 @@ mod tests {
     }
 
     fn aug() -> AugmentedExperience {
-        AugmentedExperience { sender: 2, episode: 3, step: 4, y: 1.5, q: 0.5, action: 4, has_q: 1, _pad: [0; 2], obs: [0.5; OBS_LEN] }
+        AugmentedExperience {
+            sender: 2,
+            episode: 3,
+            step: 4,
+            y: 1.5,
+            q: 0.5,
+            action: 4,
+            has_q: 1,
+            _pad: [0; 2],
+            obs: [0.5; OBS_LEN],
+        }
     }
 
     fn field_of(r: Result<(), Rejection>) -> String {
@@ -395,8 +417,11 @@ mod tests {
     fn nearly_valid() -> impl Strategy<Value = Vec<u8>> {
         let byte = prop_oneof![Just(0u8), Just(1), Just(2), Just(4), Just(255), any::<u8>()];
         let float = prop_oneof![Just(0.0f32), Just(0.5), Just(1.0), Just(1.8), Just(2.0), Just(f32::NAN), any::<f32>()];
-        proptest::collection::vec(prop_oneof![byte.prop_map(|b| vec![b, 0, 0, 0]), float.prop_map(|f| f.to_le_bytes().to_vec())], 48)
-            .prop_map(|words| words.concat())
+        proptest::collection::vec(
+            prop_oneof![byte.prop_map(|b| vec![b, 0, 0, 0]), float.prop_map(|f| f.to_le_bytes().to_vec())],
+            48,
+        )
+        .prop_map(|words| words.concat())
     }
 
     proptest! {

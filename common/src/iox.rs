@@ -84,10 +84,8 @@ mod knowledge;
 #[cfg(test)]
 mod tests;
 
-pub use knowledge::{
-    AUGMENTED_SERVICE, EPISODE_SERVICE, INQUIRY_SERVICE, KnowledgeServices, REGULAR_SERVICE, answers_service,
-};
 use knowledge::{AgentKnowledge, Counted};
+pub use knowledge::{KnowledgeServices, answers_service};
 
 type Ipc = ipc::Service;
 type PubSub<T> = ps_factory::PortFactory<Ipc, T, ()>;

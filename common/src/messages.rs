@@ -276,8 +276,9 @@ pub enum Knowledge {
     Episode(Vec<RegularExperience>),
 }
 
-/// Knowledge kinds, the column groups of a traffic log.
+/// Knowledge kinds, the column groups of a traffic log; `KINDS[kind as usize]` describes each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
 pub enum KnowledgeKind {
     Augmented,
     Regular,
@@ -286,24 +287,75 @@ pub enum KnowledgeKind {
     Episode,
 }
 
-impl KnowledgeKind {
-    pub const ALL: [KnowledgeKind; 5] = [
-        KnowledgeKind::Augmented,
-        KnowledgeKind::Regular,
-        KnowledgeKind::Inquiry,
-        KnowledgeKind::Answer,
-        KnowledgeKind::Episode,
-    ];
+/// How a kind travels between tanks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Route {
+    /// To every peer, over one many-to-many service.
+    Broadcast,
+    /// To the tank that asked only, over that tank's own service (`<service>/agent_<i>`).
+    ToAsker,
+}
 
+/// One knowledge kind as the transports carry and the traffic logs count it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KindSpec {
+    pub kind: KnowledgeKind,
     /// The kind in a user's words, as error lines name it.
+    pub label: &'static str,
+    /// The iceoryx2 service (with `Route::ToAsker`, the prefix of one service per asker).
+    pub service: &'static str,
+    pub route: Route,
+    /// Payload bytes of one packet (an episode travels as a slice of packets).
+    pub packet_bytes: usize,
+}
+
+/// Every knowledge kind, in `KnowledgeKind` order: the one table both transports, the readiness
+/// barrier and the traffic counts read.
+pub const KINDS: [KindSpec; 5] = [
+    KindSpec {
+        kind: KnowledgeKind::Augmented,
+        label: "augmented experience",
+        service: "knowledge/augmented",
+        route: Route::Broadcast,
+        packet_bytes: size_of::<AugmentedExperience>(),
+    },
+    KindSpec {
+        kind: KnowledgeKind::Regular,
+        label: "regular experience",
+        service: "knowledge/regular",
+        route: Route::Broadcast,
+        packet_bytes: size_of::<RegularExperience>(),
+    },
+    KindSpec {
+        kind: KnowledgeKind::Inquiry,
+        label: "an inquiry",
+        service: "knowledge/inquiry",
+        route: Route::Broadcast,
+        packet_bytes: size_of::<Inquiry>(),
+    },
+    KindSpec {
+        kind: KnowledgeKind::Answer,
+        label: "an answer",
+        service: "knowledge/answers",
+        route: Route::ToAsker,
+        packet_bytes: size_of::<Answer>(),
+    },
+    KindSpec {
+        kind: KnowledgeKind::Episode,
+        label: "an episode",
+        service: "knowledge/episodes",
+        route: Route::Broadcast,
+        packet_bytes: size_of::<RegularExperience>(),
+    },
+];
+
+impl KnowledgeKind {
+    pub fn spec(self) -> &'static KindSpec {
+        &KINDS[self as usize]
+    }
+
     pub fn label(self) -> &'static str {
-        match self {
-            KnowledgeKind::Augmented => "augmented experience",
-            KnowledgeKind::Regular => "regular experience",
-            KnowledgeKind::Inquiry => "an inquiry",
-            KnowledgeKind::Answer => "an answer",
-            KnowledgeKind::Episode => "an episode",
-        }
+        self.spec().label
     }
 }
 
@@ -345,13 +397,7 @@ impl Knowledge {
     }
     /// Payload bytes as they travel.
     pub fn bytes(&self) -> usize {
-        match self {
-            Knowledge::Augmented(_) => size_of::<AugmentedExperience>(),
-            Knowledge::Regular(_) => size_of::<RegularExperience>(),
-            Knowledge::Inquiry(_) => size_of::<Inquiry>(),
-            Knowledge::Answer(_) => size_of::<Answer>(),
-            Knowledge::Episode(e) => e.len() * size_of::<RegularExperience>(),
-        }
+        self.packets() as usize * self.kind().spec().packet_bytes
     }
 }
 
@@ -373,6 +419,13 @@ mod tests {
         assert_eq!(size_of::<Answer>(), 24);
         assert_eq!(size_of::<AugmentedExperience>(), 24 + 72);
         assert_eq!(size_of::<RegularExperience>(), 20 + 144);
+    }
+
+    #[test]
+    fn the_kinds_table_is_in_kind_order() {
+        for (i, spec) in KINDS.iter().enumerate() {
+            assert_eq!(spec.kind as usize, i);
+        }
     }
 
     #[test]

@@ -190,7 +190,10 @@ impl<H: AgentHandler> WorldLink for InProcess<H> {
                 .map_err(|e| TransportError::Handler(format!("agent_{i}: {e}")))?;
             check_agent_msg(&limits, &reply)?;
             if reply.agent as usize != i {
-                return Err(TransportError::Protocol(format!("agent_{i} replies in the name of agent_{}", reply.agent)));
+                return Err(TransportError::Protocol(format!(
+                    "agent_{i} replies in the name of agent_{}",
+                    reply.agent
+                )));
             }
             replies.push(reply);
         }

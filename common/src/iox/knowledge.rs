@@ -1,6 +1,10 @@
 //! The knowledge-transfer services of a run (agent → agents, never through the world): which of them
 //! a run opens, an agent's ports on them, and the port counts the world's readiness barrier waits for.
 //!
+//! Every kind is a row of [`KINDS`] (label, service, route, bytes per packet); [`open_ports`] and
+//! [`open_counted`] bind each row to its iceoryx2 payload type, so the rest of this file treats all
+//! kinds alike.
+//!
 //! | service | payload | senders → receivers |
 //! |---|---|---|
 //! | `knowledge/augmented`, `knowledge/regular` | one experience | every agent → every agent |
@@ -10,11 +14,13 @@
 
 use super::{
     IoxConfig, Ipc, Pub, PubSub, Size, Sub, agent_name, is_dead, knowledge_size, mw, node_states, open_failure,
-    open_pubsub, open_pubsub_of, publisher, service_name, subscriber, version_verifier,
+    open_pubsub, open_pubsub_of, publisher, retry_for, service_name, subscriber, version_verifier,
 };
 use crate::checks::Limits;
 use crate::config::{Config, Shared};
-use crate::messages::{Answer, AugmentedExperience, Inquiry, Knowledge, KnowledgeKind, RegularExperience};
+use crate::messages::{
+    Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route,
+};
 use crate::transport::TransportError;
 use iceoryx2::config::Config as IceConfig;
 use iceoryx2::identifiers::UniqueNodeId;
@@ -22,84 +28,240 @@ use iceoryx2::prelude::*;
 use std::fmt::Debug;
 use std::time::Duration;
 
-pub const AUGMENTED_SERVICE: &str = "knowledge/augmented";
-pub const REGULAR_SERVICE: &str = "knowledge/regular";
-pub const INQUIRY_SERVICE: &str = "knowledge/inquiry";
-pub const EPISODE_SERVICE: &str = "knowledge/episodes";
-
-/// eTL answers to agent `i` travel on their own service, so nobody else ever sees them.
+/// Agent `i`'s own answer service: every other agent publishes, agent i alone subscribes.
 pub fn answers_service(i: usize) -> String {
-    format!("knowledge/answers/agent_{i}")
+    format!("{}/agent_{i}", KnowledgeKind::Answer.spec().service)
 }
 
-/// Which knowledge services a run opens; every process derives the same from the run configuration.
+/// Which knowledge kinds a run uses; every process derives the same from the run configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct KnowledgeServices {
-    pub augmented: bool,
-    pub regular: bool,
-    /// eTL inquiries and answers.
-    pub advice: bool,
-    /// Whole episodes, at most `max_episode_len` transitions each.
-    pub episodes: bool,
+    /// `uses[kind as usize]`.
+    pub uses: [bool; KINDS.len()],
+    /// Longest shared episode, in transitions.
     pub max_episode_len: usize,
 }
 
 impl KnowledgeServices {
     /// Both experience services (what a test of the bus needs).
     pub fn experience() -> KnowledgeServices {
-        KnowledgeServices { augmented: true, regular: true, advice: false, episodes: false, max_episode_len: 0 }
+        KnowledgeServices::of(&[KnowledgeKind::Augmented, KnowledgeKind::Regular], 0)
     }
 
-    /// Exactly the services the run's algorithm uses.
-    pub fn of_run(cfg: &Config) -> KnowledgeServices {
-        let shared = cfg.transfer().shared;
-        KnowledgeServices {
-            augmented: shared == Shared::Augmented,
-            regular: shared == Shared::Regular,
-            advice: cfg.advising(),
-            episodes: cfg.episode_sharing(),
-            max_episode_len: cfg.max_steps() as usize,
+    pub fn of(kinds: &[KnowledgeKind], max_episode_len: usize) -> KnowledgeServices {
+        let mut uses = [false; KINDS.len()];
+        for &k in kinds {
+            uses[k as usize] = true;
         }
+        KnowledgeServices { uses, max_episode_len }
+    }
+
+    /// Exactly the kinds the run's algorithm sends.
+    pub fn of_run(cfg: &Config) -> KnowledgeServices {
+        let mut kinds = Vec::new();
+        match cfg.transfer().shared {
+            Shared::Augmented => kinds.push(KnowledgeKind::Augmented),
+            Shared::Regular => kinds.push(KnowledgeKind::Regular),
+            Shared::Nothing => {}
+        }
+        if cfg.advising() {
+            kinds.extend([KnowledgeKind::Inquiry, KnowledgeKind::Answer]);
+        }
+        if cfg.episode_sharing() {
+            kinds.push(KnowledgeKind::Episode);
+        }
+        KnowledgeServices::of(&kinds, cfg.max_steps() as usize)
+    }
+
+    fn kinds(&self) -> impl Iterator<Item = KnowledgeKind> + '_ {
+        KINDS.iter().map(|s| s.kind).filter(|&k| self.uses[k as usize])
     }
 }
 
-/// The one-slice-per-episode service.
-fn open_episodes(node: &Node<Ipc>, size: Size, version: u32) -> Result<PubSub<[RegularExperience]>, TransportError> {
-    open_pubsub_of!([RegularExperience], node, EPISODE_SERVICE, size, version)
+/// One kind's ports of one agent, whatever the payload type.
+trait KindPorts {
+    /// Send `k` (of this kind) to its receivers; the number of receivers reached (0 on a failed send).
+    fn publish(&self, k: &Knowledge, to: usize) -> usize;
+    /// Every queued message of peers; never blocks.
+    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
 }
+
+/// A sized payload of one kind.
+trait Payload: Debug + ZeroCopySend + Copy + 'static {
+    fn wrap(self) -> Knowledge;
+    fn unwrap(k: &Knowledge) -> Option<Self>;
+}
+
+macro_rules! payload {
+    ($t:ty, $variant:ident) => {
+        impl Payload for $t {
+            fn wrap(self) -> Knowledge {
+                Knowledge::$variant(self)
+            }
+            fn unwrap(k: &Knowledge) -> Option<Self> {
+                if let Knowledge::$variant(m) = k { Some(*m) } else { None }
+            }
+        }
+    };
+}
+payload!(AugmentedExperience, Augmented);
+payload!(RegularExperience, Regular);
+payload!(Inquiry, Inquiry);
+payload!(Answer, Answer);
 
 /// A many-to-many service and this agent's publisher and subscriber on it.
-struct Broadcast<T: Debug + ZeroCopySend + Copy + 'static> {
+struct Broadcast<T: Payload> {
+    name: String,
     publisher: Pub<T>,
     subscriber: Sub<T>,
     _service: PubSub<T>,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Broadcast<T> {
-    /// Samples from peers, own publications skipped (a subscriber also receives its own node's).
-    fn drain_with(&self, name: &str, mut each: impl FnMut(T)) -> Result<(), TransportError> {
+impl<T: Payload> Broadcast<T> {
+    fn open(node: &Node<Ipc>, name: &str, size: Size, version: u32, timeout: Duration) -> Result<Self, TransportError> {
+        let service = open_pubsub::<T>(node, name, size, version)?;
+        Ok(Broadcast {
+            name: name.to_string(),
+            publisher: publisher(&service, name, timeout)?,
+            subscriber: subscriber(&service, name, size.buffer)?,
+            _service: service,
+        })
+    }
+}
+
+impl<T: Payload> KindPorts for Broadcast<T> {
+    fn publish(&self, k: &Knowledge, _: usize) -> usize {
+        T::unwrap(k).and_then(|m| self.publisher.send_copy(m).ok()).unwrap_or(0)
+    }
+    /// Own publications skipped: a subscriber also receives its own node's.
+    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let own = self.publisher.id();
-        while let Some(s) = self.subscriber.receive().map_err(|e| mw(format!("receive on {name}: {e:?}")))? {
+        while let Some(s) = self.subscriber.receive().map_err(|e| mw(format!("receive on {}: {e:?}", self.name)))? {
             if s.header().publisher_id() != own {
-                each(*s);
+                out.push(s.wrap());
             }
         }
         Ok(())
     }
 }
 
-fn broadcast<T: Debug + ZeroCopySend + Copy + 'static>(
+/// The one-slice-per-episode service.
+fn open_episodes(node: &Node<Ipc>, size: Size, version: u32) -> Result<PubSub<[RegularExperience]>, TransportError> {
+    open_pubsub_of!([RegularExperience], node, KnowledgeKind::Episode.spec().service, size, version)
+}
+
+/// The episode service takes one slice sample per shared episode.
+struct EpisodePorts {
+    publisher: Pub<[RegularExperience]>,
+    subscriber: Sub<[RegularExperience]>,
+    _service: PubSub<[RegularExperience]>,
+}
+
+impl EpisodePorts {
+    fn open(
+        node: &Node<Ipc>,
+        size: Size,
+        max_len: usize,
+        version: u32,
+        timeout: Duration,
+    ) -> Result<Self, TransportError> {
+        let name = KnowledgeKind::Episode.spec().service;
+        let service = open_episodes(node, size, version)?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(max_len.max(1))
+            .max_loaned_samples(1)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(retry_for(timeout))
+            .create()
+            .map_err(|e| mw(format!("cannot create a publisher on {name}: {e:?}")))?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(size.buffer)
+            .create()
+            .map_err(|e| mw(format!("cannot create a subscriber on {name}: {e:?}")))?;
+        Ok(EpisodePorts { publisher, subscriber, _service: service })
+    }
+}
+
+impl KindPorts for EpisodePorts {
+    fn publish(&self, k: &Knowledge, _: usize) -> usize {
+        let Knowledge::Episode(e) = k else { return 0 };
+        self.publisher.loan_slice_uninit(e.len()).ok().and_then(|s| s.write_from_slice(e).send().ok()).unwrap_or(0)
+    }
+    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        let own = self.publisher.id();
+        while let Some(s) = self.subscriber.receive().map_err(|e| mw(format!("receive on episodes: {e:?}")))? {
+            if s.header().publisher_id() != own {
+                out.push(Knowledge::Episode(s.to_vec()));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `Route::ToAsker`: this agent's own service in, a publisher on every other agent's service out.
+struct ToAsker<T: Payload> {
+    name: String,
+    incoming: (Sub<T>, PubSub<T>),
+    /// None at this agent's own index.
+    outgoing: Vec<Option<(Pub<T>, PubSub<T>)>>,
+}
+
+impl<T: Payload> ToAsker<T> {
+    fn open(node: &Node<Ipc>, cfg: &IoxConfig, id: usize, version: u32) -> Result<Self, TransportError> {
+        let size = to_asker_size(cfg.agents, cfg.knowledge_per_phase);
+        let mut incoming = None;
+        let mut outgoing = Vec::with_capacity(cfg.agents);
+        for j in 0..cfg.agents {
+            let name = answers_service(j);
+            let service = open_pubsub::<T>(node, &name, size, version)?;
+            if j == id {
+                incoming = Some((subscriber(&service, &name, cfg.knowledge_per_phase)?, service));
+                outgoing.push(None);
+            } else {
+                outgoing.push(Some((publisher(&service, &name, cfg.timeout)?, service)));
+            }
+        }
+        let incoming = incoming.ok_or_else(|| mw(format!("agent id {id} is out of range")))?;
+        Ok(ToAsker { name: answers_service(id), incoming, outgoing })
+    }
+}
+
+impl<T: Payload> KindPorts for ToAsker<T> {
+    fn publish(&self, k: &Knowledge, to: usize) -> usize {
+        match (T::unwrap(k), self.outgoing.get(to)) {
+            (Some(m), Some(Some((p, _)))) => p.send_copy(m).unwrap_or(0),
+            _ => 0,
+        }
+    }
+    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        while let Some(s) = self.incoming.0.receive().map_err(|e| mw(format!("receive on {}: {e:?}", self.name)))? {
+            out.push(s.wrap());
+        }
+        Ok(())
+    }
+}
+
+/// A kind's ports, bound to its payload type: the one place that names the types.
+fn open_ports(
+    kind: KnowledgeKind,
     node: &Node<Ipc>,
-    name: &str,
-    size: Size,
+    cfg: &IoxConfig,
+    id: usize,
     version: u32,
-    timeout: Duration,
-) -> Result<Broadcast<T>, TransportError> {
-    let service = open_pubsub::<T>(node, name, size, version)?;
-    Ok(Broadcast {
-        publisher: publisher(&service, name, timeout)?,
-        subscriber: subscriber(&service, name, size.buffer)?,
-        _service: service,
+) -> Result<Box<dyn KindPorts>, TransportError> {
+    let (size, timeout, name) = (knowledge_size(cfg.agents, cfg.knowledge_per_phase), cfg.timeout, kind.spec().service);
+    Ok(match kind {
+        KnowledgeKind::Augmented => {
+            Box::new(Broadcast::<AugmentedExperience>::open(node, name, size, version, timeout)?)
+        }
+        KnowledgeKind::Regular => Box::new(Broadcast::<RegularExperience>::open(node, name, size, version, timeout)?),
+        KnowledgeKind::Inquiry => Box::new(Broadcast::<Inquiry>::open(node, name, size, version, timeout)?),
+        KnowledgeKind::Answer => Box::new(ToAsker::<Answer>::open(node, cfg, id, version)?),
+        KnowledgeKind::Episode => {
+            Box::new(EpisodePorts::open(node, size, cfg.services.max_episode_len, version, timeout)?)
+        }
     })
 }
 
@@ -109,20 +271,8 @@ pub(super) struct AgentKnowledge {
     agents: usize,
     limits: Limits,
     icfg: IceConfig,
-    augmented: Option<Broadcast<AugmentedExperience>>,
-    regular: Option<Broadcast<RegularExperience>>,
-    inquiry: Option<Broadcast<Inquiry>>,
-    answers_in: Option<(Sub<Answer>, PubSub<Answer>)>,
-    /// Publisher on every other agent's answer service (None at this agent's own index).
-    answers_out: Vec<Option<(Pub<Answer>, PubSub<Answer>)>>,
-    episodes: Option<EpisodePorts>,
-}
-
-/// The episode service takes one slice sample per shared episode.
-struct EpisodePorts {
-    publisher: Pub<[RegularExperience]>,
-    subscriber: Sub<[RegularExperience]>,
-    _service: PubSub<[RegularExperience]>,
+    /// `ports[kind as usize]`, for the kinds the run uses.
+    ports: Vec<Option<Box<dyn KindPorts>>>,
 }
 
 impl AgentKnowledge {
@@ -133,54 +283,17 @@ impl AgentKnowledge {
         id: usize,
         version: u32,
     ) -> Result<AgentKnowledge, TransportError> {
-        let (s, agents, per_phase, timeout) = (cfg.services, cfg.agents, cfg.knowledge_per_phase, cfg.timeout);
-        let size = knowledge_size(agents, per_phase);
-        let mut k = AgentKnowledge {
-            id,
-            agents,
-            limits: cfg.checks(),
-            icfg: icfg.clone(),
-            augmented: s.augmented.then(|| broadcast(node, AUGMENTED_SERVICE, size, version, timeout)).transpose()?,
-            regular: s.regular.then(|| broadcast(node, REGULAR_SERVICE, size, version, timeout)).transpose()?,
-            inquiry: s.advice.then(|| broadcast(node, INQUIRY_SERVICE, size, version, timeout)).transpose()?,
-            answers_in: None,
-            answers_out: Vec::new(),
-            episodes: None,
-        };
-        if s.advice {
-            for j in 0..agents {
-                let name = answers_service(j);
-                let service = open_pubsub::<Answer>(node, &name, answers_size(agents, per_phase), version)?;
-                if j == id {
-                    k.answers_in = Some((subscriber(&service, &name, per_phase)?, service));
-                    k.answers_out.push(None);
-                } else {
-                    k.answers_out.push(Some((publisher(&service, &name, timeout)?, service)));
-                }
-            }
+        let mut ports: Vec<Option<Box<dyn KindPorts>>> = (0..KINDS.len()).map(|_| None).collect();
+        for kind in cfg.services.kinds() {
+            ports[kind as usize] = Some(open_ports(kind, node, cfg, id, version)?);
         }
-        if s.episodes {
-            let service = open_episodes(node, size, version)?;
-            let publisher = service
-                .publisher_builder()
-                .initial_max_slice_len(s.max_episode_len.max(1))
-                .max_loaned_samples(1)
-                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-                .set_backpressure_handler(super::retry_for(timeout))
-                .create()
-                .map_err(|e| mw(format!("cannot create a publisher on {EPISODE_SERVICE}: {e:?}")))?;
-            let subscriber = service
-                .subscriber_builder()
-                .buffer_size(size.buffer)
-                .create()
-                .map_err(|e| mw(format!("cannot create a subscriber on {EPISODE_SERVICE}: {e:?}")))?;
-            k.episodes = Some(EpisodePorts { publisher, subscriber, _service: service });
-        }
-        Ok(k)
+        Ok(AgentKnowledge { id, agents: cfg.agents, limits: cfg.checks(), icfg: icfg.clone(), ports })
     }
 
-    fn missing(&self, what: &str) -> TransportError {
-        TransportError::Protocol(format!("{}: this run has no {what} service", agent_name(self.id)))
+    fn ports(&self, kind: KnowledgeKind) -> Result<&dyn KindPorts, TransportError> {
+        self.ports.get(kind as usize).and_then(|p| p.as_deref()).ok_or_else(|| {
+            TransportError::Protocol(format!("{}: this run has no {} service", agent_name(self.id), kind.label()))
+        })
     }
 
     fn undelivered(&self, what: &str, reached: usize, expected: usize) -> TransportError {
@@ -194,95 +307,44 @@ impl AgentKnowledge {
     }
 
     /// Publish to every peer; `send` also reaches this agent's own subscriber, so N receivers means
-    /// all N − 1 peers.
-    /// Whom a message names as its sender is for its receivers to check ([`crate::checks`]).
+    /// all N − 1 peers. Whom a message names as its sender is for its receivers to check.
     pub(super) fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
-        let (what, sent) = match msg {
-            Knowledge::Augmented(m) => {
-                let b = self.augmented.as_ref().ok_or_else(|| self.missing("augmented experience"))?;
-                ("augmented experience", b.publisher.send_copy(*m).ok())
-            }
-            Knowledge::Regular(m) => {
-                let b = self.regular.as_ref().ok_or_else(|| self.missing("regular experience"))?;
-                ("regular experience", b.publisher.send_copy(*m).ok())
-            }
-            Knowledge::Inquiry(m) => {
-                let b = self.inquiry.as_ref().ok_or_else(|| self.missing("inquiry"))?;
-                ("inquiry", b.publisher.send_copy(*m).ok())
-            }
-            Knowledge::Episode(e) => {
-                let b = self.episodes.as_ref().ok_or_else(|| self.missing("episode"))?;
-                let sent = b.publisher.loan_slice_uninit(e.len()).ok().and_then(|s| s.write_from_slice(e).send().ok());
-                ("episode", sent)
-            }
-            Knowledge::Answer(_) => {
-                return Err(TransportError::Protocol("an answer goes to its asker only (send_to)".into()));
-            }
-        };
-        let reached = sent.unwrap_or(0);
+        let spec = msg.kind().spec();
+        if spec.route != Route::Broadcast {
+            return Err(TransportError::Protocol(format!("{} goes to one peer only (send_to)", spec.label)));
+        }
+        let reached = self.ports(spec.kind)?.publish(msg, 0);
         if reached != self.agents {
-            return Err(self.undelivered(what, reached.saturating_sub(1), self.agents - 1));
+            return Err(self.undelivered(spec.label, reached.saturating_sub(1), self.agents - 1));
         }
         Ok(reached - 1)
     }
 
+    /// Send to the one peer that asked.
     pub(super) fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
-        let Knowledge::Answer(a) = msg else {
-            return Err(TransportError::Protocol("only answers are sent to one peer".into()));
+        let spec = msg.kind().spec();
+        let asker = match msg {
+            Knowledge::Answer(a) => a.asker as usize,
+            _ => usize::MAX,
         };
-        if a.sender as usize != self.id || a.asker as usize != peer {
+        if spec.route != Route::ToAsker || asker != peer || peer == self.id {
             return Err(TransportError::Protocol(format!(
-                "{} sends agent_{}'s answer for agent_{} to agent_{peer}",
+                "{} cannot send {} to agent_{peer}",
                 agent_name(self.id),
-                a.sender,
-                a.asker
+                spec.label
             )));
         }
-        let Some(Some((publisher, _))) = self.answers_out.get(peer) else {
-            return Err(self.missing(&format!("answer service to agent_{peer}")));
-        };
-        let reached = publisher.send_copy(*a).unwrap_or(0);
+        let reached = self.ports(spec.kind)?.publish(msg, peer);
         if reached != 1 {
-            return Err(self.undelivered(&format!("answer to agent_{peer}"), reached, 1));
+            return Err(self.undelivered(&format!("{} to agent_{peer}", spec.label), reached, 1));
         }
         Ok(())
     }
 
-    /// Everything queued of one kind, own publications skipped; never blocks.
+    /// Everything queued of one kind, own publications skipped, each message checked; never blocks.
     pub(super) fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let before = out.len();
-        match kind {
-            KnowledgeKind::Augmented => {
-                let b = self.augmented.as_ref().ok_or_else(|| self.missing("augmented experience"))?;
-                b.drain_with(AUGMENTED_SERVICE, |m| out.push(Knowledge::Augmented(m)))?;
-            }
-            KnowledgeKind::Regular => {
-                let b = self.regular.as_ref().ok_or_else(|| self.missing("regular experience"))?;
-                b.drain_with(REGULAR_SERVICE, |m| out.push(Knowledge::Regular(m)))?;
-            }
-            KnowledgeKind::Inquiry => {
-                let b = self.inquiry.as_ref().ok_or_else(|| self.missing("inquiry"))?;
-                b.drain_with(INQUIRY_SERVICE, |m| out.push(Knowledge::Inquiry(m)))?;
-            }
-            KnowledgeKind::Episode => {
-                let e = self.episodes.as_ref().ok_or_else(|| self.missing("episode"))?;
-                let own = e.publisher.id();
-                while let Some(s) =
-                    e.subscriber.receive().map_err(|e| mw(format!("receive on {EPISODE_SERVICE}: {e:?}")))?
-                {
-                    if s.header().publisher_id() != own {
-                        out.push(Knowledge::Episode(s.to_vec()));
-                    }
-                }
-            }
-            KnowledgeKind::Answer => {
-                let (sub, _) = self.answers_in.as_ref().ok_or_else(|| self.missing("answer"))?;
-                let name = answers_service(self.id);
-                while let Some(s) = sub.receive().map_err(|e| mw(format!("receive on {name}: {e:?}")))? {
-                    out.push(Knowledge::Answer(*s));
-                }
-            }
-        }
+        self.ports(kind)?.drain(out)?;
         // Own publications were skipped by publisher id, so one that names this agent is a peer's lie.
         for k in &out[before..] {
             self.limits.knowledge(k, self.id).map_err(|r| TransportError::rejected_knowledge(self.id, k, r))?;
@@ -292,57 +354,48 @@ impl AgentKnowledge {
 }
 
 /// Agent i's answer service: every other agent publishes, agent i subscribes.
-fn answers_size(agents: usize, per_phase: usize) -> Size {
+fn to_asker_size(agents: usize, per_phase: usize) -> Size {
     Size { receivers: 1, ..knowledge_size(agents, per_phase) }
 }
 
 /// A knowledge service as the world holds it: only to count its ports.
-enum AnyService {
-    Augmented(PubSub<AugmentedExperience>),
-    Regular(PubSub<RegularExperience>),
-    Inquiry(PubSub<Inquiry>),
-    Answer(PubSub<Answer>),
-    Episodes(PubSub<[RegularExperience]>),
+trait Counts {
+    /// (publishers, subscribers) connected now.
+    fn connected(&self) -> (usize, usize);
+    /// The node of every connected port.
+    fn port_nodes(&self, note: &mut dyn FnMut(&UniqueNodeId));
 }
 
-/// Run `$body` with `$s` bound to the port factory, whatever its payload.
-macro_rules! each {
-    ($any:expr, $s:ident => $body:expr) => {
-        match $any {
-            AnyService::Augmented($s) => $body,
-            AnyService::Regular($s) => $body,
-            AnyService::Inquiry($s) => $body,
-            AnyService::Answer($s) => $body,
-            AnyService::Episodes($s) => $body,
-        }
-    };
+impl<T: Debug + IceoryxSend + ?Sized + 'static> Counts for PubSub<T> {
+    fn connected(&self) -> (usize, usize) {
+        (self.dynamic_config().number_of_publishers(), self.dynamic_config().number_of_subscribers())
+    }
+    fn port_nodes(&self, note: &mut dyn FnMut(&UniqueNodeId)) {
+        self.dynamic_config().list_publishers(|d| {
+            note(&d.node_id);
+            CallbackProgression::Continue
+        });
+        self.dynamic_config().list_subscribers(|d| {
+            note(&d.node_id);
+            CallbackProgression::Continue
+        });
+    }
 }
 
 /// A knowledge service of the run and the ports it must have once every agent is connected.
 pub(super) struct Counted {
-    service: AnyService,
+    service: Box<dyn Counts>,
     pub publishers: usize,
     pub subscribers: usize,
 }
 
 impl Counted {
-    /// (publishers, subscribers) connected now.
     pub fn connected(&self) -> (usize, usize) {
-        each!(&self.service, s => (s.dynamic_config().number_of_publishers(), s.dynamic_config().number_of_subscribers()))
+        self.service.connected()
     }
 
-    /// The node of every connected port.
     pub fn port_nodes(&self, note: &mut dyn FnMut(&UniqueNodeId)) {
-        each!(&self.service, s => {
-            s.dynamic_config().list_publishers(|d| {
-                note(&d.node_id);
-                CallbackProgression::Continue
-            });
-            s.dynamic_config().list_subscribers(|d| {
-                note(&d.node_id);
-                CallbackProgression::Continue
-            });
-        })
+        self.service.port_nodes(note)
     }
 }
 
@@ -356,28 +409,37 @@ pub(super) fn open_counted(
 ) -> Result<Vec<Counted>, TransportError> {
     let size = knowledge_size(agents, per_phase);
     let mut all = Vec::new();
-    let every = |service| Counted { service, publishers: agents, subscribers: agents };
-    if s.augmented {
-        all.push(every(AnyService::Augmented(open_pubsub(node, AUGMENTED_SERVICE, size, version)?)));
-    }
-    if s.regular {
-        all.push(every(AnyService::Regular(open_pubsub(node, REGULAR_SERVICE, size, version)?)));
-    }
-    if s.advice {
-        all.push(every(AnyService::Inquiry(open_pubsub(node, INQUIRY_SERVICE, size, version)?)));
-        for j in 0..agents {
-            let service = open_pubsub(node, &answers_service(j), answers_size(agents, per_phase), version)?;
-            all.push(Counted { service: AnyService::Answer(service), publishers: agents - 1, subscribers: 1 });
+    for kind in s.kinds() {
+        let name = kind.spec().service;
+        let every = |service: Box<dyn Counts>| Counted { service, publishers: agents, subscribers: agents };
+        match kind {
+            KnowledgeKind::Augmented => {
+                all.push(every(Box::new(open_pubsub::<AugmentedExperience>(node, name, size, version)?)))
+            }
+            KnowledgeKind::Regular => {
+                all.push(every(Box::new(open_pubsub::<RegularExperience>(node, name, size, version)?)))
+            }
+            KnowledgeKind::Inquiry => all.push(every(Box::new(open_pubsub::<Inquiry>(node, name, size, version)?))),
+            KnowledgeKind::Episode => all.push(every(Box::new(open_episodes(node, size, version)?))),
+            KnowledgeKind::Answer => {
+                for j in 0..agents {
+                    let service =
+                        open_pubsub::<Answer>(node, &answers_service(j), to_asker_size(agents, per_phase), version)?;
+                    all.push(Counted { service: Box::new(service), publishers: agents - 1, subscribers: 1 });
+                }
+            }
         }
-    }
-    if s.episodes {
-        all.push(every(AnyService::Episodes(open_episodes(node, size, version)?)));
     }
     Ok(all)
 }
 
-/// Knowledge ports one agent owns in a run with these services.
+/// Knowledge ports one agent owns in a run with these services: a publisher and a subscriber per
+/// broadcast kind; one subscriber and a publisher to each other agent per to-asker kind.
 pub(super) fn ports_per_agent(s: KnowledgeServices, agents: usize) -> usize {
-    2 * (s.augmented as usize + s.regular as usize + s.advice as usize + s.episodes as usize)
-        + if s.advice { agents } else { 0 }
+    s.kinds()
+        .map(|k| match k.spec().route {
+            Route::Broadcast => 2,
+            Route::ToAsker => agents,
+        })
+        .sum()
 }

@@ -236,7 +236,9 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
                 senders.sort_unstable();
                 senders.dedup();
                 let this_step = inbox.iter().all(|k| match k {
-                    Knowledge::Augmented(m) => (m.episode, m.step, m.y) == (msg.episode, msg.step, tag(m.sender as usize)),
+                    Knowledge::Augmented(m) => {
+                        (m.episode, m.step, m.y) == (msg.episode, msg.step, tag(m.sender as usize))
+                    }
                     _ => false,
                 });
                 if inbox.len() != expected || senders.len() != expected || senders.contains(&id) || !this_step {
