@@ -9,6 +9,7 @@
 use crate::checkpoint::{checkpoint_dir, encode_network};
 use crate::learner::{Decision, Experience, Learner, Target};
 use s2es_common::config::{EtlConfig, Shared};
+use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{CsvWriter, RecordError, TrafficRow, files};
 use s2es_common::transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
 use s2es_common::{
@@ -98,6 +99,7 @@ pub struct AgentDriver {
     log: CsvWriter,
     /// This tank's checkpoint folder and the episodes after which it saves its network.
     checkpoints: (PathBuf, Vec<u32>),
+    pub profile: Profile,
 }
 
 impl AgentDriver {
@@ -120,6 +122,7 @@ impl AgentDriver {
             row: TrafficRow::default(),
             log,
             checkpoints: (checkpoint_dir(run_dir, me), cfg.checkpoint_episodes()),
+            profile: Profile::new(cfg.transport.profile),
         })
     }
 
@@ -156,9 +159,11 @@ impl AgentDriver {
         self.row.coord_sent += 1;
         self.row.coord_bytes_sent += size_of::<AgentMsg>() as u64;
         if close {
+            let t = self.profile.start();
             self.save_checkpoint(self.row.episode + 1)?;
             self.log.row(&self.row.csv())?;
             self.row = TrafficRow::default();
+            self.profile.stop(Activity::Records, t);
         }
         if msg.starts_next != 0 {
             if !close {
@@ -276,6 +281,10 @@ impl AgentDriver {
         bus: &mut B,
         reply: &mut AgentMsg,
     ) -> Result<State, AgentError> {
+        if episode == 0 {
+            // The split is of the episodes: what came before (handshake, probe rounds) is start-up.
+            self.profile = Profile::new(self.profile.is_on());
+        }
         self.row.episode = episode;
         self.succeeded = false;
         self.episode_log.clear();
@@ -321,14 +330,18 @@ impl AgentDriver {
             reply.packets = 1;
             return Ok((State::Asked { obs, valid }, false));
         }
+        let t = self.profile.start();
         let d = self.learner.decide(&obs, valid, episode);
+        self.profile.stop(Activity::Act, t);
         reply.action = d.action;
         Ok((State::Acted(Some((obs, d))), false))
     }
 
     /// Publish to every peer and count it.
     fn publish<B: KnowledgeBus + ?Sized>(&mut self, k: &Knowledge, bus: &mut B) -> Result<(), AgentError> {
+        let t = self.profile.start();
         let reached = bus.publish(k)?;
+        self.profile.stop(Activity::Publish, t);
         self.count_sent(k, reached);
         Ok(())
     }
@@ -359,7 +372,9 @@ impl AgentDriver {
         bus: &mut B,
     ) -> Result<(), AgentError> {
         self.inbox.clear();
+        let t = self.profile.start();
         bus.drain(kind, &mut self.inbox)?;
+        self.profile.stop(Activity::Drain, t);
         if self.inbox.len() != expected as usize {
             return Err(AgentError::Shortfall {
                 who: self.who(),
@@ -405,7 +420,9 @@ impl AgentDriver {
         let episode_over = msg.episode_over != 0;
         let own = pending.map(|(obs, d)| (self.own_experience(msg, &obs, &d), d));
         if self.shared == Shared::Nothing {
+            let t = self.profile.start();
             self.learner.learn(own.as_ref().map(|(e, _)| *e).as_slice());
+            self.profile.stop(Activity::Learn, t);
             return self.ready(msg.episode, msg.step + 1, next, episode_over, bus, reply);
         }
         let sent = match own {
@@ -466,7 +483,10 @@ impl AgentDriver {
         decision: Decision,
         bus: &mut B,
     ) -> Result<u32, AgentError> {
-        if !self.learner.should_share(&decision, msg.episode) {
+        let t = self.profile.start();
+        let fires = self.learner.should_share(&decision, msg.episode);
+        self.profile.stop(Activity::Act, t);
+        if !fires {
             return Ok(0);
         }
         let knowledge = match (self.shared, own.target) {
@@ -518,7 +538,9 @@ impl AgentDriver {
             }
         }
         self.sorted.extend(own);
+        let t = self.profile.start();
         self.learner.learn(&self.sorted);
+        self.profile.stop(Activity::Learn, t);
         Ok(())
     }
 
@@ -539,7 +561,10 @@ impl AgentDriver {
             if !self.learner.chance(p_ans) {
                 continue;
             }
-            let Some((action, value)) = self.learner.advise(&q.obs, q.valid) else {
+            let t = self.profile.start();
+            let advice = self.learner.advise(&q.obs, q.valid);
+            self.profile.stop(Activity::Act, t);
+            let Some((action, value)) = advice else {
                 return Err(self.protocol(format!("agent_{}'s inquiry allows no action", q.sender)));
             };
             self.row.forward_passes_for_others += 1;
@@ -552,7 +577,9 @@ impl AgentDriver {
                 action,
                 _pad: [0; 3],
             });
+            let t = self.profile.start();
             bus.send_to(q.sender as usize, &answer)?;
+            self.profile.stop(Activity::Publish, t);
             self.count_sent(&answer, 1);
             reply.communications += 1;
             reply.packets += 1;
@@ -590,7 +617,10 @@ impl AgentDriver {
             }
         }
         let kappa = self.advice.as_ref().map_or(1.0, |a| a.kappa);
-        Ok(self.learner.decide_advised(&obs, valid, msg.episode, best, kappa))
+        let t = self.profile.start();
+        let d = self.learner.decide_advised(&obs, valid, msg.episode, best, kappa);
+        self.profile.stop(Activity::Act, t);
+        Ok(d)
     }
 
     /// Episode sharing: replay every shared episode of this episode, in sender then step order, one
@@ -603,12 +633,14 @@ impl AgentDriver {
     ) -> Result<(), AgentError> {
         let expected = self.peers_announced(msg, own)?;
         self.drain_checked(msg, KnowledgeKind::Episode, expected, None, bus)?;
+        let timer = self.profile.start();
         for k in std::mem::take(&mut self.inbox) {
             let Knowledge::Episode(transitions) = k else { continue };
             for t in &transitions {
                 self.learner.learn(&[Experience::from_regular(t)]);
             }
         }
+        self.profile.stop(Activity::Learn, timer);
         Ok(())
     }
 }
@@ -637,9 +669,13 @@ pub fn serve<L: AgentLink, B: KnowledgeBus>(
     bus: &mut B,
 ) -> Result<(), AgentError> {
     loop {
+        let t = driver.profile.start();
         let msg = link.recv()?;
+        driver.profile.stop(Activity::Wait, t);
         let reply = driver.on_message(&msg, bus)?;
+        let t = driver.profile.start();
         link.reply(&reply)?;
+        driver.profile.stop(Activity::Wait, t);
         if msg.phase() == Some(Phase::Stop) {
             return Ok(());
         }

@@ -45,6 +45,10 @@ pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), A
         let mut driver = AgentDriver::new(&cfg, id, run_dir)?;
         let (link, bus) = iox.split();
         let served = serve(&mut driver, link, bus);
+        if driver.profile.is_on() {
+            let json = serde_json::to_string(&driver.profile.seconds()).unwrap_or_default();
+            let _ = std::fs::write(run_dir.join(files::profile(&me)), json);
+        }
         if let Err(e) = &served {
             // Written while this tank's node is still alive: once the world sees it gone, the
             // cause is on disk for the world to name.

@@ -200,6 +200,10 @@ pub struct TransportConfig {
     /// Empty world↔agent rounds timed before the first episode: the cost of one round, the floor
     /// under a step (reported in `summary.json` as `probe_round_us`; records are unchanged).
     pub probe_rounds: u32,
+    /// Time what each process does (waiting, publishing, draining, learning, acting, records) for
+    /// `s2es bench`: the world's split goes to `summary.json`, each tank's to
+    /// `logs/agent_<i>.profile.json`. Off by default; the records are the same either way.
+    pub profile: bool,
 }
 
 impl Default for TransportConfig {
@@ -211,6 +215,7 @@ impl Default for TransportConfig {
             // A live but silent peer is bounded too; 0 (wait forever) only when asked for.
             stall_ms: 60_000,
             probe_rounds: 0,
+            profile: false,
         }
     }
 }

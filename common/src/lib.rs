@@ -6,6 +6,7 @@ pub mod config;
 pub mod iox;
 pub mod logging;
 pub mod messages;
+pub mod profile;
 pub mod records;
 pub mod runlock;
 pub mod signals;

@@ -24,6 +24,10 @@ pub mod files {
     pub fn failure(role: &str) -> String {
         format!("{LOGS_DIR}/{role}.failure")
     }
+    /// A tank's seconds per activity, when `transport.profile` is on.
+    pub fn profile(role: &str) -> String {
+        format!("{LOGS_DIR}/{role}.profile.json")
+    }
 }
 
 /// Why a record could not be written.
@@ -260,6 +264,9 @@ pub struct Summary {
     /// Mean µs of one empty world↔agent round, if `transport.probe_rounds` asked for it.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub probe_round_us: Option<f64>,
+    /// The world's seconds per activity, if `transport.profile` asked for them.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub profile: Option<std::collections::BTreeMap<String, f64>>,
 }
 
 /// What the world counted over a run.
@@ -275,6 +282,7 @@ pub struct RunTotals {
     /// `elapsed_ms` of the last episode.
     pub elapsed_ms: f64,
     pub probe_round_us: Option<f64>,
+    pub profile: Option<std::collections::BTreeMap<String, f64>>,
 }
 
 impl RunTotals {
@@ -320,6 +328,7 @@ impl Summary {
             steps_per_s: if wall_s > 0.0 { t.steps as f64 / wall_s } else { 0.0 },
             stepping_s: t.elapsed_ms / 1e3,
             probe_round_us: t.probe_round_us,
+            profile: t.profile.clone(),
         }
     }
 

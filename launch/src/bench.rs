@@ -1,11 +1,14 @@
 //! `s2es bench`: the wall time of the multi-process system against the in-process runner on the same
-//! work, measured in one invocation and reported as ratios (never asserted in tests).
+//! work, measured in one invocation and reported as ratios (never asserted in tests), beside the
+//! machine's floor (a plain barrier of as many processes, [`crate::barrier`]) and where a step's time
+//! goes in the processes (`transport.profile`).
 
 use crate::rundir::RunDir;
 use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{TransportKind, WaitMode};
 use s2es_common::records::{Summary, files};
+use std::collections::BTreeMap;
 use std::path::Path;
 use toml::Value;
 
@@ -20,12 +23,15 @@ pub struct BenchPlan {
     /// Empty rounds each process run times before its first episode.
     pub probe_rounds: u32,
     pub waits: Vec<WaitMode>,
+    /// Runs of each measurement; the tables print medians and the spread (max − min) / median.
+    pub repeat: u32,
 }
 
 fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) -> Result<Config, String> {
     let mut b = ConfigBuilder::new();
     let int = |v: u64| Value::Integer(v as i64);
-    let probes = if kind == TransportKind::Processes { plan.probe_rounds } else { 0 };
+    let processes = kind == TransportKind::Processes;
+    let probes = if processes { plan.probe_rounds } else { 0 };
     let kind = format!("{kind:?}").to_lowercase();
     let wait = format!("{wait:?}").to_lowercase();
     for (key, value) in [
@@ -38,6 +44,8 @@ fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) ->
         ("transport.kind", Value::String(kind)),
         ("transport.wait", Value::String(wait)),
         ("transport.probe_rounds", int(probes as u64)),
+        // The split of a step's time, from the processes (its timers cost a few clock reads per step).
+        ("transport.profile", Value::Boolean(processes)),
     ] {
         b.set_value(key, value).map_err(|e| e.to_string())?;
     }
@@ -59,10 +67,10 @@ fn episodes_without_timing(dir: &Path) -> Vec<String> {
     text.lines().map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string()).collect()
 }
 
-/// Run the plan and print one markdown table; returns an error line if any run failed.
+/// Run the plan and print its tables; returns an error line if any run failed.
 pub fn run(plan: &BenchPlan) -> Result<(), String> {
     let scratch = std::env::temp_dir().join(format!("s2es-bench-{}", std::process::id()));
-    let result = table(plan, &scratch);
+    let result = tables(plan, &scratch);
     let _ = std::fs::remove_dir_all(&scratch);
     result
 }
@@ -72,43 +80,132 @@ fn stepping_us(s: &Summary) -> f64 {
     s.stepping_s * 1e6 / s.steps.max(1) as f64
 }
 
-const HEADER: &str = "| N | wait | steps | rounds/step | in-process µs/step | processes µs/step | ratio | ratio with start-up \
-     | empty round µs | floor ratio |\n|---|---|---|---|---|---|---|---|---|---|";
+/// Median and relative spread ((max − min) / median) of repeated measurements.
+fn median(values: &mut [f64]) -> (f64, f64) {
+    values.sort_by(f64::total_cmp);
+    let m = values[values.len() / 2];
+    let spread = (values[values.len() - 1] - values[0]) / m.abs().max(f64::MIN_POSITIVE);
+    (m, spread)
+}
 
-fn table(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
+fn cell((m, spread): (f64, f64), repeat: u32) -> String {
+    if repeat > 1 { format!("{m:.1} ±{:.0}%", 50.0 * spread) } else { format!("{m:.1}") }
+}
+
+/// What the processes spent per step, by activity: the world's, and the mean over tanks.
+struct Split {
+    world: BTreeMap<String, f64>,
+    tanks: BTreeMap<String, f64>,
+}
+
+fn split(s: &Summary, dir: &Path, agents: u32) -> Split {
+    let per_step = |secs: f64| secs * 1e6 / s.steps.max(1) as f64;
+    let world = s.profile.iter().flatten().map(|(k, v)| (k.clone(), per_step(*v))).collect();
+    let mut tanks: BTreeMap<String, f64> = BTreeMap::new();
+    for i in 0..agents as usize {
+        let path = dir.join(files::profile(&format!("agent_{i}")));
+        let one: BTreeMap<String, f64> =
+            std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default();
+        for (k, v) in one {
+            *tanks.entry(k).or_default() += per_step(v) / agents as f64;
+        }
+    }
+    Split { world, tanks }
+}
+
+const HEADER: &str = "| N | wait | steps | rounds/step | in-process µs/step | processes µs/step | ratio | budget µs/step \
+     | ratio with start-up | empty round µs | barrier round µs | round / barrier |\n\
+     |---|---|---|---|---|---|---|---|---|---|---|---|";
+
+const TANK_ACTIVITIES: [&str; 6] = ["wait", "publish", "drain", "learn", "act", "records"];
+
+fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
+    let repeat = plan.repeat.max(1);
     println!(
-        "{} on {}x{}, {} mines, {} episodes, seed {}: processes against the in-process runner",
+        "{} on {}x{}, {} mines, {} episodes, seed {}, {repeat} run(s) each: processes against the in-process runner",
         plan.algo, plan.size, plan.size, plan.bombs, plan.episodes, plan.seed
     );
     println!("{HEADER}");
+    let mut splits = Vec::new();
     for &n in &plan.agents {
         let inproc_dir = scratch.join(format!("a{n}_inproc"));
-        let base = timed_run(&config(plan, n, TransportKind::Inproc, WaitMode::Yield)?, &inproc_dir)?;
+        let mut base_us = Vec::new();
+        let mut base = None;
+        for _ in 0..repeat {
+            let b = timed_run(&config(plan, n, TransportKind::Inproc, WaitMode::Yield)?, &inproc_dir)?;
+            base_us.push(stepping_us(&b));
+            base = Some(b);
+        }
+        let base = base.ok_or("no in-process run")?;
+        let expected = episodes_without_timing(&inproc_dir);
+        let base_us = median(&mut base_us);
         let rounds = base.coordination as f64 / (2.0 * n as f64 * base.steps.max(1) as f64);
         for &w in &plan.waits {
             let dir = scratch.join(format!("a{n}_{w:?}"));
-            let s = timed_run(&config(plan, n, TransportKind::Processes, w)?, &dir)?;
-            if episodes_without_timing(&dir) != episodes_without_timing(&inproc_dir) {
-                return Err(format!("N={n} {w:?}: the processes wrote other records than the in-process run"));
+            let (mut us, mut wall, mut probe, mut floor) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let mut runs = Vec::new();
+            for _ in 0..repeat {
+                floor.push(crate::barrier::round_us(n, w, plan.probe_rounds.max(100))?);
+                let s = timed_run(&config(plan, n, TransportKind::Processes, w)?, &dir)?;
+                if episodes_without_timing(&dir) != expected {
+                    return Err(format!("N={n} {w:?}: the processes wrote other records than the in-process run"));
+                }
+                us.push(stepping_us(&s));
+                wall.push(s.wall_s / base.wall_s);
+                probe.extend(s.probe_round_us);
+                runs.push((stepping_us(&s), split(&s, &dir, n)));
             }
-            let (floor, round) = match s.probe_round_us {
-                Some(us) => (format!("{:.2}", rounds * us / stepping_us(&base)), format!("{us:.1}")),
-                None => ("-".into(), "-".into()),
+            let (us, wall, floor) = (median(&mut us), median(&mut wall), median(&mut floor));
+            let budget = 1.5 * rounds * floor.0 + 2.0 * base_us.0;
+            let (round, against) = if probe.is_empty() {
+                ("-".to_string(), "-".to_string())
+            } else {
+                let p = median(&mut probe);
+                (cell(p, repeat), format!("{:.2}", p.0 / floor.0))
             };
             println!(
-                "| {n} | {w:?} | {} | {rounds:.2} | {:.1} | {:.1} | {:.2} | {:.2} | {round} | {floor} |",
+                "| {n} | {w:?} | {} | {rounds:.2} | {} | {} | {:.2} | {budget:.1} | {:.2} | {round} | {} | {against} |",
                 base.steps,
-                stepping_us(&base),
-                stepping_us(&s),
-                s.stepping_s / base.stepping_s,
-                s.wall_s / base.wall_s,
+                cell(base_us, repeat),
+                cell(us, repeat),
+                us.0 / base_us.0,
+                wall.0,
+                cell(floor, repeat),
             );
+            // The split of the run closest to the median.
+            runs.sort_by(|a, b| (a.0 - us.0).abs().total_cmp(&(b.0 - us.0).abs()));
+            if let Some((_, s)) = runs.into_iter().next() {
+                splits.push((n, w, us.0, s));
+            }
         }
     }
     println!(
-        "ratio: processes / in-process on the world's clock (episodes only); with start-up: the launcher's wall \
-         time, spawning and teardown included; floor ratio: rounds/step × one empty round / in-process µs/step, \
-         the ratio a run would have if its learning cost nothing."
+        "ratio: processes / in-process on the world's clock (episodes only); budget: 1.5 × rounds/step × barrier \
+         round + 2 × in-process µs/step; with start-up: the launcher's wall times, spawning and teardown included; \
+         empty round: one world⇄tanks round of the transport with no work in it (transport.probe_rounds); barrier \
+         round: the same number of processes meeting over shared counters with the same wait, no library."
+    );
+    println!("\nWhere a step's time goes (µs per step; world: its own clock; tanks: the mean tank)");
+    let cols = TANK_ACTIVITIES.join(" | ");
+    println!("| N | wait | µs/step | world wait | world step | world records | {cols} | other |");
+    println!("|---|---|---|---|---|---|{}---|", "---|".repeat(TANK_ACTIVITIES.len()));
+    for (n, w, us, s) in splits {
+        let get = |m: &BTreeMap<String, f64>, k: &str| m.get(k).copied().unwrap_or(0.0);
+        let tank: Vec<f64> = TANK_ACTIVITIES.iter().map(|k| get(&s.tanks, k)).collect();
+        let other = us - tank.iter().sum::<f64>();
+        let tank: Vec<String> = tank.iter().map(|v| format!("{v:.1}")).collect();
+        println!(
+            "| {n} | {w:?} | {us:.1} | {:.1} | {:.1} | {:.1} | {} | {other:.1} |",
+            get(&s.world, "wait"),
+            get(&s.world, "step"),
+            get(&s.world, "records"),
+            tank.join(" | ")
+        );
+    }
+    println!(
+        "world wait: in barrier rounds (the tanks' work included); tank wait: from its reply to the world's next \
+         message (the others' work and the transport); publish/drain: knowledge sends and drains with their checks; \
+         act: forward passes to act, advise or evaluate a trigger; other: the rest of a step (message handling)."
     );
     Ok(())
 }

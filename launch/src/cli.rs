@@ -54,9 +54,12 @@ struct BenchArgs {
     episodes: u32,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Empty rounds each process run times first: the floor under a step.
+    /// Empty rounds each process run times first: the floor under a step (also the barrier's rounds).
     #[arg(long, default_value_t = 2000)]
     probe_rounds: u32,
+    /// Runs of each measurement; medians and spreads are printed.
+    #[arg(long, default_value_t = 1)]
+    repeat: u32,
 }
 
 #[derive(Args)]
@@ -284,6 +287,7 @@ fn bench(args: BenchArgs) -> i32 {
         seed: args.seed,
         probe_rounds: args.probe_rounds,
         waits,
+        repeat: args.repeat,
     };
     match crate::bench::run(&plan) {
         Ok(()) => 0,

@@ -1,5 +1,6 @@
 //! The launcher: command line, run folders, the in-process runner, process spawning and supervision.
 
+pub mod barrier;
 pub mod bench;
 pub mod cli;
 pub mod experiment;

@@ -4,6 +4,7 @@
 use crate::minefield::{self, Params, Sensing, State, StepResult};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{CsvWriter, EpisodeRow, RecordError, RunTotals, files};
 use s2es_common::transport::{TransportError, WorldLink};
 use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, WorldMsg, is_valid};
@@ -47,6 +48,7 @@ pub struct WorldDriver {
     chosen: Vec<u8>,
     /// The next episode already started in the last round of this one: what its tanks sent then.
     started: Option<Sends>,
+    profile: Profile,
 }
 
 /// Knowledge sends of one round, as the rows count them.
@@ -82,6 +84,7 @@ impl WorldDriver {
             row: EpisodeRow::default(),
             chosen: Vec::with_capacity(n),
             started: None,
+            profile: Profile::new(cfg.transport.profile),
         }
     }
 
@@ -100,8 +103,13 @@ impl WorldDriver {
         for episode in 0..self.episodes {
             let mut row = self.episode(link, episode)?;
             row.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
+            let t = self.profile.start();
             out.row(&row.csv())?;
+            self.profile.stop(Activity::Records, t);
             self.totals.add(&row);
+            if self.profile.is_on() {
+                self.totals.profile = Some(self.profile.seconds());
+            }
             if !progress(&row) {
                 out.flush()?;
                 self.broadcast(link, |_| WorldMsg::new(Phase::Stop, 0, 0))?;
@@ -173,9 +181,11 @@ impl WorldDriver {
                 self.advise(link, episode, step, sent)?;
             }
             self.collect_actions()?;
+            let t = self.profile.start();
             minefield::step_into(&self.params, &mut self.state, &self.actions, &mut self.result);
             minefield::sense(&self.params, &mut self.state, &mut self.sensed);
             self.sense_timed_out();
+            self.profile.stop(Activity::Step, t);
             tally(&mut self.row, &self.result);
             let over = self.result.episode_over;
             let (result, sensed, timed_out) = (&self.result, &self.sensed, &self.timed_out);
@@ -319,7 +329,9 @@ impl WorldDriver {
 
     /// One barrier round of `self.msgs`: the knowledge sends the agents made in it.
     fn exchange<L: WorldLink>(&mut self, link: &mut L) -> Result<Sends, WorldError> {
+        let t = self.profile.start();
         link.round(&self.msgs, &mut self.replies)?;
+        self.profile.stop(Activity::Wait, t);
         self.rounds += 1;
         Ok(Sends {
             communications: self.replies.iter().map(|r| r.communications).sum(),

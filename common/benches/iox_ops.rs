@@ -1,0 +1,66 @@
+//! What one iceoryx2 operation costs on this machine, in one process (`cargo bench -p s2es-common`):
+//! the numbers that decide how a round should use the library (how many sends, how many polls).
+
+use iceoryx2::prelude::*;
+use s2es_common::WorldMsg;
+use s2es_common::messages::Phase;
+use std::hint::black_box;
+use std::time::Instant;
+
+fn ns_per(iters: u32, mut f: impl FnMut()) -> f64 {
+    for _ in 0..iters / 10 {
+        f();
+    }
+    let t = Instant::now();
+    for _ in 0..iters {
+        f();
+    }
+    t.elapsed().as_nanos() as f64 / iters as f64
+}
+
+fn main() {
+    let mut cfg = iceoryx2::config::Config::default();
+    cfg.global.prefix = FileName::new(format!("s2bench{}_", std::process::id()).as_bytes()).unwrap();
+    let node = NodeBuilder::new().config(&cfg).create::<ipc::Service>().unwrap();
+    let one = node
+        .service_builder(&"bench/one".try_into().unwrap())
+        .publish_subscribe::<WorldMsg>()
+        .enable_safe_overflow(false)
+        .subscriber_max_buffer_size(2)
+        .open_or_create()
+        .unwrap();
+    let publ = one.publisher_builder().create().unwrap();
+    let sub = one.subscriber_builder().buffer_size(2).create().unwrap();
+    let msg = WorldMsg::new(Phase::Outcome, 0, 0);
+    let send_recv = ns_per(200_000, || {
+        publ.send_copy(msg).unwrap();
+        black_box(sub.receive().unwrap());
+    });
+    let empty = ns_per(1_000_000, || {
+        black_box(sub.receive().unwrap().is_some());
+    });
+    let has = ns_per(1_000_000, || {
+        black_box(sub.has_samples().unwrap());
+    });
+    let n = 30;
+    let slice = node
+        .service_builder(&"bench/slice".try_into().unwrap())
+        .publish_subscribe::<[WorldMsg]>()
+        .enable_safe_overflow(false)
+        .subscriber_max_buffer_size(2)
+        .open_or_create()
+        .unwrap();
+    let spub = slice.publisher_builder().initial_max_slice_len(n).create().unwrap();
+    let ssub = slice.subscriber_builder().buffer_size(2).create().unwrap();
+    let msgs = vec![msg; n];
+    let slice_send_recv = ns_per(200_000, || {
+        spub.loan_slice_uninit(n).unwrap().write_from_slice(&msgs).send().unwrap();
+        black_box(ssub.receive().unwrap());
+    });
+    println!("iceoryx2 0.10, one process, ns per operation:");
+    println!("| operation | ns |\n|---|---|");
+    println!("| send_copy + receive of one WorldMsg (1 → 1) | {send_recv:.0} |");
+    println!("| receive on an empty subscriber | {empty:.0} |");
+    println!("| has_samples on an empty subscriber | {has:.0} |");
+    println!("| loan + write + send + receive of {n} WorldMsg as one slice | {slice_send_recv:.0} |");
+}
