@@ -5,7 +5,7 @@
 //!
 //! | service | payload | publishers → subscribers | buffer per connection |
 //! |---|---|---|---|
-//! | `coord/agent_<i>` (pub-sub + event) | [`WorldMsg`] | world → agent i (1 → 1) | 2 |
+//! | `coord/world` (pub-sub + event) | slice of N [`WorldMsg`], agent i's at index i | world → every agent (1 → N) | 2 |
 //! | `coord/replies` (pub-sub + event) | [`AgentMsg`] | every agent → world (N → 1) | 2 |
 //! | `knowledge/augmented` (pub-sub) | [`AugmentedExperience`] | every agent → every agent (N × N) | `knowledge_per_phase` |
 //! | `knowledge/regular` (pub-sub) | [`RegularExperience`] | every agent → every agent (N × N) | `knowledge_per_phase` |
@@ -130,10 +130,9 @@ pub fn agent_name(i: usize) -> String {
     format!("agent_{i}")
 }
 
-/// World → agent `i`: `coord/agent_<i>` (pub-sub and its event service).
-pub fn coord_service(i: usize) -> String {
-    format!("coord/agent_{i}")
-}
+/// World → agents: one sample per round holding every agent's message (pub-sub and its event
+/// service). One send a round instead of N: the world's part of a round no longer grows with N sends.
+pub const COORD_SERVICE: &str = "coord/world";
 
 /// How the iceoryx2 transport of one run is set up; every process of the run must agree on it.
 #[derive(Debug, Clone, PartialEq)]
@@ -548,8 +547,12 @@ fn listener(service: &Events, name: &str) -> Result<Listener<Ipc>, TransportErro
     service.listener_builder().create().map_err(|e| mw(format!("cannot create a listener on {name}: {e:?}")))
 }
 
-fn coord_size() -> Size {
-    Size { senders: 1, receivers: 1, nodes: 2 + NODE_MARGIN, buffer: COORD_BUFFER }
+fn coord_size(n: usize) -> Size {
+    Size { senders: 1, receivers: n, nodes: n + 1 + NODE_MARGIN, buffer: COORD_BUFFER }
+}
+
+fn open_coord(node: &Node<Ipc>, n: usize, version: u32) -> Result<PubSub<[WorldMsg]>, TransportError> {
+    open_pubsub_of!([WorldMsg], node, COORD_SERVICE, coord_size(n), version)
 }
 
 fn replies_size(n: usize) -> Size {
@@ -640,16 +643,16 @@ fn millis(d: Duration) -> u64 {
 // The world.
 
 struct CoordOut {
-    publisher: Pub<WorldMsg>,
+    publisher: Pub<[WorldMsg]>,
     notifier: Notifier<Ipc>,
-    service: PubSub<WorldMsg>,
+    service: PubSub<[WorldMsg]>,
     events: Events,
 }
 
-/// The world's end: one `coord/agent_<i>` publisher per agent and the `coord/replies` subscriber.
+/// The world's end: the `coord/world` publisher and the `coord/replies` subscriber.
 pub struct IoxWorld {
     cfg: IoxConfig,
-    coord: Vec<CoordOut>,
+    coord: CoordOut,
     replies_sub: Sub<AgentMsg>,
     replies_listener: Listener<Ipc>,
     replies: PubSub<AgentMsg>,
@@ -672,18 +675,17 @@ impl IoxWorld {
         let icfg = cfg.iceoryx()?;
         let n = cfg.agents;
         let node = create_node(&icfg, WORLD_NODE)?;
-        let mut coord = Vec::with_capacity(n);
-        for i in 0..n {
-            let name = coord_service(i);
-            let service = open_pubsub::<WorldMsg>(&node, &name, coord_size(), version)?;
-            let events = open_events(&node, &name, coord_size(), version)?;
-            coord.push(CoordOut {
-                publisher: publisher(&service, &name, cfg.timeout)?,
-                notifier: notifier(&events, &name)?,
-                service,
-                events,
-            });
-        }
+        let service = open_coord(&node, n, version)?;
+        let events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(n)
+            .max_loaned_samples(1)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(retry_for(cfg.timeout))
+            .create()
+            .map_err(|e| mw(format!("cannot create a publisher on {COORD_SERVICE}: {e:?}")))?;
+        let coord = CoordOut { publisher, notifier: notifier(&events, COORD_SERVICE)?, service, events };
         let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let world = IoxWorld {
@@ -710,10 +712,8 @@ impl IoxWorld {
             have += got.min(want);
             ready &= got == want;
         };
-        for c in &self.coord {
-            count(c.service.dynamic_config().number_of_subscribers(), 1);
-            count(c.events.dynamic_config().number_of_listeners(), 1);
-        }
+        count(self.coord.service.dynamic_config().number_of_subscribers(), n);
+        count(self.coord.events.dynamic_config().number_of_listeners(), n);
         count(self.replies.dynamic_config().number_of_publishers(), n);
         count(self.replies_events.dynamic_config().number_of_notifiers(), n);
         for k in &self.knowledge {
@@ -758,16 +758,14 @@ impl IoxWorld {
                 *connected.entry(name.clone()).or_default() += 1;
             }
         };
-        for c in &self.coord {
-            c.service.dynamic_config().list_subscribers(|d| {
-                note(&d.node_id);
-                CallbackProgression::Continue
-            });
-            c.events.dynamic_config().list_listeners(|d| {
-                note(&d.node_id);
-                CallbackProgression::Continue
-            });
-        }
+        self.coord.service.dynamic_config().list_subscribers(|d| {
+            note(&d.node_id);
+            CallbackProgression::Continue
+        });
+        self.coord.events.dynamic_config().list_listeners(|d| {
+            note(&d.node_id);
+            CallbackProgression::Continue
+        });
         self.replies.dynamic_config().list_publishers(|d| {
             note(&d.node_id);
             CallbackProgression::Continue
@@ -811,19 +809,26 @@ impl IoxWorld {
         self.slots.iter().enumerate().filter(|(_, s)| s.is_none()).map(|(i, _)| i)
     }
 
-    fn deliver(&self, i: usize, msg: &WorldMsg) -> Result<(), TransportError> {
-        let c = &self.coord[i];
+    /// One sample with every agent's message of the round, to every agent.
+    fn deliver(&self, msgs: &[WorldMsg]) -> Result<(), TransportError> {
+        let c = &self.coord;
+        let n = self.cfg.agents;
         // A send that fails (a full queue of a dead agent, after the timeout) reached nobody.
-        let reached = c.publisher.send_copy(*msg).unwrap_or_default();
-        if reached != 1 {
-            return Err(self.dead_among(std::iter::once(i)).unwrap_or_else(|| TransportError::Undelivered {
-                what: format!("world message to {}", agent_name(i)),
+        let reached = c
+            .publisher
+            .loan_slice_uninit(msgs.len())
+            .ok()
+            .and_then(|s| s.write_from_slice(msgs).send().ok())
+            .unwrap_or_default();
+        if reached != n {
+            return Err(self.dead_among(0..n).unwrap_or_else(|| TransportError::Undelivered {
+                what: "the world's message of the round".into(),
                 reached,
-                expected: 1,
+                expected: n,
             }));
         }
         if notifies(self.cfg.wait) {
-            c.notifier.notify().map_err(|e| mw(format!("notify {}: {e:?}", agent_name(i))))?;
+            c.notifier.notify().map_err(|e| mw(format!("notify the agents: {e:?}")))?;
         }
         Ok(())
     }
@@ -861,9 +866,7 @@ impl WorldLink for IoxWorld {
         }
         replies.clear();
         self.slots.iter_mut().for_each(|s| *s = None);
-        for (i, msg) in msgs.iter().enumerate() {
-            self.deliver(i, msg)?;
-        }
+        self.deliver(msgs)?;
         let mut got = 0;
         let mut last_progress = Instant::now();
         let mut last_check = last_progress;
@@ -921,11 +924,11 @@ pub struct IoxLink {
     stall: Option<Duration>,
     limits: Limits,
     icfg: IceConfig,
-    sub: Sub<WorldMsg>,
+    sub: Sub<[WorldMsg]>,
     listener: Listener<Ipc>,
     reply: Pub<AgentMsg>,
     reply_notifier: Notifier<Ipc>,
-    coord: PubSub<WorldMsg>,
+    coord: PubSub<[WorldMsg]>,
     _coord_events: Events,
     _replies: PubSub<AgentMsg>,
     _replies_events: Events,
@@ -962,9 +965,8 @@ impl IoxAgent {
             return Err(mw(format!("agent id {id} is out of range for {n} agents")));
         }
         let node = create_node(&icfg, &agent_name(id))?;
-        let name = coord_service(id);
-        let coord = open_pubsub::<WorldMsg>(&node, &name, coord_size(), version)?;
-        let coord_events = open_events(&node, &name, coord_size(), version)?;
+        let coord = open_coord(&node, n, version)?;
+        let coord_events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
         let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let link = IoxLink {
@@ -974,8 +976,12 @@ impl IoxAgent {
             stall: cfg.stall,
             limits: cfg.checks(),
             icfg: icfg.clone(),
-            sub: subscriber(&coord, &name, COORD_BUFFER)?,
-            listener: listener(&coord_events, &name)?,
+            sub: coord
+                .subscriber_builder()
+                .buffer_size(COORD_BUFFER)
+                .create()
+                .map_err(|e| mw(format!("cannot create a subscriber on {COORD_SERVICE}: {e:?}")))?,
+            listener: listener(&coord_events, COORD_SERVICE)?,
             reply: publisher(&replies, REPLIES_SERVICE, cfg.timeout)?,
             reply_notifier: notifier(&replies_events, REPLIES_SERVICE)?,
             coord,
@@ -1048,11 +1054,16 @@ impl AgentLink for IoxLink {
         let mut warned = start;
         loop {
             if let Some(sample) =
-                self.sub.receive().map_err(|e| mw(format!("receive on {}: {e:?}", coord_service(self.id))))?
+                self.sub.receive().map_err(|e| mw(format!("receive on {COORD_SERVICE}: {e:?}")))?
             {
-                let msg = *sample;
+                // This agent's slot only, copied out so the sample goes back at once.
+                let slots = sample.len();
+                let mine = sample.get(self.id).copied().filter(|_| slots == self.limits.agents);
                 drop(sample);
                 self.world_seen = true;
+                let msg = mine.ok_or_else(|| {
+                    TransportError::Protocol(format!("a world message of {slots} slots for {}", agent_name(self.id)))
+                })?;
                 check_world_msg(&self.limits, self.id, &msg)?;
                 return Ok(msg);
             }

@@ -10,7 +10,7 @@ pub const N_ACTIONS: usize = 5;
 /// One observation as the network reads it.
 pub type Observation = [f32; OBS_LEN];
 /// Bumped whenever a payload or the phase protocol changes; world and agents refuse a mismatch.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// Which phase a world message opens (architecture.md, "One time step, in phases"). After every
 /// phase that ends with a tank ready to act (Start, Outcome without sharing, Learn) the tank either
