@@ -141,4 +141,19 @@ fn every_tank_saves_its_network_at_the_configured_episodes() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("saved: 0, 10, 30"), "{err}");
     assert_eq!(s2es(&["show", "--episode", "3"]).status.code(), Some(2), "--episode needs --run");
+    // A checkpoint of the right size holding other bytes, and one with a single byte flipped: refused
+    // in one line, never a panic.
+    let path = checkpoint_path(&inproc, 1, 10);
+    let good = std::fs::read(&path).unwrap();
+    let mut flipped = good.clone();
+    let last = flipped.len() - 1;
+    flipped[last] ^= 0x10;
+    let random: Vec<u8> = (0..good.len() as u64).map(|i| (i.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56) as u8).collect();
+    for (bytes, why) in [(random, "no s2es network header"), (flipped, "checksum mismatch")] {
+        std::fs::write(&path, &bytes).unwrap();
+        let o = s2es(&["show", "--run", &inproc.display().to_string(), "--episode", "10"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.trim_end().lines().count() == 1 && err.contains(why), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
 }

@@ -403,6 +403,26 @@ mod tests {
             && m.obs.iter().chain(&m.next_obs).all(|&v| unit(v))
     }
 
+    fn inquiry_ok(m: &Inquiry) -> bool {
+        (m.sender as usize) < N
+            && m.sender as usize != ME
+            && m.episode < 100
+            && m.step < 30
+            && m.valid != 0
+            && m.valid < 32
+            && m.obs.iter().all(|&v| unit(v))
+    }
+
+    fn answer_ok(m: &Answer) -> bool {
+        (m.sender as usize) < N
+            && m.sender as usize != ME
+            && m.asker as usize == ME
+            && m.episode < 100
+            && m.step < 30
+            && unit(m.q)
+            && m.action < 5
+    }
+
     fn agent_ok(m: &AgentMsg) -> bool {
         (m.agent as usize) < N
             && m.phase <= 8
@@ -434,9 +454,11 @@ mod tests {
             prop_assert_eq!(l.knowledge(&Knowledge::Regular(m), ME).is_ok(), regular_ok(&m), "{:?}", m);
             let m: AgentMsg = from_bytes(&bytes);
             prop_assert_eq!(l.agent_msg(&m).is_ok(), agent_ok(&m), "{:?}", m);
-            // The other kinds: no panic whatever the bytes.
-            let _ = l.knowledge(&Knowledge::Inquiry(from_bytes(&bytes)), ME);
-            let _ = l.knowledge(&Knowledge::Answer(from_bytes(&bytes)), ME);
+            let m: Inquiry = from_bytes(&bytes);
+            prop_assert_eq!(l.knowledge(&Knowledge::Inquiry(m), ME).is_ok(), inquiry_ok(&m), "{:?}", m);
+            let m: Answer = from_bytes(&bytes);
+            prop_assert_eq!(l.knowledge(&Knowledge::Answer(m), ME).is_ok(), answer_ok(&m), "{:?}", m);
+            // World messages and episodes: no panic whatever the bytes (their rules are tabled above).
             let _ = l.world_msg(&from_bytes(&bytes));
             let e: Vec<RegularExperience> = bytes.chunks_exact(size_of::<RegularExperience>()).map(from_bytes).collect();
             let _ = l.knowledge(&Knowledge::Episode(e), ME);

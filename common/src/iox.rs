@@ -1053,9 +1053,7 @@ impl AgentLink for IoxLink {
         let mut last_check = start;
         let mut warned = start;
         loop {
-            if let Some(sample) =
-                self.sub.receive().map_err(|e| mw(format!("receive on {COORD_SERVICE}: {e:?}")))?
-            {
+            if let Some(sample) = self.sub.receive().map_err(|e| mw(format!("receive on {COORD_SERVICE}: {e:?}")))? {
                 // This agent's slot only, copied out so the sample goes back at once.
                 let slots = sample.len();
                 let mine = sample.get(self.id).copied().filter(|_| slots == self.limits.agents);
