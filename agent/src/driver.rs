@@ -150,7 +150,7 @@ impl AgentDriver {
         let state = std::mem::replace(&mut self.state, State::Stopped);
         if phase == Phase::Probe {
             // Timing only: answered at once and counted nowhere.
-            self.state = self.expect(state == State::Idle, state, phase)?;
+            self.state = self.accept_only(state == State::Idle, state, phase)?;
             return Ok(reply);
         }
         let (mut next, close) = self.handle(state, phase, msg, bus, &mut reply)?;
@@ -230,7 +230,7 @@ impl AgentDriver {
         }
     }
 
-    fn expect(&self, ok: bool, state: State, phase: Phase) -> Result<State, AgentError> {
+    fn accept_only(&self, ok: bool, state: State, phase: Phase) -> Result<State, AgentError> {
         if ok { Ok(state) } else { Err(self.refused(state, phase)) }
     }
 
