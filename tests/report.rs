@@ -123,7 +123,7 @@ fn aggregation_over_seeds_equals_the_hand_computation() {
             "ci95_high"
         ]
     );
-    let t2 = 4.302653; // t(0.975, 2)
+    let t2 = 4.302_652_729_911_275; // t(0.975, 2)
     for (b, vals) in [(0u32, [0.2, 0.4, 0.6]), (1, [0.5, 0.5, 0.8])] {
         let mean = vals.iter().sum::<f64>() / 3.0;
         let std = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 2.0).sqrt();
@@ -281,4 +281,69 @@ fn a_folder_without_runs_is_a_usage_error() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("no complete run"), "{err}");
     assert_eq!(s2es(&["report", &dir.s("nosuch")]).status.code(), Some(2));
+}
+
+/// claims.csv as (header, rows of named fields).
+fn read_claims(path: &Path) -> (Vec<String>, Vec<BTreeMap<String, String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let rows =
+        r.records().map(|rec| header.iter().cloned().zip(rec.unwrap().iter().map(String::from)).collect()).collect();
+    (header, rows)
+}
+
+fn p_of(row: &BTreeMap<String, String>, field: &str) -> f64 {
+    row[field].parse().unwrap()
+}
+
+#[test]
+fn claims_are_decided_and_a_missing_algorithm_is_skipped_with_its_reason() {
+    let dir = Scratch::new("report-claims");
+    let sc = (16, 3, 5);
+    // S²ES far above the others from the start; no episode-sharing runs at all.
+    for (algo, base) in [("s2es-q", 0.8), ("s2es-h", 0.8), ("iql", 0.2), ("etl", 0.3)] {
+        for seed in 1..=4u64 {
+            fake_run(
+                &dir.path(&format!("runs/{algo}__16x16_a3_b5/seed_{seed}")),
+                algo,
+                sc,
+                seed,
+                200,
+                10.0,
+                move |e| base + 0.02 * seed as f64 + 0.01 * (e % 4) as f64,
+                |_| 3,
+            );
+        }
+    }
+    let o = s2es(&["report", &dir.s("runs")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (header, rows) = read_claims(&dir.path("runs/report/claims.csv"));
+    assert_eq!(header, s2es_launch::claims_report::CSV_HEADER);
+    let here = |r: &&BTreeMap<String, String>| r["scenario"] == "16x16, 3 tanks, 5 mines";
+    let find = |cmp: &str| rows.iter().filter(here).find(|r| r["comparison"] == cmp).unwrap_or_else(|| panic!("{cmp}"));
+    let higher = find("s2es-q early success > iql early success");
+    assert_eq!(higher["verdict"], "holds", "{higher:?}");
+    assert_eq!((higher["n_a"].as_str(), higher["n_b"].as_str()), ("4", "4"));
+    let effect: f64 = higher["effect"].parse().unwrap();
+    assert!((effect - 0.6).abs() < 1e-9 && p_of(higher, "ci95_low") > 0.5, "{higher:?}");
+    let (p, p_holm) = (p_of(higher, "p"), p_of(higher, "p_holm"));
+    assert!(p < p_holm && p_holm < 0.05, "Holm over the report raises p: {higher:?}");
+    let skipped = find("s2es-q converged success > episode-sharing converged success");
+    assert_eq!(skipped["verdict"], "skipped");
+    assert_eq!(skipped["note"], "no complete runs of episode-sharing on 16x16, 3 tanks, 5 mines");
+    // Scenarios and experiments without runs are listed as skipped too, none decided.
+    assert!(rows.iter().filter(|r| !here(r)).all(|r| r["verdict"] == "skipped"));
+    let md = std::fs::read_to_string(dir.path("runs/report/report.md")).unwrap();
+    for needle in [
+        "## Claims",
+        "first 10 %",
+        "last 10 %",
+        "Holm",
+        "TOST",
+        "no complete runs of episode-sharing on 16x16, 3 tanks, 5 mines",
+        "| **holds** |",
+        "claims.csv",
+    ] {
+        assert!(md.contains(needle), "report.md lacks {needle}");
+    }
 }

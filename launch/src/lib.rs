@@ -1,13 +1,17 @@
 //! The launcher: command line, run folders, the in-process runner, process spawning and supervision.
 
 pub mod bench;
+pub mod claims;
+pub mod claims_report;
 pub mod cli;
 pub mod experiment;
 pub mod inproc;
+pub mod paper_claims;
 pub mod plot;
 pub mod processes;
 pub mod progress;
 pub mod report;
 pub mod rundir;
+pub mod stats;
 pub mod sweep;
 pub mod trajectory;

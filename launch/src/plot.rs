@@ -2,6 +2,7 @@
 //! drawn with the bundled DejaVu Sans through plotters' pure-Rust `ab_glyph` path, so a fresh machine
 //! needs no fontconfig, FreeType or system fonts (licence: `launch/assets/DejaVuSans-LICENSE.txt`).
 
+use crate::stats::quantile;
 use plotters::coord::Shift;
 use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
@@ -320,16 +321,6 @@ pub struct BoxGroup {
     pub values: Vec<f64>,
 }
 
-/// Quartiles by linear interpolation between order statistics (the common "type 7" definition).
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let h = (sorted.len() - 1) as f64 * q;
-    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
-    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
-}
-
 /// Box plots per x for several algorithms, side by side: box from the first to the third quartile,
 /// median line, whiskers to the minimum and maximum.
 #[derive(Debug, Clone)]
@@ -483,37 +474,9 @@ pub fn significant(v: f64) -> String {
     if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
 }
 
-/// Least-squares fit of `ln y = ln a + b ln x` over the points with `x, y > 0`: `(a, b)`, or `None`
-/// with fewer than two distinct x.
-pub fn power_fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
-    let logs: Vec<(f64, f64)> =
-        points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0).map(|(x, y)| (x.ln(), y.ln())).collect();
-    let n = logs.len() as f64;
-    if logs.len() < 2 {
-        return None;
-    }
-    let mx = logs.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = logs.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = logs.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    if sxx <= 0.0 {
-        return None;
-    }
-    let sxy: f64 = logs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let b = sxy / sxx;
-    Some(((my - b * mx).exp(), b))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn power_fit_recovers_an_exponent() {
-        let pts: Vec<(f64, f64)> = [5.0, 10.0, 20.0, 40.0].iter().map(|&x: &f64| (x, 3.0 * x.powf(1.5))).collect();
-        let (a, b) = power_fit(&pts).unwrap();
-        assert!((a - 3.0).abs() < 1e-9 && (b - 1.5).abs() < 1e-12, "{a} {b}");
-        assert_eq!(power_fit(&[(2.0, 1.0), (2.0, 3.0)]), None);
-    }
 
     #[test]
     fn tick_labels_are_short() {
@@ -522,13 +485,5 @@ mod tests {
         assert_eq!(significant(30.0), "30");
         assert_eq!(significant(2000.0), "2000");
         assert_eq!(significant(1.5), "1.5");
-    }
-
-    #[test]
-    fn quartiles_interpolate() {
-        let v = [1.0, 2.0, 3.0, 4.0];
-        assert_eq!(quantile(&v, 0.5), 2.5);
-        assert_eq!(quantile(&v, 0.25), 1.75);
-        assert_eq!(quantile(&v, 1.0), 4.0);
     }
 }

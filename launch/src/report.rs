@@ -1,5 +1,5 @@
 //! `s2es report DIR`: every complete run folder under DIR, aggregated over seeds per algorithm and
-//! scenario into `report/curves.csv`, the figures of spec §8 (PNG and SVG), markdown tables, and a
+//! scenario into `report/curves.csv`, the figures of docs/model.md §9 (PNG and SVG), markdown tables, and a
 //! `report.md` that links them all.
 //!
 //! Statistics, over the runs (seeds) of one algorithm and scenario: `mean`; `std` the *sample*
@@ -8,9 +8,9 @@
 //! a block is the mean over that block's episodes (blocks of 100 by default).
 
 use crate::plot::{
-    BoxGroup, BoxPanel, CurveFigure, Panel, PlotError, PowerPanel, ScalingFigure, Series, algo_color, power_fit,
-    save_both,
+    BoxGroup, BoxPanel, CurveFigure, Panel, PlotError, PowerPanel, ScalingFigure, Series, algo_color, save_both,
 };
+use crate::stats::{Stat, power_fit, stat};
 use plotters::prelude::SeriesLabelPosition;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary, files};
 use std::collections::{BTreeMap, BTreeSet};
@@ -71,56 +71,6 @@ impl ScenarioKey {
     }
     pub fn label(&self) -> String {
         format!("{0}x{0}_a{1}_b{2}", self.size, self.agents, self.bombs)
-    }
-}
-
-/// Mean, sample standard deviation and 95 % confidence half-width (Student's t) of `n` values.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stat {
-    pub n: usize,
-    pub mean: f64,
-    /// Sample standard deviation (n − 1); NaN when n < 2.
-    pub std: f64,
-    /// Half-width of the 95 % CI of the mean, t(0.975, n − 1)·std/√n; NaN when n < 2.
-    pub ci95: f64,
-}
-
-pub fn stat(values: &[f64]) -> Stat {
-    let n = values.len();
-    if n == 0 {
-        return Stat { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN };
-    }
-    let mean = values.iter().sum::<f64>() / n as f64;
-    if n < 2 {
-        return Stat { n, mean, std: f64::NAN, ci95: f64::NAN };
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    let std = var.sqrt();
-    Stat { n, mean, std, ci95: t975(n - 1) * std / (n as f64).sqrt() }
-}
-
-/// The 0.975 quantile of Student's t with `df` degrees of freedom: exact to 6 decimals from the
-/// table for df ≤ 30, else the Cornish–Fisher expansion in 1/df (Abramowitz & Stegun 26.7.5), whose
-/// error there is below 1e-6.
-pub fn t975(df: usize) -> f64 {
-    const TABLE: [f64; 30] = [
-        12.706205, 4.302653, 3.182446, 2.776445, 2.570582, 2.446912, 2.364624, 2.306004, 2.262157, 2.228139, 2.200985,
-        2.178813, 2.160369, 2.144787, 2.131450, 2.119905, 2.109816, 2.100922, 2.093024, 2.085963, 2.079614, 2.073873,
-        2.068658, 2.063899, 2.059539, 2.055529, 2.051831, 2.048407, 2.045230, 2.042272,
-    ];
-    match df {
-        0 => f64::NAN,
-        1..=30 => TABLE[df - 1],
-        _ => {
-            let z: f64 = 1.959_963_984_540_054;
-            let v = df as f64;
-            let g1 = (z.powi(3) + z) / 4.0;
-            let g2 = (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / 96.0;
-            let g3 = (3.0 * z.powi(7) + 19.0 * z.powi(5) + 17.0 * z.powi(3) - 15.0 * z) / 384.0;
-            let g4 =
-                (79.0 * z.powi(9) + 776.0 * z.powi(7) + 1482.0 * z.powi(5) - 1920.0 * z.powi(3) - 945.0 * z) / 92160.0;
-            z + g1 / v + g2 / v.powi(2) + g3 / v.powi(3) + g4 / v.powi(4)
-        }
     }
 }
 
@@ -282,6 +232,23 @@ pub struct ReportFiles {
     pub incomplete: usize,
 }
 
+/// Columns of `curves.csv`.
+pub const CURVES_HEADER: [&str; 13] = [
+    "algorithm",
+    "size",
+    "agents",
+    "bombs",
+    "metric",
+    "block",
+    "episode_from",
+    "episode_to",
+    "runs",
+    "mean",
+    "std",
+    "ci95_low",
+    "ci95_high",
+];
+
 type Curves = BTreeMap<GroupKey, BTreeMap<&'static str, Vec<CurvePoint>>>;
 
 fn fmt_f(v: f64) -> String {
@@ -301,36 +268,29 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
     std::fs::create_dir_all(out).map_err(|source| ReportError::Write { path: out.display().to_string(), source })?;
     let groups = group(&runs);
     let mut curves: Curves = BTreeMap::new();
-    let mut csv = String::from(
-        "algorithm,size,agents,bombs,metric,block,episode_from,episode_to,runs,mean,std,ci95_low,ci95_high\n",
-    );
+    let csv_path = out.join("curves.csv");
+    let csv_err = |e: csv::Error| ReportError::Write { path: csv_path.display().to_string(), source: e.into() };
+    let mut csv = csv::Writer::from_path(&csv_path).map_err(csv_err)?;
+    csv.write_record(CURVES_HEADER).map_err(csv_err)?;
     for (key, rs) in &groups {
         for m in Metric::ALL {
             let c = curve(rs, block, m);
             for p in &c {
                 let s = &p.stat;
-                let _ = writeln!(
-                    csv,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                    key.algo,
-                    key.scenario.size,
-                    key.scenario.agents,
-                    key.scenario.bombs,
-                    m.name(),
-                    p.block,
-                    p.episode_from,
-                    p.episode_to,
-                    s.n,
-                    fmt_f(s.mean),
-                    fmt_f(s.std),
-                    fmt_f(s.mean - s.ci95),
-                    fmt_f(s.mean + s.ci95)
-                );
+                let ints = [key.scenario.size, key.scenario.agents, key.scenario.bombs];
+                let mut rec: Vec<String> = vec![key.algo.clone()];
+                rec.extend(ints.iter().map(u32::to_string));
+                rec.push(m.name().to_string());
+                rec.extend([p.block, p.episode_from, p.episode_to].iter().map(u32::to_string));
+                rec.push(s.n.to_string());
+                rec.extend([s.mean, s.std, s.mean - s.ci95, s.mean + s.ci95].map(fmt_f));
+                csv.write_record(&rec).map_err(csv_err)?;
             }
             curves.entry(key.clone()).or_default().insert(m.name(), c);
         }
     }
-    wr(&out.join("curves.csv"), &csv)?;
+    csv.flush().map_err(|e| ReportError::Write { path: csv_path.display().to_string(), source: e })?;
+    drop(csv);
 
     let scenarios: BTreeSet<ScenarioKey> = groups.keys().map(|k| k.scenario).collect();
     let mut figures: Vec<(PathBuf, String)> = Vec::new();
@@ -522,7 +482,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
             "packets_per_episode",
             table(
                 "Packets per episode",
-                "Knowledge-transfer packets per episode over the whole run (`summary.json` `packets_per_episode`; spec §7), mean ± sample std over seeds.",
+                "Knowledge-transfer packets per episode over the whole run (`summary.json` `packets_per_episode`; docs/model.md §7), mean ± sample std over seeds.",
                 &|r| r.summary.packets_per_episode,
                 1,
             ),
@@ -541,6 +501,12 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
         wr(&out.join(format!("{name}.md")), text)?;
     }
 
+    // Claims: every claim of the paper whose runs are present, decided over seeds.
+    let outcomes = crate::claims::evaluate(&crate::paper_claims::all(), &crate::claims::Records { groups: &groups });
+    let claims_csv = out.join("claims.csv");
+    crate::claims_report::write_csv(&claims_csv, &outcomes)
+        .map_err(|e| ReportError::Write { path: claims_csv.display().to_string(), source: e.into() })?;
+
     // report.md
     let rel = |p: &Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
     let mut md = format!("# Report of {}\n\n", root.display());
@@ -554,6 +520,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
     md.push_str(&format!(
         "Curves: [curves.csv](curves.csv), one row per algorithm, scenario, metric (success_rate, communications, packets, steps per episode) and block of {block} episodes. A run's value for a block is its mean over the block's episodes; over the runs (seeds) of a group: `mean`, `std` = sample standard deviation (n − 1), and the 95 % confidence interval of the mean `mean ± t(0.975, n − 1)·std/√n` (Student's t). Both are `nan` for a single run. Bands in the figures are ± one std.\n\n"
     ));
+    md.push_str(&crate::claims_report::markdown(&outcomes));
     md.push_str("## Figures\n\n");
     for (stem, caption) in &figures {
         let png = rel(&stem.with_extension("png"));
@@ -623,26 +590,6 @@ pub fn report_main(args: ReportArgs) -> i32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn statistics_by_hand() {
-        let s = stat(&[0.2, 0.4, 0.6]);
-        assert!((s.mean - 0.4).abs() < 1e-15);
-        assert!((s.std - 0.2).abs() < 1e-15);
-        assert!((s.ci95 - 4.302653 * 0.2 / 3f64.sqrt()).abs() < 1e-12);
-        assert!(stat(&[1.0]).std.is_nan());
-    }
-
-    #[test]
-    fn t_quantiles_join_smoothly() {
-        // Reference values of t(0.975, df).
-        for (df, t) in
-            [(31, 2.039513), (40, 2.021075), (49, 2.009575), (60, 2.000298), (120, 1.979930), (1000, 1.962339)]
-        {
-            assert!((t975(df) - t).abs() < 2e-6, "df {df}: {} vs {t}", t975(df));
-        }
-        assert!(t975(30) > t975(31));
-    }
 
     #[test]
     fn blocks_average_their_episodes() {
