@@ -185,6 +185,12 @@ fn assert_png(path: &Path) -> (u32, u32) {
     let colours: std::collections::HashSet<&[u8]> = px.iter().copied().collect();
     assert!(inked * 100 > px.len(), "{}: almost blank ({inked} of {} pixels)", path.display(), px.len());
     assert!(colours.len() > 20, "{}: {} colours", path.display(), colours.len());
+    // Nothing is cut at the image's edges: every title, label and legend lies inside.
+    let rgb = &buf[..info.buffer_size()];
+    let (x0, x1, y0, y1) = s2es_launch::plot::ink_bounds(w, rgb, 0..h).unwrap();
+    assert!(x0 >= 2 && y0 >= 2 && x1 + 3 <= w && y1 + 3 <= h, "{}: ink at the edge", path.display());
+    let (t0, t1, _, _) = s2es_launch::plot::ink_bounds(w, rgb, 0..40).unwrap();
+    assert!(t0 >= 12 && t1 + 12 < w, "{}: the title spans x {t0}..{t1} of {w}", path.display());
     (w, h)
 }
 

@@ -6,6 +6,7 @@ use crate::stats::quantile;
 use plotters::coord::Shift;
 use plotters::coord::combinators::IntoLogRange;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
@@ -77,6 +78,72 @@ pub fn init_fonts() {
     });
 }
 
+/// Pixels kept clear between a title and the edge of its area.
+pub const TITLE_PAD: u32 = 16;
+/// Titles shrink no further than this before they are split in two lines.
+const MIN_TITLE_SIZE: u32 = 14;
+
+/// The font size and lines (one, or two split at a space) that fit `text` into `width × height`:
+/// the largest size ≤ `max_size` on one line, else on two, else the smallest size on two lines.
+/// `measure(text, size)` is the drawn width in pixels.
+pub fn fit_title(
+    text: &str,
+    max_size: u32,
+    width: u32,
+    height: u32,
+    measure: impl Fn(&str, u32) -> u32,
+) -> (u32, Vec<String>) {
+    let room = width.saturating_sub(2 * TITLE_PAD);
+    let line_h = |size: u32| size * 6 / 5;
+    for size in (MIN_TITLE_SIZE.min(max_size)..=max_size).rev() {
+        if measure(text, size) <= room {
+            return (size, vec![text.to_string()]);
+        }
+    }
+    // Two lines: the split at a space whose longer half is shortest.
+    let split = text
+        .match_indices(' ')
+        .map(|(i, _)| (text[..i].to_string(), text[i + 1..].to_string()))
+        .min_by_key(|(a, b)| measure(a, max_size).max(measure(b, max_size)));
+    let Some((a, b)) = split else { return (MIN_TITLE_SIZE.min(max_size), vec![text.to_string()]) };
+    let smallest = (MIN_TITLE_SIZE * 3 / 4).max(8);
+    for size in (smallest..=max_size).rev() {
+        if measure(&a, size).max(measure(&b, size)) <= room && 2 * line_h(size) <= height {
+            return (size, vec![a, b]);
+        }
+    }
+    (smallest, vec![a, b])
+}
+
+/// Draw a title centred in `area`, fitted to it by [`fit_title`], so no title is cut at the edges.
+pub fn draw_title<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    max_size: u32,
+) -> Result<(), PlotError> {
+    let (w, h) = area.dim_in_pixel();
+    let measure = |t: &str, size: u32| {
+        area.estimate_text_size(t, &TextStyle::from((FONT, size).into_font())).map_or(u32::MAX, |d| d.0)
+    };
+    let (size, lines) = fit_title(text, max_size, w, h, measure);
+    let line_h = (size * 6 / 5) as i32;
+    let top = h as i32 / 2 - line_h * lines.len() as i32 / 2 + line_h / 2;
+    let style = TextStyle::from((FONT, size).into_font()).pos(Pos::new(HPos::Center, VPos::Center));
+    for (i, line) in lines.iter().enumerate() {
+        area.draw(&Text::new(line.as_str(), (w as i32 / 2, top + i as i32 * line_h), style.clone())).p()?;
+    }
+    Ok(())
+}
+
+/// The largest caption size ≤ `max_size` (down to 10) at which `text` fits one line of `area`.
+fn caption_size<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, text: &str, max_size: u32) -> u32 {
+    let room = area.dim_in_pixel().0.saturating_sub(2 * TITLE_PAD);
+    (10..=max_size)
+        .rev()
+        .find(|&s| area.estimate_text_size(text, &TextStyle::from((FONT, s).into_font())).is_ok_and(|d| d.0 <= room))
+        .unwrap_or(10)
+}
+
 /// A figure drawable on any plotters backend.
 pub trait Figure {
     /// Pixels (PNG) or user units (SVG).
@@ -84,17 +151,38 @@ pub trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError>;
 }
 
-/// Write the figure as a PNG file.
-pub fn save_png(fig: &impl Figure, path: &Path) -> Result<(), PlotError> {
+/// The figure drawn into an RGB buffer of its size (row-major, 3 bytes a pixel).
+pub fn render_rgb(fig: &impl Figure) -> Result<(u32, u32, Vec<u8>), PlotError> {
     init_fonts();
     let (w, h) = fig.size();
     let mut buf = vec![255u8; w as usize * h as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).p()?;
-        fig.draw(&root).map_err(|e| named(e, path))?;
+        fig.draw(&root)?;
         root.present().p()?;
     }
+    Ok((w, h, buf))
+}
+
+/// The bounding box `(x0, x1, y0, y1)` of the inked pixels (any channel below 200) within rows
+/// `rows` of an RGB buffer `w` wide: what tests check to know that nothing touches an edge.
+pub fn ink_bounds(w: u32, rgb: &[u8], rows: std::ops::Range<u32>) -> Option<(u32, u32, u32, u32)> {
+    let mut b: Option<(u32, u32, u32, u32)> = None;
+    for y in rows {
+        for x in 0..w {
+            let i = (y * w + x) as usize * 3;
+            if rgb[i..i + 3].iter().any(|&c| c < 200) {
+                b = Some(b.map_or((x, x, y, y), |(x0, x1, y0, y1)| (x0.min(x), x1.max(x), y0.min(y), y1.max(y))));
+            }
+        }
+    }
+    b
+}
+
+/// Write the figure as a PNG file.
+pub fn save_png(fig: &impl Figure, path: &Path) -> Result<(), PlotError> {
+    let (w, h, buf) = render_rgb(fig).map_err(|e| named(e, path))?;
     let write = |source| PlotError::Write { path: path.display().to_string(), source };
     let file = std::io::BufWriter::new(std::fs::File::create(path).map_err(write)?);
     let mut enc = png::Encoder::new(file, w, h);
@@ -200,6 +288,8 @@ pub struct CurveFigure {
 const PANEL_W: u32 = 560;
 const PANEL_H: u32 = 400;
 const TITLE_H: u32 = 44;
+/// Room right of a chart for half of its last x tick label ("30000").
+const RIGHT_MARGIN: u32 = 28;
 
 fn grid_shape(n: usize) -> (usize, usize) {
     let cols = if n <= 1 { 1 } else { 2 };
@@ -214,7 +304,7 @@ impl Figure for CurveFigure {
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
         let (top, body) = root.split_vertically(TITLE_H);
-        top.titled(&self.title, (FONT, 22)).p()?;
+        draw_title(&top, &self.title, 22)?;
         let (rows, cols) = grid_shape(self.panels.len());
         for (panel, area) in self.panels.iter().zip(body.split_evenly((rows, cols))) {
             draw_curves(self, panel, &area)?;
@@ -255,8 +345,9 @@ fn draw_curves<DB: DrawingBackend>(
         (lo, hi)
     });
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, (FONT, 17))
+        .caption(&panel.title, (FONT, caption_size(area, &panel.title, 17)))
         .margin(12)
+        .margin_right(RIGHT_MARGIN)
         .x_label_area_size(38)
         .y_label_area_size(58)
         .build_cartesian_2d(x0..x1, y0..y1)
@@ -358,7 +449,7 @@ impl Figure for ScalingFigure {
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
         let (top, body) = root.split_vertically(TITLE_H);
-        top.titled(&self.title, (FONT, 22)).p()?;
+        draw_title(&top, &self.title, 22)?;
         let areas = body.split_evenly((1, 1 + self.others.len()));
         draw_boxes(&self.success, &areas[0])?;
         for (p, a) in self.others.iter().zip(&areas[1..]) {
@@ -378,8 +469,9 @@ fn draw_boxes<DB: DrawingBackend>(p: &BoxPanel, area: &DrawingArea<DB, Shift>) -
     let step = if step.is_finite() && step > 0.0 { step } else { 1.0 };
     let pad = step * 0.6;
     let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, (FONT, 17))
+        .caption(&p.title, (FONT, caption_size(area, &p.title, 17)))
         .margin(12)
+        .margin_right(RIGHT_MARGIN)
         .x_label_area_size(38)
         .y_label_area_size(58)
         .build_cartesian_2d((x0 - pad)..(x1 + pad), p.y_range.0..p.y_range.1)
@@ -430,8 +522,9 @@ fn draw_power<DB: DrawingBackend>(p: &PowerPanel, area: &DrawingArea<DB, Shift>)
     let (x0, x1) = (x0 / 1.25, x1 * 1.25);
     let (y0, y1) = (y0 / 1.6, y1 * 1.6);
     let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, (FONT, 17))
+        .caption(&p.title, (FONT, caption_size(area, &p.title, 17)))
         .margin(12)
+        .margin_right(RIGHT_MARGIN)
         .x_label_area_size(38)
         .y_label_area_size(64)
         .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
@@ -475,8 +568,92 @@ pub fn significant(v: f64) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// Nothing inked within 2 px of the image's edges, and the title band's ink at least
+    /// `TITLE_PAD − 4` px from the left and right edges: a clipped title touches the edge.
+    pub(crate) fn assert_fits(fig: &impl Figure, title_h: u32, what: &str) {
+        let (w, h, rgb) = render_rgb(fig).unwrap();
+        let (x0, x1, y0, y1) = ink_bounds(w, &rgb, 0..h).expect("something is drawn");
+        assert!(
+            x0 >= 2 && y0 >= 2 && x1 + 3 <= w && y1 + 3 <= h,
+            "{what}: ink at the edge {:?} of {w}x{h}",
+            (x0, x1, y0, y1)
+        );
+        let (t0, t1, _, _) = ink_bounds(w, &rgb, 0..title_h).expect("a title");
+        let pad = TITLE_PAD - 4;
+        assert!(t0 >= pad && t1 + pad < w, "{what}: title spans x {t0}..{t1} of {w}");
+    }
+
+    fn series(label: &str, i: usize) -> Series {
+        let x: Vec<f64> = (1..=300).map(|b| b as f64 * 100.0).collect();
+        let y: Vec<f64> = x.iter().map(|x| (x / 30_000.0 + 0.05 * i as f64).min(1.0)).collect();
+        Series { label: label.into(), color: palette(i), band: Some(vec![0.05; x.len()]), x, y }
+    }
+
+    fn curves(title: &str, panels: usize) -> CurveFigure {
+        let names = ["es-aexp-sync-all (n=10)", "es-exp-er (n=10)", "s2es-q (n=10)", "s2es-h (n=10)", "etl (n=10)"];
+        CurveFigure {
+            title: title.into(),
+            x_desc: "training episodes".into(),
+            y_desc: "success rate".into(),
+            y_range: Some((0.0, 1.0)),
+            legend: SeriesLabelPosition::LowerRight,
+            panels: (0..panels)
+                .map(|p| Panel {
+                    title: format!("16x16, {} tanks, 10 mines", 3 + p),
+                    series: names.iter().enumerate().map(|(i, n)| series(n, i)).collect(),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn every_title_and_legend_fits() {
+        let long = "Fig. 7: experience replay vs synchronized learning: success rate per 100 episodes";
+        assert_fits(&curves(long, 1), TITLE_H, "one panel, long title");
+        assert_fits(&curves(&format!("{long} {long}"), 1), TITLE_H, "one panel, two long titles");
+        assert_fits(&curves("Success rate per 100 episodes (mean ± std over runs)", 4), TITLE_H, "four panels");
+        assert_fits(&curves("Communications per episode", 3), TITLE_H, "three panels");
+        let pts = |b: f64| (1..=6).map(|k| (5.0 * k as f64, (5.0 * k as f64).powf(b), 1.0)).collect::<Vec<_>>();
+        let power = |title: &str| PowerPanel {
+            title: title.into(),
+            x_desc: "tanks n".into(),
+            y_desc: "seconds".into(),
+            algos: vec![
+                ("s2es-q (∝ n^1.02)".into(), palette(0), pts(1.0), Some((1.0, 1.0))),
+                ("etl (∝ n^2.01)".into(), palette(3), pts(2.0), Some((1.0, 2.0))),
+            ],
+        };
+        let boxes = (1..=6).map(|k| BoxGroup { x: 5.0 * k as f64, values: vec![0.4, 0.5, 0.6] }).collect::<Vec<_>>();
+        let scaling = ScalingFigure {
+            title: "Scalability on 25x25 with 10 mines".into(),
+            success: BoxPanel {
+                title: "success rate, last 1000 episodes".into(),
+                x_desc: "tanks n".into(),
+                y_desc: "success rate".into(),
+                y_range: (0.0, 1.0),
+                algos: vec![("s2es-q".into(), palette(0), boxes.clone()), ("etl".into(), palette(3), boxes)],
+            },
+            others: vec![power("wall time per run (log-log)"), power("communications per episode (log-log)")],
+        };
+        assert_fits(&scaling, TITLE_H, "scalability");
+    }
+
+    #[test]
+    fn a_title_too_wide_for_one_line_takes_two() {
+        // 10 px a character: 40 characters need 400 px, the room is 300 − 2·16.
+        let measure = |t: &str, size: u32| t.chars().count() as u32 * 10 * size / 20;
+        let text = "aaaa bbbb cccc dddd eeee ffff gggg hhhh";
+        let (size, lines) = fit_title(text, 20, 300, 44, measure);
+        assert_eq!(lines.len(), 2, "{size} {lines:?}");
+        assert!(
+            lines.iter().all(|l| measure(l, size) <= 300 - 2 * TITLE_PAD) && 2 * (size * 6 / 5) <= 44,
+            "{size} {lines:?}"
+        );
+        assert_eq!(fit_title("short", 20, 300, 44, measure), (20, vec!["short".to_string()]));
+    }
 
     #[test]
     fn tick_labels_are_short() {

@@ -253,7 +253,7 @@ impl Figure for TrajectoryFigure<'_> {
         let t = self.t;
         let size = t.params.size;
         let (top, body) = root.split_vertically(40);
-        top.titled(&self.title, (FONT, 15)).p()?;
+        crate::plot::draw_title(&top, &self.title, 15)?;
         let c = CELL as i32;
         let m = MARGIN as i32;
         let center = |x: i32, y: i32| (m + x * c + c / 2, m + y * c + c / 2 - 10);
@@ -422,5 +422,16 @@ mod tests {
         assert_eq!(again.paths, t.paths, "greedy play is deterministic");
         let text = render_ascii(&t);
         assert!(text.contains("[0]") && text.contains(" T "), "{text}");
+    }
+
+    #[test]
+    fn the_trajectory_figure_fits_its_title() {
+        let cfg = ConfigBuilder::new().build().unwrap();
+        let params = Params::from_config(&cfg);
+        let nets: Vec<Network> = (0..3).map(|i| s2es_agent::learner::Learner::new(&cfg, i).network().clone()).collect();
+        let t = play(&params, &nets, layout(&params, 1));
+        let title =
+            "s2es-q__16x16_a3_b5/seed_1 after 30000 episodes, layout of seed 1: 2/3 tanks reached the target".into();
+        crate::plot::tests::assert_fits(&TrajectoryFigure { title, t: &t }, 40, "trajectory");
     }
 }
