@@ -1,4 +1,4 @@
-//! `s2es experiment`: the grid of spec §8 as run folders, resumable, shardable, failures reported.
+//! `s2es experiment`: the grid of docs/model.md §9 as run folders, resumable, shardable, failures reported.
 
 mod support;
 use std::collections::BTreeSet;

@@ -1,10 +1,10 @@
-//! The experiments of spec §8 as grids of runs, where each run lives (architecture.md, "Records"),
-//! and the fixed partition of a grid into shards (architecture.md, "Beyond one machine").
+//! The experiments of docs/model.md §9 as grids of runs, where each run lives (docs/architecture.md, "Records"),
+//! and the fixed partition of a grid into shards (docs/architecture.md, "The study").
 
 use std::fmt;
 use std::path::PathBuf;
 
-/// One experiment of spec §8.
+/// One experiment of docs/model.md §9.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Experiment {
     Comparison,
@@ -74,7 +74,7 @@ impl Experiment {
         })
     }
 
-    /// Training episodes of every run (spec §8).
+    /// Training episodes of every run (docs/model.md §9).
     pub fn default_episodes(self) -> u32 {
         match self {
             Experiment::Comparison | Experiment::Ablations => 30_000,
@@ -82,7 +82,7 @@ impl Experiment {
         }
     }
 
-    /// The algorithms compared (spec §8), in the paper's order.
+    /// The algorithms compared (docs/model.md §9), in the paper's order.
     pub fn algorithms(self) -> &'static [&'static str] {
         match self {
             Experiment::Comparison => &["s2es-q", "s2es-h", "iql", "etl", "episode-sharing"],
@@ -93,7 +93,7 @@ impl Experiment {
         }
     }
 
-    /// The scenarios (spec §8).
+    /// The scenarios (docs/model.md §9).
     pub fn scenarios(self) -> Vec<Scenario> {
         let small = |agents, bombs| Scenario { size: 16, max_steps: 30, agents, bombs };
         match self {

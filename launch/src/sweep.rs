@@ -404,15 +404,15 @@ pub fn describe(o: &SweepOutcome, out: &Path, elapsed_s: f64) -> String {
     s
 }
 
-/// `s2es experiment`: the grid of one experiment of spec §8.
+/// `s2es experiment`: the grid of one experiment of docs/model.md §9.
 #[derive(clap::Args)]
 pub struct ExperimentArgs {
-    /// comparison, ablations or scalability (spec §8).
+    /// comparison, ablations or scalability (docs/model.md §9).
     experiment: String,
     /// Seeds per algorithm and scenario (seed_1 … seed_K).
     #[arg(long, default_value_t = 50)]
     runs: u32,
-    /// Training episodes per run (default: the spec's, 30 000, or 15 000 for scalability).
+    /// Training episodes per run (default: the paper's, 30 000, or 15 000 for scalability).
     #[arg(long)]
     episodes: Option<u32>,
     /// Runs at a time (a run's world and agent processes count as one; default: number of cores).
