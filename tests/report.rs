@@ -321,7 +321,8 @@ fn claims_are_decided_and_a_missing_algorithm_is_skipped_with_its_reason() {
             );
         }
     }
-    let o = s2es(&["report", &dir.s("runs")]);
+    std::fs::write(dir.path("preamble.md"), "# The study\n\nHow it was made.\n").unwrap();
+    let o = s2es(&["report", &dir.s("runs"), "--preamble", &dir.s("preamble.md")]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (header, rows) = read_claims(&dir.path("runs/report/claims.csv"));
     assert_eq!(header, s2es_launch::claims_report::CSV_HEADER);
@@ -340,6 +341,7 @@ fn claims_are_decided_and_a_missing_algorithm_is_skipped_with_its_reason() {
     // Scenarios and experiments without runs are listed as skipped too, none decided.
     assert!(rows.iter().filter(|r| !here(r)).all(|r| r["verdict"] == "skipped"));
     let md = std::fs::read_to_string(dir.path("runs/report/report.md")).unwrap();
+    assert!(md.starts_with("# The study\n\nHow it was made.\n\n# Report of "), "the preamble comes first");
     for needle in [
         "## Claims",
         "first 10 %",

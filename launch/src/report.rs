@@ -1,6 +1,7 @@
 //! `s2es report DIR`: every complete run folder under DIR, aggregated over seeds per algorithm and
-//! scenario into `report/curves.csv`, the figures of docs/model.md §9 (PNG and SVG), markdown tables, and a
-//! `report.md` that links them all.
+//! scenario into `report/curves.csv`, the figures of docs/model.md §9 (PNG and SVG), markdown tables,
+//! the paper's claims decided over seeds (`claims.csv`, see `claims.rs`), and a `report.md` that
+//! links them all.
 //!
 //! Statistics, over the runs (seeds) of one algorithm and scenario: `mean`; `std` the *sample*
 //! standard deviation (n − 1 in the denominator; NaN for one run); the 95 % confidence interval of
@@ -28,6 +29,9 @@ pub struct ReportArgs {
     /// Episodes per block of the curves.
     #[arg(long, default_value_t = 100)]
     block: u32,
+    /// Markdown put at the top of report.md, e.g. how the runs were made and how long they took.
+    #[arg(long)]
+    preamble: Option<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -256,7 +260,7 @@ fn fmt_f(v: f64) -> String {
 }
 
 /// Aggregate the runs under `root` and write everything into `out`.
-pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, ReportError> {
+pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Result<ReportFiles, ReportError> {
     let (runs, incomplete) = find_runs(root)?;
     let runs: Vec<RunRecord> = runs.into_iter().filter(|r| !r.dir.starts_with(out)).collect();
     if runs.is_empty() {
@@ -509,7 +513,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32) -> Result<ReportFiles, 
 
     // report.md
     let rel = |p: &Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
-    let mut md = format!("# Report of {}\n\n", root.display());
+    let mut md = format!("{preamble}# Report of {}\n\n", root.display());
     let _ = writeln!(
         md,
         "{} complete runs in {} groups (algorithm × scenario); {} incomplete or failed run folders left out.\n",
@@ -564,7 +568,17 @@ pub fn report_main(args: ReportArgs) -> i32 {
         return crate::cli::EXIT_USAGE;
     }
     let out = args.out.unwrap_or_else(|| args.dir.join("report"));
-    match write_report(&args.dir, &out, args.block) {
+    let preamble = match &args.preamble {
+        None => String::new(),
+        Some(p) => match std::fs::read_to_string(p) {
+            Ok(text) => format!("{}\n\n", text.trim_end()),
+            Err(e) => {
+                eprintln!("error: cannot read --preamble {}: {e}", p.display());
+                return crate::cli::EXIT_USAGE;
+            }
+        },
+    };
+    match write_report(&args.dir, &out, args.block, &preamble) {
         Ok(f) => {
             println!(
                 "{} runs in {} groups ({} incomplete left out): {} figures (PNG + SVG), curves.csv, tables",
