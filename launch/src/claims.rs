@@ -162,6 +162,9 @@ pub fn window_width(episodes: u32) -> u32 {
     ((episodes as f64 * WINDOW).ceil() as u32).max(1)
 }
 
+/// [`early`] or [`converged`] of one column.
+type WindowMean = fn(&RunRecord, fn(&EpisodeRow) -> f64) -> f64;
+
 fn early(r: &RunRecord, f: impl Fn(&EpisodeRow) -> f64) -> f64 {
     window_mean(&r.episodes, 0, window_width(r.summary.episodes_done), f)
 }
@@ -202,12 +205,12 @@ impl Records<'_> {
         self.groups.get(&GroupKey { scenario, algo: algo.to_string() })
     }
 
-    /// The arm's value of every run of its group (NaN dropped), in the group's run order; `Err`
-    /// names what is missing.
+    /// The arm's value of every run of its group, in the group's run order (NaN where a run has
+    /// none, e.g. a fall from zero); `Err` names what is missing.
     pub fn values(&self, arm: &Arm) -> Result<Vec<f64>, String> {
         let runs = self.runs(arm.algo, arm.scenario).ok_or_else(|| missing(arm.algo, arm.scenario))?;
         let peak = || peak_window(runs).ok_or_else(|| "runs too short for a peak window".to_string());
-        let share = |other: &'static str, win: fn(&RunRecord, fn(&EpisodeRow) -> f64) -> f64| {
+        let share = |other: &'static str, win: WindowMean| {
             let o = self.runs(other, arm.scenario).ok_or_else(|| missing(other, arm.scenario))?;
             let base = stats::mean(&o.iter().map(|r| win(r, comms)).collect::<Vec<_>>());
             Ok::<_, String>(runs.iter().map(|r| win(r, comms) / base).collect::<Vec<_>>())
@@ -233,8 +236,12 @@ impl Records<'_> {
             Measure::EarlyCommsShareOf(o) => share(o, early)?,
             Measure::ConvergedCommsShareOf(o) => share(o, converged)?,
         };
-        Ok(v.into_iter().filter(|x| x.is_finite()).collect())
+        Ok(v)
     }
+}
+
+fn finite(v: Vec<f64>) -> Vec<f64> {
+    v.into_iter().filter(|x| x.is_finite()).collect()
 }
 
 fn missing(algo: &str, sc: ScenarioKey) -> String {
@@ -300,7 +307,9 @@ fn measure(claim: &Claim, records: &Records) -> (Outcome, Option<Difference>) {
         _ => format!("spread over seeds of {} < of {}", arm_text(a), arm_text(b)),
     };
     let (va, vb) = match (records.values(a), records.values(b)) {
-        (Ok(va), Ok(vb)) => (va, vb),
+        // Two measures of the same runs stay paired: a run without either value is left out.
+        (Ok(va), Ok(vb)) if paired => va.into_iter().zip(vb).filter(|(x, y)| x.is_finite() && y.is_finite()).unzip(),
+        (Ok(va), Ok(vb)) => (finite(va), finite(vb)),
         (Err(e), _) | (_, Err(e)) => {
             o.verdict = Verdict::Skipped(e);
             return (o, None);
@@ -316,7 +325,7 @@ fn measure(claim: &Claim, records: &Records) -> (Outcome, Option<Difference>) {
         (_, true) => "paired t".into(),
         (_, false) => "Welch t".into(),
     };
-    let d = if paired && xa.len() == xb.len() { stats::paired(&xa, &xb) } else { stats::welch(&xa, &xb) };
+    let d = if paired { stats::paired(&xa, &xb) } else { stats::welch(&xa, &xb) };
     let Some(d) = d else {
         o.verdict = Verdict::Inconclusive(format!("too few seeds (n < {MIN_SEEDS})"));
         return (o, None);
@@ -339,7 +348,7 @@ fn measure(claim: &Claim, records: &Records) -> (Outcome, Option<Difference>) {
 /// The verdict of a tested claim from its difference and Holm-corrected p.
 fn decide(test: &Test, d: Difference, p_holm: f64, records: &Records) -> Verdict {
     let significant = p_holm < ALPHA;
-    let b_values = |b: &Arm| records.values(b).unwrap_or_default();
+    let b_values = |b: &Arm| finite(records.values(b).unwrap_or_default());
     match test {
         Test::Directional { b, want, null, .. } => {
             let m = margin(b.measure, &b_values(b));
@@ -387,7 +396,7 @@ fn growth(o: &mut Outcome, records: &Records, algo: &'static str, size: u32, bom
     for key in records.groups.keys().filter(|k| k.algo == algo) {
         let sc = key.scenario;
         if sc.size == size && sc.bombs == bombs {
-            let v = records.values(&Arm { algo, scenario: sc, measure: m }).unwrap_or_default();
+            let v = finite(records.values(&Arm { algo, scenario: sc, measure: m }).unwrap_or_default());
             groups.push((sc.agents as f64, v));
         }
     }
