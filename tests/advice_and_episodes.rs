@@ -1,4 +1,4 @@
-//! eTL action advising and episode sharing (spec §6–7) over real messages: the same records in both
+//! eTL action advising and episode sharing (docs/model.md §6–7) over real messages: the same records in both
 //! transports, eTL without asking is IQL, episodes are shared only on success and every receiver gets
 //! them, and the advisors' work grows as n(n−1)·p_ask·p_ans per step.
 

@@ -1,4 +1,4 @@
-//! One tank's learner (spec §5–6), configured by (what is shared × how it is learned × when): the
+//! One tank's learner (docs/model.md §5–6), configured by (what is shared × how it is learned × when): the
 //! named algorithms are settings of this one type, not copies of it.
 
 use crate::network::{Network, QValues, Sample};
@@ -118,7 +118,7 @@ impl Learner {
         (start - decay * episode as f64).max(floor)
     }
 
-    /// ε-greedy over the valid actions, ties broken at random (spec §5).
+    /// ε-greedy over the valid actions, ties broken at random (docs/model.md §5).
     pub fn decide(&mut self, obs: &Observation, valid: u8, episode: u32) -> Decision {
         let q = self.net.q_values(obs);
         self.epsilon_greedy(q, valid, episode)

@@ -1,4 +1,4 @@
-//! The Q network of one learner (spec §5): 18 inputs → 36 sigmoid hidden units → 5 sigmoid outputs, one
+//! The Q network of one learner (docs/model.md §5): 18 inputs → 36 sigmoid hidden units → 5 sigmoid outputs, one
 //! `Q ∈ (0,1)` per action, trained by plain SGD on the batch mean of `½(y − Q(o,u))²` where only the
 //! taken action's output receives gradient.
 //!
@@ -85,7 +85,7 @@ use serde::{Deserialize, Serialize};
 pub const HIDDEN: usize = 36;
 /// Number of parameters: `36·18 + 36 + 5·36 + 5`.
 pub const N_PARAMS: usize = HIDDEN * OBS_LEN + HIDDEN + N_ACTIONS * HIDDEN + N_ACTIONS;
-/// Initialization range of spec §5: weights and biases uniform in `[−0.5, 0.5]`.
+/// Initialization range of docs/model.md §5: weights and biases uniform in `[−0.5, 0.5]`.
 pub const DEFAULT_INIT_RANGE: f32 = 0.5;
 
 const OFF_B1: usize = HIDDEN * OBS_LEN;

@@ -1,4 +1,4 @@
-//! When to share (spec §6): the modifying function (Eq. 7), the Q trigger (Eq. 8) and the entropy
+//! When to share (docs/model.md §6): the modifying function (Eq. 7), the Q trigger (Eq. 8) and the entropy
 //! trigger (Eqs. 9–11), as plain functions of what the tank knows at decision time.
 
 use crate::network::QValues;

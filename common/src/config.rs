@@ -1,4 +1,4 @@
-//! Run configuration: serde + TOML, every field documented, defaults from spec.md, and validation
+//! Run configuration: serde + TOML, every field documented, defaults from docs/model.md, and validation
 //! that names the field and the reason in one line.
 
 use serde::{Deserialize, Serialize};
@@ -28,7 +28,7 @@ pub struct Config {
     pub transport: TransportConfig,
 }
 
-/// eTL action advising (spec §6).
+/// eTL action advising (docs/model.md §6).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EtlConfig {
@@ -50,7 +50,7 @@ impl Default for EtlConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunConfig {
-    /// Named algorithm (spec §6).
+    /// Named algorithm (docs/model.md §6).
     pub algo: Algorithm,
     /// Number of tanks, one learner (and, with the process transport, one process) each.
     pub agents: u32,
@@ -85,7 +85,7 @@ impl Default for RunConfig {
     }
 }
 
-/// Minefield settings (spec §2, §4).
+/// Minefield settings (docs/model.md §2, §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WorldConfig {
@@ -108,7 +108,7 @@ pub enum RewardMode {
     Immediate,
 }
 
-/// One tank's learner (spec §5).
+/// One tank's learner (docs/model.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LearnerConfig {
@@ -142,7 +142,7 @@ impl Default for LearnerConfig {
     }
 }
 
-/// Knowledge transfer (spec §6): the named algorithm fixes (shared × learned × when); each choice can
+/// Knowledge transfer (docs/model.md §6): the named algorithm fixes (shared × learned × when); each choice can
 /// be overridden here to build a variant the paper does not name.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -227,7 +227,7 @@ pub enum TransportKind {
     Inproc,
 }
 
-/// Wait strategies (architecture.md, iceoryx2 table).
+/// Wait strategies (docs/architecture.md, "iceoryx2").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WaitMode {
@@ -241,7 +241,7 @@ pub enum WaitMode {
     Hybrid,
 }
 
-/// The names users type (spec §6).
+/// The names users type (docs/model.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Algorithm {
     #[serde(rename = "iql")]
@@ -291,7 +291,7 @@ impl Algorithm {
         }
     }
 
-    /// The (shared × learned × when) the name stands for (spec §6 table).
+    /// The (shared × learned × when) the name stands for (docs/model.md §6 table).
     pub fn transfer(self) -> Transfer {
         use {Learned::*, Shared::*, When::*};
         let (shared, learned, when) = match self {

@@ -1,5 +1,5 @@
 //! The iceoryx2 (0.10) transport: world ⇄ agents coordination and the agent → agents knowledge bus over
-//! shared memory between processes (architecture.md, "iceoryx2"; iceoryx2-notes.md).
+//! shared memory between processes (docs/architecture.md, "iceoryx2").
 //!
 //! # Topology (service names, inside the run's namespace)
 //!

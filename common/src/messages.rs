@@ -3,16 +3,16 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Observation length (spec §2): 5 mine sonars, 5 tank sonars, 8 one-hot relative bearing.
+/// Observation length (docs/model.md §2): 5 mine sonars, 5 tank sonars, 8 one-hot relative bearing.
 pub const OBS_LEN: usize = 18;
-/// Actions L, LF, F, RF, R (spec §3).
+/// Actions L, LF, F, RF, R (docs/model.md §3).
 pub const N_ACTIONS: usize = 5;
 /// One observation as the network reads it.
 pub type Observation = [f32; OBS_LEN];
 /// Bumped whenever a payload or the phase protocol changes; world and agents refuse a mismatch.
 pub const PROTOCOL_VERSION: u32 = 4;
 
-/// Which phase a world message opens (architecture.md, "One time step, in phases"). After every
+/// Which phase a world message opens (docs/architecture.md, "One time step, in phases"). After every
 /// phase that ends with a tank ready to act (Start, Outcome without sharing, Learn) the tank either
 /// acts at once or, with action advising, asks first (then Advise and Decide follow).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,7 +58,7 @@ impl Phase {
     }
 }
 
-/// How a tank's episode ended (spec §4); `None` while it is still on the field.
+/// How a tank's episode ended (docs/model.md §4); `None` while it is still on the field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[repr(u8)]
 pub enum EndKind {
@@ -205,7 +205,7 @@ pub struct AugmentedExperience {
     pub sender: u32,
     pub episode: u32,
     pub step: u32,
-    /// The sender's target y, computed with its own network (spec §5).
+    /// The sender's target y, computed with its own network (docs/model.md §5).
     pub y: f32,
     /// Q_sender(o, u) at decision time; meaningful when `has_q` is 1 (S²ES-Q).
     pub q: f32,
@@ -388,7 +388,7 @@ impl Knowledge {
             Knowledge::Episode(_) => KnowledgeKind::Episode,
         }
     }
-    /// Transitions' worth of payload (spec §7): an inquiry or answer is one, an episode its length.
+    /// Transitions' worth of payload (docs/model.md §7): an inquiry or answer is one, an episode its length.
     pub fn packets(&self) -> u32 {
         match self {
             Knowledge::Episode(e) => e.len() as u32,

@@ -9,7 +9,7 @@ use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// File names inside a run folder (architecture.md, "Records").
+/// File names inside a run folder (docs/architecture.md, "Records").
 pub mod files {
     pub const CONFIG: &str = "config.toml";
     pub const EPISODES: &str = "episodes.csv";
@@ -96,7 +96,7 @@ pub struct EpisodeRow {
     pub collisions: u32,
     pub timeouts: u32,
     pub steps: u32,
-    /// Knowledge-transfer packets sent by all tanks in the episode (spec §7).
+    /// Knowledge-transfer packets sent by all tanks in the episode (docs/model.md §7).
     pub packets: u64,
     /// Knowledge-transfer sends by all tanks in the episode.
     pub communications: u64,
@@ -178,7 +178,7 @@ fn kind_index(kind: KnowledgeKind) -> usize {
     KINDS.iter().position(|(k, _)| *k == kind).expect("every kind has columns")
 }
 
-/// One tank's traffic in one episode: coordination apart from knowledge (spec §7).
+/// One tank's traffic in one episode: coordination apart from knowledge (docs/model.md §7).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct TrafficRow {
     pub episode: u32,

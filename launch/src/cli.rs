@@ -28,7 +28,7 @@ enum Command {
     /// Print a minefield layout file as an ASCII grid with every tank's observation and valid actions;
     /// or, with --run and --episode, draw one greedy episode of a run's saved policies.
     Show(ShowArgs),
-    /// Run the grid of one experiment of spec §8 (resumable, shardable).
+    /// Run the grid of one experiment of docs/model.md §9 (resumable, shardable).
     Experiment(crate::sweep::ExperimentArgs),
     /// Aggregate run folders over seeds into curves.csv, figures (PNG, SVG), tables and report.md.
     Report(crate::report::ReportArgs),

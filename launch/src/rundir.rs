@@ -1,4 +1,4 @@
-//! A run folder (architecture.md, "Records"): locked, then created before the run, `summary.json`
+//! A run folder (docs/architecture.md, "Records"): locked, then created before the run, `summary.json`
 //! marked `running` until the run ends, so an interrupted run never looks complete.
 
 use s2es_common::Config;

@@ -19,7 +19,7 @@ from pettingzoo import ParallelEnv
 
 from s2es import _native
 
-#: Action names by index (spec §3): turn by ``a - 2`` steps of 45°, then move one cell.
+#: Action names by index (docs/model.md §3): turn by ``a - 2`` steps of 45°, then move one cell.
 ACTION_NAMES = ("L", "LF", "F", "RF", "R")
 #: End kinds by the native end code.
 END_NAMES = tuple(_native.END_NAMES)
@@ -40,7 +40,7 @@ def parallel_env(
     """A minefield of ``size`` x ``size`` cells with ``agents`` tanks and ``bombs`` mines.
 
     ``max_steps=None`` is the spec default (30, or 50 on grids of side >= 25); ``reward`` is
-    ``"delayed"`` or ``"immediate"``; ``gamma`` only scales the immediate reward (spec §4).
+    ``"delayed"`` or ``"immediate"``; ``gamma`` only scales the immediate reward (docs/model.md §4).
     """
     return MinefieldEnv(agents, bombs, size, max_steps, reward, crashed_visible, render_mode, gamma)
 
@@ -56,7 +56,7 @@ def _int(name, v, limit=2**32):
 
 
 class MinefieldEnv(ParallelEnv):
-    """Tanks ``tank_0`` … ``tank_{n-1}`` cross a minefield to a target (spec §1–4).
+    """Tanks ``tank_0`` … ``tank_{n-1}`` cross a minefield to a target (docs/model.md §1–4).
 
     Observations are float32 ``Box(0, 1, (18,))``: 5 mine sonars, 5 tank sonars, the one-hot relative
     target bearing. Actions are ``Discrete(5)`` (L, LF, F, RF, R); moves off the grid are invalid and
@@ -164,7 +164,7 @@ class MinefieldEnv(ParallelEnv):
         return json.dumps(full)
 
     def step(self, actions):
-        """One joint step: every active tank moves at once (spec §3). ``actions`` maps each agent in
+        """One joint step: every active tank moves at once (docs/model.md §3). ``actions`` maps each agent in
         ``agents`` to its action; a masked-out action, a missing one or one for an agent that has
         ended raises ``ValueError`` and leaves the episode as it was."""
         if not isinstance(actions, Mapping):

@@ -141,7 +141,7 @@ impl World {
         (p.size, p.agents, p.bombs, p.max_steps, p.crashed_visible, reward, p.gamma)
     }
 
-    /// A new random episode (spec §1). `seed` restarts the layout stream; without one the stream
+    /// A new random episode (docs/model.md §1). `seed` restarts the layout stream; without one the stream
     /// goes on. Returns the observations, the masks, and which tanks are active.
     #[pyo3(signature = (seed=None))]
     fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> PyResult<(Arrays<'py>, Vec<bool>)> {
@@ -196,7 +196,7 @@ impl World {
         Ok((self.arrays(py, false), self.active()))
     }
 
-    /// One joint step (spec §3–4). `actions[i]` is tank `i`'s action, `-1` for a tank that is not
+    /// One joint step (docs/model.md §3–4). `actions[i]` is tank `i`'s action, `-1` for a tank that is not
     /// active. Every check happens before the world moves, so a refused step changes nothing.
     /// Returns the sensing after the step, the rewards and per tank its end code (0 none, 1 success,
     /// 2 mine, 3 collision, 4 timeout, 255 not active before the step).

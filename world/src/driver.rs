@@ -1,5 +1,5 @@
 //! The world driver: the run's clock. It steps the minefield, runs each time step's phases over a
-//! `WorldLink` (architecture.md, "One time step, in phases") and writes `episodes.csv`.
+//! `WorldLink` (docs/architecture.md, "One time step, in phases") and writes `episodes.csv`.
 
 use crate::minefield::{self, Params, Sensing, State, StepResult};
 use rand::SeedableRng;

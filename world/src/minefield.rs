@@ -1,4 +1,4 @@
-//! The minefield of spec §1–4 as plain functions over an explicit [`State`]: no I/O, no clock, and the
+//! The minefield of docs/model.md §1–4 as plain functions over an explicit [`State`]: no I/O, no clock, and the
 //! only randomness is the RNG the caller hands to [`reset`], so a seed fixes an episode.
 
 use rand::Rng;

@@ -1,4 +1,4 @@
-//! Hand-built minefields with readings and outcomes worked out by hand from spec §2–4.
+//! Hand-built minefields with readings and outcomes worked out by hand from docs/model.md §2–4.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
