@@ -568,15 +568,22 @@ fn notifies(mode: WaitMode) -> bool {
     matches!(mode, WaitMode::Event | WaitMode::Hybrid)
 }
 
-/// One pause of a polling loop; `quiet_since` is when the last progress (or the wait) started.
-fn pause(mode: WaitMode, listener: &Listener<Ipc>, quiet_since: Instant) -> Result<(), TransportError> {
+/// One pause of a polling loop that needs no event: true if `mode` paused, false if it wants an event
+/// wait now. Shared with the bench's plain barrier, so the floor waits exactly as the transport does.
+pub fn poll_pause(mode: WaitMode, quiet_since: Instant) -> bool {
     match mode {
         WaitMode::Spin => std::hint::spin_loop(),
         WaitMode::Yield => std::thread::yield_now(),
         WaitMode::Hybrid if quiet_since.elapsed() < HYBRID_SPIN => std::thread::yield_now(),
-        WaitMode::Event | WaitMode::Hybrid => {
-            listener.timed_wait(|_| {}, EVENT_SLICE).map_err(|e| mw(format!("event wait failed: {e:?}")))?;
-        }
+        WaitMode::Event | WaitMode::Hybrid => return false,
+    }
+    true
+}
+
+/// One pause of a polling loop; `quiet_since` is when the last progress (or the wait) started.
+fn pause(mode: WaitMode, listener: &Listener<Ipc>, quiet_since: Instant) -> Result<(), TransportError> {
+    if !poll_pause(mode, quiet_since) {
+        listener.timed_wait(|_| {}, EVENT_SLICE).map_err(|e| mw(format!("event wait failed: {e:?}")))?;
     }
     Ok(())
 }

@@ -8,8 +8,9 @@
 //! `_exit`, all async-signal-safe), so no binary or allocator is involved.
 
 use s2es_common::config::WaitMode;
+use s2es_common::iox::poll_pause;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 #[repr(C)]
 struct Shared {
@@ -19,22 +20,16 @@ struct Shared {
     elapsed_ns: AtomicU64,
 }
 
-/// How long `hybrid` yields before it sleeps, as in the transport.
-const HYBRID_SPIN: Duration = Duration::from_micros(50);
-
-/// One pause of a polling loop; event waits are stood in for by futex waits on the counter.
+/// One pause of a polling loop, as the transport pauses; event waits are stood in for by futex waits
+/// on the counter.
 fn pause(mode: WaitMode, word: &AtomicU32, seen: u32, since: Instant) {
-    match mode {
-        WaitMode::Spin => std::hint::spin_loop(),
-        WaitMode::Yield => std::thread::yield_now(),
-        WaitMode::Hybrid if since.elapsed() < HYBRID_SPIN => std::thread::yield_now(),
-        WaitMode::Event | WaitMode::Hybrid => {
-            let slice = libc::timespec { tv_sec: 0, tv_nsec: 2_000_000 };
-            // SAFETY: a futex wait on a live, aligned u32 of a shared mapping, with a timeout.
-            unsafe {
-                libc::syscall(libc::SYS_futex, word.as_ptr(), libc::FUTEX_WAIT, seen, &slice as *const libc::timespec);
-            }
-        }
+    if poll_pause(mode, since) {
+        return;
+    }
+    let slice = libc::timespec { tv_sec: 0, tv_nsec: 2_000_000 };
+    // SAFETY: a futex wait on a live, aligned u32 of a shared mapping, with a timeout.
+    unsafe {
+        libc::syscall(libc::SYS_futex, word.as_ptr(), libc::FUTEX_WAIT, seen, &slice as *const libc::timespec);
     }
 }
 
