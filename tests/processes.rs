@@ -159,18 +159,33 @@ fn probe_rounds_time_the_floor_and_change_no_record() {
 
 #[test]
 fn bench_compares_processes_with_inproc_and_prints_the_floor() {
-    let args = ["bench", "--agents", "2,3", "--wait", "yield", "--episodes", "20", "--probe-rounds", "100"];
+    let args =
+        ["bench", "--agents", "2,3", "--wait", "yield", "--episodes", "20", "--probe-rounds", "100", "--repeat", "2"];
     let o = s2es_within(&args, RUN_LIMIT);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    let number = |c: &str, row: &str| -> f64 {
+        let first = c.split_whitespace().next().unwrap_or_default();
+        first.parse().unwrap_or_else(|_| panic!("a number, not `{c}`, in {row}"))
+    };
     for n in ["2", "3"] {
-        let row = text.lines().find(|l| l.starts_with(&format!("| {n} | Yield |"))).expect("a row per tank count");
-        let cells: Vec<&str> = row.split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
-        assert_eq!(cells.len(), 10, "{row}");
+        let rows: Vec<&str> = text.lines().filter(|l| l.starts_with(&format!("| {n} | Yield |"))).collect();
+        assert_eq!(rows.len(), 2, "a row per tank count in each table:\n{text}");
+        // The comparison: medians with their spread, the budget, the empty round beside the barrier.
+        let cells: Vec<&str> = rows[0].split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
+        assert_eq!(cells.len(), 12, "{}", rows[0]);
+        assert!(cells[4].contains('±') && cells[5].contains('±'), "medians of 2 runs: {}", rows[0]);
         for c in &cells[2..] {
-            let v: f64 = c.parse().unwrap_or_else(|_| panic!("a number, not `{c}`, in {row}"));
-            assert!(v > 0.0, "{row}");
+            assert!(number(c, rows[0]) > 0.0, "{}", rows[0]);
         }
+        // Where a step's time goes: the world's and the mean tank's activities, all measured.
+        let split: Vec<&str> = rows[1].split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
+        assert_eq!(split.len(), 13, "{}", rows[1]);
+        for (k, c) in split[2..].iter().enumerate() {
+            let v = number(c, rows[1]);
+            assert!(v.is_finite() && (k == 10 || v >= 0.0), "{}", rows[1]);
+        }
+        assert!(number(split[3], rows[1]) > 0.0 && number(split[6], rows[1]) > 0.0, "world and tanks waited: {}", rows[1]);
     }
 }
 
