@@ -197,7 +197,7 @@ impl AgentMsg {
     }
 }
 
-/// Augmented experience ⟨o, u, y⟩ (+ Q for the Q trigger): the receiver trains on it as given.
+/// Augmented experience ⟨o, u, y, Q⟩: the receiver trains on ⟨o, u, y⟩ as given.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("s2es::AugmentedExperience")]
 #[repr(C)]
@@ -207,7 +207,8 @@ pub struct AugmentedExperience {
     pub step: u32,
     /// The sender's target y, computed with its own network (docs/model.md §5).
     pub y: f32,
-    /// Q_sender(o, u) at decision time; meaningful when `has_q` is 1 (S²ES-Q).
+    /// Q_sender(o, u) at decision time. Every augmented sender sets it (`has_q` = 1, whatever the
+    /// trigger); receivers note it for the Q trigger (Eq. 8), the only one that reads it.
     pub q: f32,
     pub action: u8,
     pub has_q: u8,
