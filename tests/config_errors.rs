@@ -29,6 +29,7 @@ fn bad_values_are_named() {
     assert_rejected(&["--agents", "0"], "run.agents");
     assert_rejected(&["--size", "1"], "run.size");
     assert_rejected(&["--size", "3", "--agents", "4", "--bombs", "5"], "run.bombs");
+    assert_rejected(&["--agents", "3", "--bombs", "300"], "need 304 cells, the 16x16 grid has 256");
     assert_rejected(&["--episodes", "0"], "run.episodes");
     assert_rejected(&["--set", "learner.epsilon_start=1.5"], "learner.epsilon_start");
     assert_rejected(&["--set", "learner.epsilon_floor=-0.01"], "learner.epsilon_floor");

@@ -460,10 +460,11 @@ impl Config {
             return Err(err(
                 "run.bombs",
                 format!(
-                    "{} tanks + {} mines + 1 target need {needed} cells, the {0}x{0} grid has {cells}",
-                    r.agents, r.bombs
-                )
-                .replace("{0}", &r.size.to_string()),
+                    "{} tanks + {} mines + 1 target need {needed} cells, the {size}x{size} grid has {cells}",
+                    r.agents,
+                    r.bombs,
+                    size = r.size
+                ),
             ));
         }
         if r.episodes == 0 {
@@ -757,6 +758,7 @@ mod tests {
         }
         let e = with(&["run.size=3", "run.agents=4", "run.bombs=5"]).unwrap_err();
         assert_eq!(e.field, "run.bombs");
+        assert!(e.reason.ends_with("need 10 cells, the 3x3 grid has 9"), "{e}");
     }
 
     #[test]
