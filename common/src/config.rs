@@ -590,6 +590,7 @@ impl fmt::Display for Role {
 /// Building a configuration from defaults, a file and `key=value` overrides, checking every key.
 pub mod build {
     use super::*;
+    use crate::bounded::{self, MAX_CONFIG_BYTES};
     use toml::{Table, Value};
 
     /// Starts from the defaults.
@@ -630,6 +631,15 @@ pub mod build {
                 }
             }
             Ok(())
+        }
+
+        /// Merge a configuration file (`--config`); one larger than [`MAX_CONFIG_BYTES`] is refused
+        /// unread, since `/dev/zero` or a wrong path would otherwise be read without end.
+        pub fn merge_file(&mut self, path: &std::path::Path) -> Result<(), ConfigError> {
+            let origin = path.display().to_string();
+            let text = bounded::read_to_string(path, MAX_CONFIG_BYTES, "configuration file")
+                .map_err(|e| err(&origin, e.to_string()))?;
+            self.merge_toml(&text, &origin)
         }
 
         /// Apply one `section.key=value` override; the value is read as TOML, or as a bare string.
@@ -696,7 +706,7 @@ pub mod build {
     pub fn from_run_dir(run_dir: &std::path::Path) -> Result<Config, ConfigError> {
         let path = run_dir.join(crate::records::files::CONFIG);
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|e| {
+        let text = bounded::read_to_string(&path, MAX_CONFIG_BYTES, "configuration file").map_err(|e| {
             err(&origin, format!("cannot read it: {e} (prepare the folder with `s2es run ... --prepare-only`)"))
         })?;
         from_toml(&text, &origin)

@@ -1,6 +1,7 @@
 //! What world, agents and launcher must agree on: configuration, message payloads, service names,
 //! record rows, and the transport interface with its in-memory implementation.
 
+pub mod bounded;
 pub mod checks;
 pub mod config;
 pub mod iox;

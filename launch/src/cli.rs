@@ -3,10 +3,10 @@
 
 use crate::rundir::{RunDir, RunDirError, RunFailure};
 use clap::{Args, Parser, Subcommand};
+use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
-use s2es_common::config::{ConfigError, TransportKind};
+use s2es_common::config::{Algorithm, ConfigError, MAX_AGENTS, TransportKind};
 use s2es_common::records::{RunStatus, Summary};
-use s2es_common::runlock::LockError;
 use std::path::PathBuf;
 use toml::Value;
 
@@ -197,8 +197,9 @@ fn run(args: RunArgs) -> i32 {
     };
     let dir = match RunDir::prepare(&args.out, &cfg, args.force) {
         Ok(d) => d,
-        // A folder that holds a run, or whose run is live, is a choice of --out: nothing was touched.
-        Err(e @ (RunDirError::Occupied(_) | RunDirError::Lock(LockError::Busy(_)))) => return usage(e),
+        // A folder that holds a run, whose run is live, or that cannot be created or locked (not
+        // writable) is a choice of --out: nothing started.
+        Err(e @ (RunDirError::Occupied(_) | RunDirError::Create { .. } | RunDirError::Lock(_))) => return usage(e),
         Err(e) => return failed(e),
     };
     if args.prepare_only {
@@ -252,10 +253,11 @@ fn print_summary(s: &Summary, dir: &RunDir) {
 
 fn show(args: ShowArgs) -> i32 {
     let Some(layout) = args.layout else { return usage("give --layout FILE, or --run DIR --episode K") };
-    let text = match std::fs::read_to_string(&layout) {
-        Ok(t) => t,
-        Err(e) => return usage(format!("{}: {e}", layout.display())),
-    };
+    let text =
+        match s2es_common::bounded::read_to_string(&layout, s2es_common::bounded::MAX_LAYOUT_BYTES, "layout file") {
+            Ok(t) => t,
+            Err(e) => return usage(format!("{}: {e}", layout.display())),
+        };
     match s2es_world::layout::read_layout(&text) {
         Ok((params, state)) => {
             if args.json {

@@ -25,6 +25,9 @@ pub enum ProcessRunError {
     InUse(String),
     #[error("cannot start {who}: {source}")]
     Spawn { who: String, source: std::io::Error },
+    /// The file a child's stderr goes to: named, since "cannot start" would blame the binary.
+    #[error("cannot write {path}: {source}")]
+    StderrFile { path: String, source: std::io::Error },
 }
 
 /// The `world` and `agent` binaries, expected beside the running launcher.
@@ -119,7 +122,8 @@ pub fn last_line(path: &Path) -> Option<String> {
 
 fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path, lock_fd: RawFd) -> Result<Proc, ProcessRunError> {
     let stderr = dir.join(files::LOGS_DIR).join(format!("{who}.stderr"));
-    let err_log = File::create(&stderr).map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
+    let err_log = File::create(&stderr)
+        .map_err(|source| ProcessRunError::StderrFile { path: stderr.display().to_string(), source })?;
     // SAFETY: fallocate on an fd we own; failure (e.g. no space) only loses the reservation.
     unsafe { libc::fallocate(err_log.as_raw_fd(), libc::FALLOC_FL_KEEP_SIZE, 0, STDERR_RESERVE) };
     let launcher = std::process::id() as libc::pid_t;

@@ -66,10 +66,7 @@ pub struct SweepOutcome {
 pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigError> {
     let mut b = ConfigBuilder::new();
     if let Some(path) = &opts.config {
-        let origin = path.display().to_string();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
-        b.merge_toml(&text, &origin)?;
+        b.merge_file(path)?;
     }
     for (key, value) in run_flags(run, opts) {
         let value = match value.parse::<i64>() {

@@ -2,7 +2,7 @@
 //! renderings of a state with what each tank senses, for `s2es show`.
 
 use crate::minefield::{self, BEARING, Params, Sensing, State, Status, TANK_SONAR, Tank};
-use s2es_common::config::RewardMode;
+use s2es_common::config::{MAX_AGENTS, RewardMode};
 use s2es_common::{Config, N_ACTIONS};
 use serde::de::IgnoredAny;
 use serde::{Deserialize, Serialize};
@@ -29,6 +29,8 @@ pub enum LayoutError {
     Json(#[from] serde_json::Error),
     #[error("layout: size {0} is outside 2..={MAX_SIZE}")]
     Size(i64),
+    #[error("layout: {0} tanks; a layout holds 1..={MAX_AGENTS}, as a run does")]
+    Tanks(usize),
     #[error("layout: {what} at ({x}, {y}) is off the {size}x{size} grid")]
     OffGrid { what: String, x: i64, y: i64, size: i64 },
     #[error("layout: tank {tank} has heading {heading}; headings are 0..=7")]
@@ -115,6 +117,10 @@ pub fn read_layout(text: &str) -> Result<(Params, State), LayoutError> {
     let f: LayoutFile = serde_json::from_str(text)?;
     if !(2..=MAX_SIZE).contains(&f.size) {
         return Err(LayoutError::Size(f.size));
+    }
+    // Bounded like a run's tanks, so a rendering (one block per tank) stays of a readable size.
+    if f.tanks.is_empty() || f.tanks.len() > MAX_AGENTS as usize {
+        return Err(LayoutError::Tanks(f.tanks.len()));
     }
     let mut cfg = Config::default();
     cfg.run.size = f.size as u32;
