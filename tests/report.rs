@@ -355,3 +355,28 @@ fn claims_are_decided_and_a_missing_algorithm_is_skipped_with_its_reason() {
         assert!(md.contains(needle), "report.md lacks {needle}");
     }
 }
+
+/// A summary that says complete over an `episodes.csv` cut short is not counted as complete: the run
+/// is left out with a warning naming the folder and both counts.
+#[test]
+fn a_complete_summary_over_cut_records_is_left_out_with_a_warning() {
+    let dir = Scratch::new("report-cut");
+    let root = dir.path("runs");
+    for seed in 1..=2u64 {
+        fake_run(&root.join(format!("iql/seed_{seed}")), "iql", (16, 3, 5), seed, 200, 1.0, |_| 0.5, |_| 0);
+    }
+    let cut = root.join("iql/seed_2/episodes.csv");
+    let text = std::fs::read_to_string(&cut).unwrap();
+    std::fs::write(&cut, text.lines().take(101).map(|l| format!("{l}\n")).collect::<String>()).unwrap();
+    let o = s2es(&["report", &root.display().to_string()]);
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{err}");
+    assert!(out.contains("1 runs in 1 groups (1 incomplete left out)"), "{out}");
+    let warning = err.lines().find(|l| l.starts_with("warning: ")).expect("a warning line");
+    assert!(
+        warning.contains("seed_2") && warning.contains("100 episode rows") && warning.contains("200 of 200"),
+        "{err}"
+    );
+    let md = std::fs::read_to_string(root.join("report/report.md")).unwrap();
+    assert!(md.contains("seed_2: damaged"), "{md}");
+}

@@ -169,6 +169,19 @@ pub fn find_runs(root: &Path) -> Result<(Vec<RunRecord>, Vec<(PathBuf, String)>)
         let text = std::fs::read_to_string(&path)
             .map_err(|e| ReportError::Read { path: path.display().to_string(), reason: e.to_string() })?;
         let episodes: Vec<EpisodeRow> = text.lines().skip(1).filter_map(EpisodeRow::parse).collect();
+        // A summary that says complete over records that are not (cut, damaged) is left out, loudly.
+        if episodes.len() != summary.episodes_done as usize || summary.episodes_done != summary.episodes_planned {
+            let why = format!(
+                "damaged: {} holds {} episode rows, summary.json says {} of {} done",
+                files::EPISODES,
+                episodes.len(),
+                summary.episodes_done,
+                summary.episodes_planned
+            );
+            eprintln!("warning: {}: {why}; left out", dir.display());
+            other.push((dir, why));
+            continue;
+        }
         runs.push(RunRecord { dir, summary, episodes });
     }
     Ok((runs, other))
