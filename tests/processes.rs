@@ -176,8 +176,9 @@ fn bench_compares_processes_with_inproc_and_prints_the_floor() {
 
 /// Rounds per episode are the minimum the phases need: one per step without sharing, two with
 /// (outcome, then learn), one more for episode sharing's replay; the round that closes an episode
-/// also starts the next, so only the first episode pays a Start round. Hello and Stop are outside
-/// the episodes.
+/// also starts the next, so only the first episode pays a Start round, and the Hello round (as each
+/// tank counts it in its episode-0 traffic row). Every episode's `coordination` is what the tanks'
+/// traffic rows add up to. Stop is outside the episodes.
 #[test]
 fn each_episode_takes_the_fewest_rounds_its_phases_need() {
     let dir = Scratch::new("rounds");
@@ -189,9 +190,13 @@ fn each_episode_takes_the_fewest_rounds_its_phases_need() {
         assert_same_records(&inproc, &procs, 3);
         let eps = csv_without_timing(&procs.join("episodes.csv"));
         let (steps, coord) = (column(&eps, "steps"), column(&eps, "coordination"));
+        let traffic: Vec<_> =
+            (0..3).map(|i| csv_without_timing(&procs.join(format!("traffic/agent_{i}.csv")))).collect();
         for (e, (s, c)) in steps.iter().zip(&coord).enumerate() {
-            let rounds = s * per_step as f64 + extra as f64 + (e == 0) as u8 as f64;
+            let rounds = s * per_step as f64 + extra as f64 + 2.0 * (e == 0) as u8 as f64;
             assert_eq!(*c, rounds * 2.0 * 3.0, "{algo} episode {e}: {s} steps");
+            let tanks: f64 = traffic.iter().map(|t| column(t, "coord_received")[e] + column(t, "coord_sent")[e]).sum();
+            assert_eq!(*c, tanks, "{algo} episode {e}: the world's coordination against the tanks' traffic");
         }
     }
 }

@@ -157,7 +157,8 @@ impl WorldDriver {
     /// One episode. Every round that leaves the tanks ready to act (start, outcome without sharing,
     /// learn) answers with actions, or, with advising, with inquiries first (`advise`).
     fn episode<L: WorldLink>(&mut self, link: &mut L, episode: u32) -> Result<EpisodeRow, WorldError> {
-        let rounds_before = self.rounds;
+        // Episode 0 also counts the Hello round, as every tank's traffic row of episode 0 does.
+        let rounds_before = if episode == 0 { 0 } else { self.rounds };
         self.row = EpisodeRow { episode, ..EpisodeRow::default() };
         let mut sent = match self.started.take() {
             Some(sends) => self.count(sends),
