@@ -386,6 +386,16 @@ pub const MAX_LEARNING_RATE: f64 = 10.0;
 pub const MAX_EPISODE_SEGMENTS_BYTES: u64 = 1 << 30;
 
 impl Config {
+    /// The sections of a configuration file, in the order `config.toml` writes them; for help texts
+    /// that must name every one.
+    pub fn sections() -> Vec<String> {
+        build::to_toml(&Config::default())
+            .lines()
+            .filter_map(|l| l.strip_prefix('[')?.strip_suffix(']'))
+            .map(String::from)
+            .collect()
+    }
+
     /// The learner's (shared × learned × when): the algorithm's, with any override applied.
     pub fn transfer(&self) -> Transfer {
         let named = self.run.algo.transfer();
@@ -787,6 +797,11 @@ mod tests {
         }
         assert!(with(&["learner.init_range=10", "learner.learning_rate=10", "run.max_steps=100000"]).is_ok());
         assert!(with(&["run.algo=episode-sharing", "run.agents=30", "run.size=25"]).is_ok());
+    }
+
+    #[test]
+    fn sections_are_those_of_the_struct() {
+        assert_eq!(Config::sections(), ["run", "world", "learner", "transfer", "etl", "transport"]);
     }
 
     #[test]

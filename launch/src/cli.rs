@@ -44,7 +44,7 @@ struct BenchArgs {
     /// Wait modes of the processes, comma-separated (spin, yield, event, hybrid).
     #[arg(long, value_delimiter = ',', default_value = "yield,hybrid")]
     wait: Vec<String>,
-    #[arg(long, default_value = "s2es-q")]
+    #[arg(long, value_name = "NAME", default_value = "s2es-q", help = algo_help())]
     algo: String,
     #[arg(long, default_value_t = 5)]
     bombs: u32,
@@ -64,32 +64,24 @@ struct BenchArgs {
 
 #[derive(Args)]
 pub struct RunArgs {
-    /// Algorithm: iql, s2es-q, s2es-h, es-aexp-sync-all, es-exp-sync, es-aexp-er, es-exp-er.
-    #[arg(long)]
+    #[arg(long, value_name = "NAME", help = with_default(&algo_help(), "run.algo"))]
     algo: Option<String>,
-    /// Number of tanks.
-    #[arg(long)]
+    #[arg(long, help = with_default(&format!("Number of tanks (1-{MAX_AGENTS})"), "run.agents"))]
     agents: Option<u32>,
-    /// Number of mines.
-    #[arg(long)]
+    #[arg(long, help = with_default("Number of mines", "run.bombs"))]
     bombs: Option<u32>,
-    /// Side of the square grid.
-    #[arg(long)]
+    #[arg(long, help = with_default("Side of the square grid", "run.size"))]
     size: Option<u32>,
-    /// Steps before an episode is cut (default 30, or 50 on grids of side ≥ 25).
+    /// Steps before an episode is cut [default: 30, or 50 on grids of side ≥ 25].
     #[arg(long)]
     max_steps: Option<u32>,
-    /// Training episodes.
-    #[arg(long)]
+    #[arg(long, help = with_default("Training episodes", "run.episodes"))]
     episodes: Option<u32>,
-    /// Run seed.
-    #[arg(long)]
+    #[arg(long, help = with_default("Run seed", "run.seed"))]
     seed: Option<u64>,
-    /// `processes` (one process per tank, iceoryx2) or `inproc` (all in this process).
-    #[arg(long)]
+    #[arg(long, help = with_default("`processes` (one process per tank, iceoryx2) or `inproc` (all in this process)", "transport.kind"))]
     transport: Option<String>,
-    /// A TOML configuration file (sections run, world, learner, transfer, transport).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE", help = config_help("A TOML configuration file"))]
     config: Option<PathBuf>,
     /// Override one configuration key, e.g. --set learner.gamma=0.95 (repeatable; applied last).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -100,10 +92,34 @@ pub struct RunArgs {
     /// Overwrite a run folder that already holds a run.
     #[arg(long)]
     force: bool,
-    /// Only write the run folder's config.toml and print how to start the world and every agent by
-    /// hand, one terminal each (e.g. to put one tank under a debugger).
+    /// Only prepare the run folder (config.toml, a `running` summary.json, empty traffic/ and logs/)
+    /// and print how to start the world and every agent by hand, one terminal each (e.g. to put one
+    /// tank under a debugger).
     #[arg(long)]
     prepare_only: bool,
+}
+
+/// `--algo` help: every algorithm this build knows, from the code, so the help cannot fall behind.
+pub(crate) fn algo_help() -> String {
+    let names: Vec<&str> = Algorithm::ALL.iter().map(|a| a.name()).collect();
+    format!("Algorithm: {}", names.join(", "))
+}
+
+/// `--config` help: every section a configuration file may hold, from the code.
+pub(crate) fn config_help(what: &str) -> String {
+    format!("{what}, with any of the sections {}", Config::sections().join(", "))
+}
+
+/// A flag's help with the default of the configuration key it sets, from the code's defaults.
+fn with_default(what: &str, key: &str) -> String {
+    let defaults = toml::Table::try_from(Config::default()).expect("defaults serialize");
+    let (section, field) = key.split_once('.').expect("keys are section.field");
+    match defaults.get(section).and_then(|s| s.get(field)) {
+        // A string unquoted, as the user types it.
+        Some(Value::String(v)) => format!("{what} [default: {v}]"),
+        Some(v) => format!("{what} [default: {v}]"),
+        None => unreachable!("{key} is not a configuration key"),
+    }
 }
 
 #[derive(Args)]
@@ -159,13 +175,10 @@ pub fn main() -> i32 {
     }
 }
 
-fn config_from(args: &RunArgs) -> Result<s2es_common::Config, ConfigError> {
+fn config_from(args: &RunArgs) -> Result<Config, ConfigError> {
     let mut b = ConfigBuilder::new();
     if let Some(path) = &args.config {
-        let origin = path.display().to_string();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
-        b.merge_toml(&text, &origin)?;
+        b.merge_file(path)?;
     }
     let int = |v: u64| Value::Integer(v as i64);
     let flags = [

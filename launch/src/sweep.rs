@@ -421,8 +421,9 @@ pub struct ExperimentArgs {
     /// `processes` (one process per tank, iceoryx2) or `inproc`.
     #[arg(long, default_value = "processes")]
     transport: String,
-    /// A TOML configuration file applied to every run (the grid's settings take precedence).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE", help = crate::cli::config_help(
+        "A TOML configuration file applied to every run (the grid's settings take precedence)"
+    ))]
     config: Option<PathBuf>,
     /// Override one configuration key in every run, e.g. --set transport.wait=hybrid (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
