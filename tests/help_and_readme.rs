@@ -154,8 +154,9 @@ fn every_repository_path_the_readme_names_exists() {
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .filter(|n| n != "target" && n != ".git")
         .collect();
-    for word in format!("{prose}{code}").split(|c: char| c.is_whitespace() || c == '`') {
-        let word = word.trim_matches(|c: char| "()[],;:*\"'".contains(c)).trim_end_matches('.');
+    for word in format!("{prose}{code}").split(|c: char| c.is_whitespace() || "`()[]".contains(c)) {
+        let word = word.split('#').next().unwrap_or("").trim_matches(|c: char| ",;:*\"'".contains(c));
+        let word = word.trim_end_matches('.');
         if word.contains('/') && top.contains(&first(word)) {
             named.push(word.to_string());
         }
