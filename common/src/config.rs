@@ -386,6 +386,16 @@ pub const MAX_LEARNING_RATE: f64 = 10.0;
 pub const MAX_EPISODE_SEGMENTS_BYTES: u64 = 1 << 30;
 
 impl Config {
+    /// The sections of a configuration file, in the order `config.toml` writes them; for help texts
+    /// that must name every one.
+    pub fn sections() -> Vec<String> {
+        build::to_toml(&Config::default())
+            .lines()
+            .filter_map(|l| l.strip_prefix('[')?.strip_suffix(']'))
+            .map(String::from)
+            .collect()
+    }
+
     /// The learner's (shared × learned × when): the algorithm's, with any override applied.
     pub fn transfer(&self) -> Transfer {
         let named = self.run.algo.transfer();
@@ -460,10 +470,11 @@ impl Config {
             return Err(err(
                 "run.bombs",
                 format!(
-                    "{} tanks + {} mines + 1 target need {needed} cells, the {0}x{0} grid has {cells}",
-                    r.agents, r.bombs
-                )
-                .replace("{0}", &r.size.to_string()),
+                    "{} tanks + {} mines + 1 target need {needed} cells, the {size}x{size} grid has {cells}",
+                    r.agents,
+                    r.bombs,
+                    size = r.size
+                ),
             ));
         }
         if r.episodes == 0 {
@@ -589,6 +600,7 @@ impl fmt::Display for Role {
 /// Building a configuration from defaults, a file and `key=value` overrides, checking every key.
 pub mod build {
     use super::*;
+    use crate::bounded::{self, MAX_CONFIG_BYTES};
     use toml::{Table, Value};
 
     /// Starts from the defaults.
@@ -629,6 +641,15 @@ pub mod build {
                 }
             }
             Ok(())
+        }
+
+        /// Merge a configuration file (`--config`); one larger than [`MAX_CONFIG_BYTES`] is refused
+        /// unread, since `/dev/zero` or a wrong path would otherwise be read without end.
+        pub fn merge_file(&mut self, path: &std::path::Path) -> Result<(), ConfigError> {
+            let origin = path.display().to_string();
+            let text = bounded::read_to_string(path, MAX_CONFIG_BYTES, "configuration file")
+                .map_err(|e| err(&origin, e.to_string()))?;
+            self.merge_toml(&text, &origin)
         }
 
         /// Apply one `section.key=value` override; the value is read as TOML, or as a bare string.
@@ -695,7 +716,7 @@ pub mod build {
     pub fn from_run_dir(run_dir: &std::path::Path) -> Result<Config, ConfigError> {
         let path = run_dir.join(crate::records::files::CONFIG);
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|e| {
+        let text = bounded::read_to_string(&path, MAX_CONFIG_BYTES, "configuration file").map_err(|e| {
             err(&origin, format!("cannot read it: {e} (prepare the folder with `s2es run ... --prepare-only`)"))
         })?;
         from_toml(&text, &origin)
@@ -757,6 +778,7 @@ mod tests {
         }
         let e = with(&["run.size=3", "run.agents=4", "run.bombs=5"]).unwrap_err();
         assert_eq!(e.field, "run.bombs");
+        assert!(e.reason.ends_with("need 10 cells, the 3x3 grid has 9"), "{e}");
     }
 
     #[test]
@@ -775,6 +797,11 @@ mod tests {
         }
         assert!(with(&["learner.init_range=10", "learner.learning_rate=10", "run.max_steps=100000"]).is_ok());
         assert!(with(&["run.algo=episode-sharing", "run.agents=30", "run.size=25"]).is_ok());
+    }
+
+    #[test]
+    fn sections_are_those_of_the_struct() {
+        assert_eq!(Config::sections(), ["run", "world", "learner", "transfer", "etl", "transport"]);
     }
 
     #[test]

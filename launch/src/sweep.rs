@@ -66,10 +66,7 @@ pub struct SweepOutcome {
 pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigError> {
     let mut b = ConfigBuilder::new();
     if let Some(path) = &opts.config {
-        let origin = path.display().to_string();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| ConfigError { field: origin.clone(), reason: e.to_string() })?;
-        b.merge_toml(&text, &origin)?;
+        b.merge_file(path)?;
     }
     for (key, value) in run_flags(run, opts) {
         let value = match value.parse::<i64>() {
@@ -424,8 +421,9 @@ pub struct ExperimentArgs {
     /// `processes` (one process per tank, iceoryx2) or `inproc`.
     #[arg(long, default_value = "processes")]
     transport: String,
-    /// A TOML configuration file applied to every run (the grid's settings take precedence).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE", help = crate::cli::config_help(
+        "A TOML configuration file applied to every run (the grid's settings take precedence)"
+    ))]
     config: Option<PathBuf>,
     /// Override one configuration key in every run, e.g. --set transport.wait=hybrid (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
