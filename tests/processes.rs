@@ -185,7 +185,11 @@ fn bench_compares_processes_with_inproc_and_prints_the_floor() {
             let v = number(c, rows[1]);
             assert!(v.is_finite() && (k == 10 || v >= 0.0), "{}", rows[1]);
         }
-        assert!(number(split[3], rows[1]) > 0.0 && number(split[6], rows[1]) > 0.0, "world and tanks waited: {}", rows[1]);
+        assert!(
+            number(split[3], rows[1]) > 0.0 && number(split[6], rows[1]) > 0.0,
+            "world and tanks waited: {}",
+            rows[1]
+        );
     }
 }
 
