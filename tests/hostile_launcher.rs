@@ -233,13 +233,17 @@ fn another_user_can_neither_open_a_root_run_nor_be_blocked_from_its_own() {
     );
     assert!(o.status.success(), "nobody's own run failed: {}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(summary(&open.join("run"))["status"], "complete");
-    // Nothing either run made is writable by others.
+    // Nothing either run made is writable by others (other tests' runs are not this test's to judge).
+    let mine = [namespace(&run), namespace(&open.join("run"))];
     let find = Command::new("find")
         .args(["/tmp/s2es-0", "/tmp/s2es-65534", "/dev/shm", "-perm", "-o+w", "-not", "-type", "l"])
         .output()
         .unwrap();
-    let loose: Vec<String> =
-        String::from_utf8_lossy(&find.stdout).lines().filter(|l| l.contains("s2es")).map(String::from).collect();
+    let loose: Vec<String> = String::from_utf8_lossy(&find.stdout)
+        .lines()
+        .filter(|l| mine.iter().any(|ns| l.contains(ns)))
+        .map(String::from)
+        .collect();
     assert!(loose.is_empty(), "world-writable: {loose:?}");
     let _ = bg.child.kill();
 }

@@ -19,8 +19,9 @@ fn ns_per(iters: u32, mut f: impl FnMut()) -> f64 {
 }
 
 fn main() {
+    let prefix = format!("s2bench{}_", std::process::id());
     let mut cfg = iceoryx2::config::Config::default();
-    cfg.global.prefix = FileName::new(format!("s2bench{}_", std::process::id()).as_bytes()).unwrap();
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).unwrap();
     let node = NodeBuilder::new().config(&cfg).create::<ipc::Service>().unwrap();
     let one = node
         .service_builder(&"bench/one".try_into().unwrap())
@@ -63,4 +64,11 @@ fn main() {
     println!("| receive on an empty subscriber | {empty:.0} |");
     println!("| has_samples on an empty subscriber | {has:.0} |");
     println!("| loan + write + send + receive of {n} WorldMsg as one slice | {slice_send_recv:.0} |");
+    // iceoryx2 keeps one node counter per prefix in /dev/shm by design: leave nothing behind.
+    drop((spub, ssub, slice, publ, sub, one, node));
+    for e in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {
+        if e.file_name().as_encoded_bytes().starts_with(prefix.as_bytes()) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }

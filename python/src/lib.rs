@@ -49,15 +49,6 @@ fn valid_names(valid: u8) -> String {
     names.join(" ")
 }
 
-fn status_name(s: Status) -> &'static str {
-    match s {
-        Status::Active => "active",
-        Status::Crashed => "crashed",
-        Status::Done => "done",
-        Status::TimedOut => "timeout",
-    }
-}
-
 impl World {
     fn state(&self) -> PyResult<&State> {
         self.state.as_ref().ok_or_else(|| value_error("call reset() first: the minefield has no episode yet"))
@@ -227,7 +218,7 @@ impl World {
                 }
                 (Some(_), a) => Some(a as u8),
                 (None, a) if a >= 0 => {
-                    let status = status_name(state.tanks[i].status);
+                    let status = layout::status_name(state.tanks[i].status);
                     return Err(value_error(format!("tank_{i} has ended its episode ({status}) and takes no action")));
                 }
                 (None, _) => None,

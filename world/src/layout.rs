@@ -98,7 +98,8 @@ struct TankEntry {
     status: String,
 }
 
-fn status_name(s: Status) -> &'static str {
+/// A tank status as layout files and `s2es show` spell it.
+pub fn status_name(s: Status) -> &'static str {
     match s {
         Status::Active => "active",
         Status::Crashed => "crashed",

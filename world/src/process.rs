@@ -42,11 +42,18 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     let started = Instant::now();
     let since = SystemTime::now();
     let mut world = WorldDriver::new(&cfg);
+    // A tank's own line of why it stopped the run, read while the world's node is still alive: once it
+    // is gone, every tank leaves with "world is dead", which is a consequence, not the cause.
+    let mut named = None;
     let result = IoxWorld::create(&IoxConfig::from_run(&cfg, namespace.as_str()))
         .map_err(WorldError::from)
         .and_then(|mut link| {
             seal_namespace(&namespace);
-            world.run(&mut link, run_dir, &mut |_| !signals::stop_requested() && launcher.gone().is_none())
+            let ran = world.run(&mut link, run_dir, &mut |_| !signals::stop_requested() && launcher.gone().is_none());
+            if let Err(e) = &ran {
+                named = tank_cause(run_dir, e, since);
+            }
+            ran
         })
         .map_err(WorldProcessError::from);
     // A launcher that died is the cause of whatever followed (a stop, tanks leaving).
@@ -56,7 +63,8 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     };
     let (status, error) = match &result {
         Ok(()) => (RunStatus::Complete, None),
-        Err(e) => (RunStatus::Failed, Some(cause_of(run_dir, e, since))),
+        Err(WorldProcessError::World(_)) if named.is_some() => (RunStatus::Failed, named),
+        Err(e) => (RunStatus::Failed, Some(e.to_string())),
     };
     let summary = Summary::new(&cfg, status, error, world.totals(), started.elapsed().as_secs_f64());
     let written = summary.write(run_dir);
@@ -68,13 +76,11 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     Ok(summary)
 }
 
-/// The line that says why the run failed. When a tank is gone, the first tank that stopped the run
-/// on purpose (it rejected a message, or found one missing) left its line before it went, and what
-/// the others found after that is a consequence: the earliest line since the world started is named.
-fn cause_of(run_dir: &Path, e: &WorldProcessError, since: SystemTime) -> String {
-    let WorldProcessError::World(WorldError::Transport(TransportError::PeerDead { .. })) = e else {
-        return e.to_string();
-    };
+/// The line that says why the run failed, when a tank is gone: the first tank that stopped the run on
+/// purpose (it rejected a message, or found one missing) left its line before it went, and what the
+/// others found after that is a consequence, so the earliest line since the world started is named.
+fn tank_cause(run_dir: &Path, e: &WorldError, since: SystemTime) -> Option<String> {
+    let WorldError::Transport(TransportError::PeerDead { .. }) = e else { return None };
     let first = std::fs::read_dir(run_dir.join(files::LOGS_DIR))
         .into_iter()
         .flatten()
@@ -83,9 +89,7 @@ fn cause_of(run_dir: &Path, e: &WorldProcessError, since: SystemTime) -> String 
         .filter_map(|f| Some((f.metadata().ok()?.modified().ok()?, f.path())))
         .filter(|(at, _)| *at >= since)
         .min()
-        .and_then(|(_, path)| std::fs::read_to_string(path).ok());
-    match first {
-        Some(line) if !line.trim().is_empty() => line.trim().to_string(),
-        _ => e.to_string(),
-    }
+        .and_then(|(_, path)| std::fs::read_to_string(path).ok())?;
+    let line = first.trim();
+    (!line.is_empty()).then(|| line.to_string())
 }

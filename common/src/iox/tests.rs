@@ -587,8 +587,15 @@ fn knowledge_bus_in_one_process() {
         got.clear();
         a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert!(got.is_empty(), "a drain empties the queue");
-        // A publication in someone else's name is refused.
-        assert!(matches!(a1.publish(&experience(0, &msg)), Err(TransportError::Protocol(_))));
+        // A publication in someone else's name is for its receivers to refuse: agent 0 is told it
+        // received its own experience from a peer.
+        a1.publish(&experience(0, &msg)).unwrap();
+        let err = a0.drain(KnowledgeKind::Augmented, &mut got).expect_err("a peer spoke for agent_0");
+        assert!(
+            err.to_string()
+                .contains("agent_0 rejected augmented experience from agent_0: sender is agent_0, the receiver itself"),
+            "{err}"
+        );
         // More than knowledge_per_phase in one phase cannot be queued: an error after the timeout.
         a0.publish(&experience(0, &msg)).unwrap();
         a0.publish(&experience(0, &msg)).unwrap();
