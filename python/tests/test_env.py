@@ -269,7 +269,12 @@ def test_bad_arguments(kwargs, error, text):
     [
         ({"layout": "{not json"}, ValueError, "layout: not JSON"),
         ({"layout": 3}, TypeError, "layout must be a dict"),
-        ({"layout": {"tanks": [], "target": [1, 1], "mines": []}}, ValueError, "tank count 0 differs from this environment's 1"),
+        ({"layout": {"tanks": [], "target": [1, 1], "mines": []}}, ValueError, "0 tanks; a layout holds 1..=64"),
+        (
+            {"layout": {"tanks": [{"x": 0, "y": 0, "heading": 0, "status": "active"}, {"x": 3, "y": 3, "heading": 0, "status": "active"}], "target": [1, 1], "mines": []}},
+            ValueError,
+            "tank count 2 differs from this environment's 1",
+        ),
         ({"layout": {"size": 8, "tanks": [{"x": 0, "y": 0, "heading": 0, "status": "active"}], "target": [1, 1], "mines": []}}, ValueError, "size 8 differs"),
         ({"layout": {"tanks": [{"x": 1, "y": 1, "heading": 0, "status": "active"}], "target": [1, 1], "mines": []}}, ValueError, "stands on the target"),
         ({"layout": {"tanks": [{"x": 20, "y": 1, "heading": 0, "status": "active"}], "target": [1, 1], "mines": []}}, ValueError, "off the 16x16 grid"),
