@@ -380,3 +380,33 @@ fn a_complete_summary_over_cut_records_is_left_out_with_a_warning() {
     let md = std::fs::read_to_string(root.join("report/report.md")).unwrap();
     assert!(md.contains("seed_2: damaged"), "{md}");
 }
+
+/// A small scalability family run on both transports: the report sets the processes' growth of the
+/// time per episode beside the in-process one, and a seed run on both transports (the same records)
+/// counts once everywhere else.
+#[test]
+fn the_transports_time_growth_is_set_side_by_side_and_a_seed_counts_once() {
+    let dir = Scratch::new("report-transports");
+    for n in ["2", "3", "4"] {
+        for t in ["processes", "inproc"] {
+            let args = ["--algo", "s2es-q", "--agents", n, "--bombs", "3", "--episodes", "30", "--seed", "1"];
+            run_with(&dir, &format!("{t}/a{n}"), t, &args, std::time::Duration::from_secs(120));
+        }
+    }
+    let out = dir.path("report");
+    let o = s2es(&["report", &dir.0.display().to_string(), "--out", &out.display().to_string()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| s2es-q | 16x16, 3 mines |") && l.contains("ms at n = 4"))
+        .unwrap_or_else(|| panic!("no transport row in:\n{md}"));
+    let cells: Vec<&str> = row.split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
+    assert_eq!(cells.len(), 5, "{row}");
+    assert!(cells[2].contains("∝ n^") && cells[3].contains("∝ n^"), "both transports fitted: {row}");
+    assert!(cells[4].parse::<f64>().is_ok_and(|r| r > 0.0), "a ratio: {row}");
+    let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    let mut lines = curves.lines();
+    let runs = lines.next().unwrap().split(',').position(|h| h == "runs").unwrap();
+    assert!(lines.all(|l| l.split(',').nth(runs) == Some("1")), "one seed is one sample:\n{curves}");
+}

@@ -200,16 +200,44 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The runs grouped by algorithm and scenario.
+/// The runs grouped by algorithm and scenario. A run of the same seed as one already in its group but
+/// on the other transport holds the very same records (the project's equivalence property), so it
+/// counts once: its seed is not a second sample. The transports' times are compared apart
+/// ([`transport_growth`]).
 pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
     let mut g: BTreeMap<GroupKey, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         let s = &r.summary;
         let key =
             GroupKey { scenario: ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs }, algo: s.algo.clone() };
-        g.entry(key).or_default().push(r);
+        let members = g.entry(key).or_default();
+        if !members.iter().any(|m| m.summary.seed == s.seed && m.summary.transport != s.transport) {
+            members.push(r);
+        }
     }
     g
+}
+
+/// Time per episode on the world's clock (`stepping_s`: episodes only), in ms.
+fn ms_per_episode(s: &Summary) -> f64 {
+    s.stepping_s * 1e3 / s.episodes_done.max(1) as f64
+}
+
+/// Per transport, the growth exponent of the mean time per episode against the tank count over the
+/// runs of one algorithm in one (grid, mines) family, and the mean at the largest n: what the
+/// processes add to a method's cost, beside the same work in one process.
+pub fn transport_growth(runs: &[RunRecord], algo: &str, size: u32, bombs: u32) -> BTreeMap<String, (Option<f64>, f64)> {
+    let mut by: BTreeMap<String, BTreeMap<u32, Vec<f64>>> = BTreeMap::new();
+    for r in runs.iter().map(|r| &r.summary).filter(|s| s.algo == algo && s.size == size && s.bombs == bombs) {
+        by.entry(r.transport.clone()).or_default().entry(r.agents).or_default().push(ms_per_episode(r));
+    }
+    by.into_iter()
+        .map(|(t, per_n)| {
+            let pts: Vec<(f64, f64)> = per_n.iter().map(|(&n, v)| (n as f64, stat(v).mean)).collect();
+            let last = pts.last().map_or(f64::NAN, |p| p.1);
+            (t, (power_fit(&pts).map(|(_, b)| b).filter(|_| pts.len() >= 3), last))
+        })
+        .collect()
 }
 
 /// The paper's algorithm order first, then any other by name.
@@ -386,6 +414,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
         families.entry((sc.size, sc.bombs)).or_default().insert(sc.agents);
     }
     let mut scaling_notes = String::new();
+    let mut transport_notes = String::new();
     for ((size, bombs), ns) in families.iter().filter(|(_, ns)| ns.len() >= 3) {
         let fam: Vec<&GroupKey> =
             groups.keys().filter(|k| k.scenario.size == *size && k.scenario.bombs == *bombs).collect();
@@ -420,6 +449,26 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
                 ns.iter().map(u32::to_string).collect::<Vec<_>>().join(", "),
                 exp(tf),
                 exp(cf)
+            );
+            let growth = transport_growth(&runs, algo, *size, *bombs);
+            let cell = |t: &str| {
+                growth.get(t).map_or("-".to_string(), |(b, last)| {
+                    format!(
+                        "{} ({last:.2} ms at n = {})",
+                        b.map_or("no fit".into(), |b| format!("∝ n^{b:.2}")),
+                        ns.last().unwrap_or(&0)
+                    )
+                })
+            };
+            let ratio = match (growth.get("processes"), growth.get("inproc")) {
+                (Some((_, p)), Some((_, i))) => format!("{:.1}", p / i),
+                _ => "-".into(),
+            };
+            let _ = writeln!(
+                transport_notes,
+                "| {algo} | {size}x{size}, {bombs} mines | {} | {} | {ratio} |",
+                cell("processes"),
+                cell("inproc")
             );
             boxes.push((algo.clone(), algo_color(algo), groups_n));
             time.push((format!("{algo} ({})", exp(tf)), algo_color(algo), t_pts, tf));
@@ -547,6 +596,9 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
     if !scaling_notes.is_empty() {
         md.push_str("Growth exponents: least-squares fit of ln y = ln a + b ln n over the per-n means (points with y > 0).\n\n| algorithm | family | n | wall time | communications per episode |\n|---|---|---|---|---|\n");
         md.push_str(&scaling_notes);
+        md.push('\n');
+        md.push_str("Time per episode on the world's clock (`stepping_s`: episodes only, no start-up), per transport: the growth exponent over n and the mean at the largest n. The two transports write the same records, so a seed run on both counts once in every other figure and table; here they are set side by side to show what the processes add.\n\n| algorithm | family | processes | in-process | processes / in-process at the largest n |\n|---|---|---|---|---|\n");
+        md.push_str(&transport_notes);
         md.push('\n');
     }
     md.push_str("## Tables\n\n");
