@@ -187,7 +187,8 @@ impl Default for TransferConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TransportConfig {
-    /// `processes`: one world and N agent processes over iceoryx2; `inproc`: all in one process.
+    /// `processes`: one world and N agent processes over iceoryx2; `inproc`: all in one process;
+    /// `zenoh`: one world and N agent processes over Zenoh, on one host or several.
     pub kind: TransportKind,
     /// How a process waits for the next message.
     pub wait: WaitMode,
@@ -204,6 +205,92 @@ pub struct TransportConfig {
     /// `s2es bench`: the world's split goes to `summary.json`, each tank's to
     /// `logs/agent_<i>.profile.json`. Off by default; the records are the same either way.
     pub profile: bool,
+    /// The Zenoh transport's endpoints, mode and key prefix (`kind = "zenoh"` only).
+    pub zenoh: ZenohSettings,
+}
+
+/// Where the Zenoh transport listens and connects (docs/architecture.md, "Zenoh"). The world is a
+/// Zenoh router listening on `listen`; every tank connects to `connect`, so discovery never relies
+/// on multicast scouting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZenohSettings {
+    /// The world's endpoint, `tcp/<address>:<port>`; port 0 lets `s2es run` pick a free port on
+    /// this machine.
+    pub listen: String,
+    /// What tanks connect to, `tcp/<host>:<port>`; empty: the listen endpoint on this machine.
+    pub connect: String,
+    /// The tanks' Zenoh mode: `client` (every message through the world's router) or `peer`.
+    pub mode: ZenohMode,
+    /// Key-expression prefix of the run; empty: derived from the run folder like the iceoryx2
+    /// namespace (`s2es run` writes a unique one into `config.toml`, which every host then shares).
+    pub prefix: String,
+}
+
+impl Default for ZenohSettings {
+    fn default() -> Self {
+        ZenohSettings {
+            listen: "tcp/127.0.0.1:0".into(),
+            connect: String::new(),
+            mode: ZenohMode::Client,
+            prefix: String::new(),
+        }
+    }
+}
+
+/// A tank's Zenoh session mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZenohMode {
+    Client,
+    Peer,
+}
+
+impl ZenohSettings {
+    /// The endpoint tanks connect to: `connect`, or `listen` with an unspecified address made local.
+    pub fn connect_endpoint(&self) -> String {
+        if !self.connect.is_empty() {
+            return self.connect.clone();
+        }
+        self.listen.replacen("/0.0.0.0:", "/127.0.0.1:", 1).replacen("/[::]:", "/[::1]:", 1)
+    }
+
+    /// The prefix of a run folder: `s2es/<its iceoryx2 namespace>`, the same for a folder on this host.
+    pub fn derived_prefix(run_dir: &std::path::Path) -> String {
+        format!("s2es/{}", crate::iox::namespace_for(run_dir).trim_end_matches('_'))
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        endpoint("transport.zenoh.listen", &self.listen)?;
+        if !self.connect.is_empty() {
+            endpoint("transport.zenoh.connect", &self.connect)?;
+            if self.connect.ends_with(":0") {
+                return Err(err("transport.zenoh.connect", "port 0 is not a port a tank can connect to"));
+            }
+        }
+        let p = &self.prefix;
+        let chunk_ok = |c: &str| !c.is_empty() && c.bytes().all(|b| b.is_ascii_alphanumeric() || b"_-.".contains(&b));
+        if !p.is_empty() && !p.split('/').all(chunk_ok) {
+            return Err(err(
+                "transport.zenoh.prefix",
+                format!("`{p}` is not a key prefix: chunks of [A-Za-z0-9_.-] separated by single `/`"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A TCP endpoint as Zenoh reads it: `tcp/<host>:<port>` (an IPv6 address in brackets).
+fn endpoint(field: &str, e: &str) -> Result<(), ConfigError> {
+    let bad = |why: &str| err(field, format!("`{e}` is not a Zenoh endpoint ({why}; e.g. tcp/0.0.0.0:7447)"));
+    let addr = e.strip_prefix("tcp/").ok_or_else(|| bad("it must start with tcp/"))?;
+    let (host, port) = addr.rsplit_once(':').ok_or_else(|| bad("it needs <host>:<port>"))?;
+    port.parse::<u16>().map_err(|_| bad("the port must be a number 0-65535"))?;
+    let host_ok = match host.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+        Some(v6) => v6.parse::<std::net::Ipv6Addr>().is_ok(),
+        None => !host.is_empty() && host.bytes().all(|b| b.is_ascii_alphanumeric() || b"-.".contains(&b)),
+    };
+    if host_ok { Ok(()) } else { Err(bad("the host must be a name, an IPv4 address or [an IPv6 address]")) }
 }
 
 impl Default for TransportConfig {
@@ -216,6 +303,7 @@ impl Default for TransportConfig {
             stall_ms: 60_000,
             probe_rounds: 0,
             profile: false,
+            zenoh: ZenohSettings::default(),
         }
     }
 }
@@ -225,6 +313,8 @@ impl Default for TransportConfig {
 pub enum TransportKind {
     Processes,
     Inproc,
+    /// One world and N agent processes over Zenoh (TCP): tanks may live on other hosts.
+    Zenoh,
 }
 
 /// Wait strategies (docs/architecture.md, "iceoryx2").
@@ -392,6 +482,7 @@ impl Config {
         build::to_toml(&Config::default())
             .lines()
             .filter_map(|l| l.strip_prefix('[')?.strip_suffix(']'))
+            .filter(|s| !s.contains('.'))
             .map(String::from)
             .collect()
     }
@@ -560,6 +651,12 @@ impl Config {
         if self.transport.timeout_ms == 0 {
             return Err(err("transport.timeout_ms", "must be at least 1"));
         }
+        if self.transport.kind == TransportKind::Zenoh {
+            if !cfg!(feature = "zenoh") {
+                return Err(err("transport.kind", "this build has no Zenoh transport (build with --features zenoh)"));
+            }
+            self.transport.zenoh.validate()?;
+        }
         Ok(())
     }
 }
@@ -637,10 +734,32 @@ pub mod build {
                     return Err(err(&section, "expected a [section] table"));
                 };
                 for (key, value) in body {
-                    self.set_value(&format!("{section}.{key}"), value)?;
+                    self.merge_value(&format!("{section}.{key}"), value)?;
                 }
             }
             Ok(())
+        }
+
+        /// A sub-table of a section (`[transport.zenoh]`) is merged key by key, so its other keys
+        /// keep their values and a wrong one is named in full.
+        fn merge_value(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
+            match value {
+                Value::Table(t) if matches!(self.template(key), Ok(Value::Table(_))) => {
+                    t.into_iter().try_for_each(|(k, v)| self.merge_value(&format!("{key}.{k}"), v))
+                }
+                v => self.set_value(key, v),
+            }
+        }
+
+        /// The default value of a key (`section.field` or `section.table.field`): its type.
+        fn template(&self, key: &str) -> Result<&Value, ConfigError> {
+            let (section, field) =
+                key.split_once('.').ok_or_else(|| err(key, "unknown key (keys are section.field, e.g. run.agents)"))?;
+            let mut at = self.schema.get(section).ok_or_else(|| err(key, format!("unknown section `{section}`")))?;
+            for part in field.split('.') {
+                at = at.as_table().and_then(|t| t.get(part)).ok_or_else(|| err(key, "unknown key"))?;
+            }
+            Ok(at)
         }
 
         /// Merge a configuration file (`--config`); one larger than [`MAX_CONFIG_BYTES`] is refused
@@ -669,16 +788,7 @@ pub mod build {
 
         /// Set a key to a typed value (used for the CLI's own flags).
         pub fn set_value(&mut self, key: &str, value: Value) -> Result<(), ConfigError> {
-            let (section, field) =
-                key.split_once('.').ok_or_else(|| err(key, "unknown key (keys are section.field, e.g. run.agents)"))?;
-            let known = self
-                .schema
-                .get(section)
-                .and_then(Value::as_table)
-                .ok_or_else(|| err(key, format!("unknown section `{section}`")))?;
-            let Some(template) = known.get(field) else {
-                return Err(err(key, "unknown key"));
-            };
+            let template = self.template(key)?;
             let value = match (template, value) {
                 (Value::Float(_), Value::Integer(i)) => Value::Float(i as f64),
                 (_, v) => v,
@@ -686,12 +796,11 @@ pub mod build {
             if template.type_str() != value.type_str() {
                 return Err(err(key, format!("expected a {}, got a {}", template.type_str(), value.type_str())));
             }
-            let sec = self.table.entry(section).or_insert_with(|| Value::Table(Table::new()));
-            sec.as_table_mut().expect("sections are tables").insert(field.to_string(), value.clone());
             // Type and variant check now, so the error names the key.
             let mut probe = Table::try_from(Config::default()).expect("defaults serialize");
-            probe[section].as_table_mut().expect("sections are tables").insert(field.to_string(), value);
+            insert(&mut probe, key, value.clone());
             Config::deserialize(probe).map_err(|e| err(key, one_line(&e.to_string())))?;
+            insert(&mut self.table, key, value);
             Ok(())
         }
 
@@ -701,6 +810,21 @@ pub mod build {
             cfg.validate()?;
             Ok(cfg.resolved())
         }
+    }
+
+    /// Set `a.b(.c)` in a table of tables, making the tables on the way.
+    fn insert(table: &mut Table, key: &str, value: Value) {
+        let mut parts: Vec<&str> = key.split('.').collect();
+        let leaf = parts.pop().unwrap_or(key);
+        let mut at = table;
+        for p in parts {
+            let next = at.entry(p).or_insert_with(|| Value::Table(Table::new()));
+            if !next.is_table() {
+                *next = Value::Table(Table::new());
+            }
+            at = next.as_table_mut().expect("made a table just above");
+        }
+        at.insert(leaf.to_string(), value);
     }
 
     fn one_line(s: &str) -> String {

@@ -12,6 +12,8 @@ pub mod records;
 pub mod runlock;
 pub mod signals;
 pub mod transport;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
 pub use config::{Config, ConfigError, Role};
 pub use messages::*;

@@ -3,7 +3,8 @@
 use std::path::Path;
 use tracing_subscriber::EnvFilter;
 
-/// Send this process's tracing output to `<run_dir>/logs/<name>.log` (default level: info).
+/// Send this process's tracing output to `<run_dir>/logs/<name>.log` (default level: info; Zenoh's
+/// own crates warn and above).
 /// Logging is best effort: a log that cannot be opened never stops a run.
 pub fn init(run_dir: &Path, name: &str) {
     let dir = run_dir.join(crate::records::files::LOGS_DIR);
@@ -11,7 +12,7 @@ pub fn init(run_dir: &Path, name: &str) {
     else {
         return;
     };
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,zenoh=warn"));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(false)

@@ -28,6 +28,10 @@ pub enum TransportError {
     /// The agent handler of the in-process transport failed.
     #[error("{0}")]
     Handler(String),
+    /// The transport cannot start as configured (an endpoint it cannot use, a world it cannot reach
+    /// at start): a setup mistake, not a failure of a run under way.
+    #[error("{0}")]
+    Unusable(String),
     /// The underlying middleware failed.
     #[error("transport: {0}")]
     Middleware(String),
@@ -40,6 +44,13 @@ pub enum TransportError {
 pub trait WorldLink {
     /// Deliver `msgs[i]` to agent `i`, then wait until every agent has answered; answers in id order.
     fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError>;
+}
+
+/// A link chosen at run time (`&mut dyn WorldLink`) drives the same generic code.
+impl<T: WorldLink + ?Sized> WorldLink for &mut T {
+    fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError> {
+        (**self).round(msgs, replies)
+    }
 }
 
 /// One agent's end of coordination.

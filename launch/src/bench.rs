@@ -23,6 +23,9 @@ pub struct BenchPlan {
     /// Empty rounds each process run times before its first episode.
     pub probe_rounds: u32,
     pub waits: Vec<WaitMode>,
+    /// The multi-process transports to measure: `Processes` (iceoryx2, once per wait mode) and/or
+    /// `Zenoh` (once: it waits on its channels, whatever the wait mode says).
+    pub transports: Vec<TransportKind>,
     /// Runs of each measurement; the tables print medians and the spread (max − min) / median.
     pub repeat: u32,
 }
@@ -30,7 +33,7 @@ pub struct BenchPlan {
 fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) -> Result<Config, String> {
     let mut b = ConfigBuilder::new();
     let int = |v: u64| Value::Integer(v as i64);
-    let processes = kind == TransportKind::Processes;
+    let processes = kind != TransportKind::Inproc;
     let probes = if processes { plan.probe_rounds } else { 0 };
     let kind = format!("{kind:?}").to_lowercase();
     let wait = format!("{wait:?}").to_lowercase();
@@ -53,10 +56,17 @@ fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) ->
 }
 
 fn timed_run(cfg: &Config, dir: &Path) -> Result<Summary, String> {
+    let resolved;
+    let cfg = if cfg.transport.kind == TransportKind::Zenoh {
+        resolved = crate::hosts::resolve(cfg.clone(), dir, false)?;
+        &resolved
+    } else {
+        cfg
+    };
     let run = RunDir::prepare(dir, cfg, true).map_err(|e| e.to_string())?;
     let result = match cfg.transport.kind {
         TransportKind::Inproc => crate::inproc::run(cfg, &run, false),
-        TransportKind::Processes => crate::processes::run(cfg, &run, false),
+        TransportKind::Processes | TransportKind::Zenoh => crate::processes::run(cfg, &run, false),
     };
     result.map_err(|e| e.to_string())
 }
@@ -140,15 +150,18 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         let expected = episodes_without_timing(&inproc_dir);
         let base_us = median(&mut base_us);
         let rounds = base.coordination as f64 / (2.0 * n as f64 * base.steps.max(1) as f64);
-        for &w in &plan.waits {
-            let dir = scratch.join(format!("a{n}_{w:?}"));
+        let zenoh = plan.transports.contains(&TransportKind::Zenoh).then_some((TransportKind::Zenoh, WaitMode::Yield));
+        let iox = plan.waits.iter().filter(|_| plan.transports.contains(&TransportKind::Processes));
+        for (kind, w) in iox.map(|&w| (TransportKind::Processes, w)).chain(zenoh) {
+            let label = if kind == TransportKind::Zenoh { "zenoh".to_string() } else { format!("{w:?}") };
+            let dir = scratch.join(format!("a{n}_{label}"));
             let (mut us, mut wall, mut probe, mut floor) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             let mut runs = Vec::new();
             for _ in 0..repeat {
                 floor.push(crate::barrier::round_us(n, w, plan.probe_rounds.max(100))?);
-                let s = timed_run(&config(plan, n, TransportKind::Processes, w)?, &dir)?;
+                let s = timed_run(&config(plan, n, kind, w)?, &dir)?;
                 if episodes_without_timing(&dir) != expected {
-                    return Err(format!("N={n} {w:?}: the processes wrote other records than the in-process run"));
+                    return Err(format!("N={n} {label}: the processes wrote other records than the in-process run"));
                 }
                 us.push(stepping_us(&s));
                 wall.push(s.wall_s / base.wall_s);
@@ -164,7 +177,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
                 (cell(p, repeat), format!("{:.2}", p.0 / floor.0))
             };
             println!(
-                "| {n} | {w:?} | {} | {rounds:.2} | {} | {} | {:.2} | {budget:.1} | {:.2} | {round} | {} | {against} |",
+                "| {n} | {label} | {} | {rounds:.2} | {} | {} | {:.2} | {budget:.1} | {:.2} | {round} | {} | {against} |",
                 base.steps,
                 cell(base_us, repeat),
                 cell(us, repeat),
@@ -175,7 +188,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
             // The split of the run closest to the median.
             runs.sort_by(|a, b| (a.0 - us.0).abs().total_cmp(&(b.0 - us.0).abs()));
             if let Some((_, s)) = runs.into_iter().next() {
-                splits.push((n, w, us.0, s));
+                splits.push((n, label, us.0, s));
             }
         }
     }
@@ -183,7 +196,8 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         "ratio: processes / in-process on the world's clock (episodes only); budget: 1.5 × rounds/step × barrier \
          round + 2 × in-process µs/step; with start-up: the launcher's wall times, spawning and teardown included; \
          empty round: one world⇄tanks round of the transport with no work in it (transport.probe_rounds); barrier \
-         round: the same number of processes meeting over shared counters with the same wait, no library."
+         round: the same number of processes meeting over shared counters with the same wait, no library; wait \
+         `zenoh`: the Zenoh transport over loopback TCP (its floor column is the yield barrier)."
     );
     println!("\nWhere a step's time goes (µs per step; world: its own clock; tanks: the mean tank)");
     let cols = TANK_ACTIVITIES.join(" | ");
@@ -195,7 +209,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         let other = us - tank.iter().sum::<f64>();
         let tank: Vec<String> = tank.iter().map(|v| format!("{v:.1}")).collect();
         println!(
-            "| {n} | {w:?} | {us:.1} | {:.1} | {:.1} | {:.1} | {} | {other:.1} |",
+            "| {n} | {w} | {us:.1} | {:.1} | {:.1} | {:.1} | {} | {other:.1} |",
             get(&s.world, "wait"),
             get(&s.world, "step"),
             get(&s.world, "records"),

@@ -34,6 +34,8 @@ enum Command {
     Report(crate::report::ReportArgs),
     /// Wall time of the multi-process system against the in-process runner on the same work.
     Bench(BenchArgs),
+    /// Gather the records a Zenoh run's tank hosts wrote into the world's run folder.
+    Collect(crate::hosts::CollectArgs),
 }
 
 #[derive(Args)]
@@ -60,6 +62,10 @@ struct BenchArgs {
     /// Runs of each measurement; medians and spreads are printed.
     #[arg(long, default_value_t = 1)]
     repeat: u32,
+    /// Multi-process transports to measure beside in-process, comma-separated: processes (iceoryx2,
+    /// each --wait mode), zenoh (loopback TCP).
+    #[arg(long, value_delimiter = ',', default_value = "processes")]
+    transport: Vec<String>,
 }
 
 #[derive(Args)]
@@ -79,7 +85,7 @@ pub struct RunArgs {
     episodes: Option<u32>,
     #[arg(long, help = with_default("Run seed", "run.seed"))]
     seed: Option<u64>,
-    #[arg(long, help = with_default("`processes` (one process per tank, iceoryx2) or `inproc` (all in this process)", "transport.kind"))]
+    #[arg(long, help = with_default("`processes` (one process per tank, iceoryx2), `inproc` (all in this process) or `zenoh` (one process per tank over Zenoh/TCP, on one host or several)", "transport.kind"))]
     transport: Option<String>,
     #[arg(long, value_name = "FILE", help = config_help("A TOML configuration file"))]
     config: Option<PathBuf>,
@@ -172,6 +178,7 @@ pub fn main() -> i32 {
         Command::Experiment(args) => crate::sweep::experiment_main(args),
         Command::Report(args) => crate::report::report_main(args),
         Command::Bench(args) => bench(args),
+        Command::Collect(args) => crate::hosts::collect_main(args),
     }
 }
 
@@ -208,6 +215,13 @@ fn run(args: RunArgs) -> i32 {
         Ok(c) => c,
         Err(e) => return usage(e),
     };
+    let cfg = match cfg.transport.kind {
+        TransportKind::Zenoh => match crate::hosts::resolve(cfg, &args.out, args.prepare_only) {
+            Ok(c) => c,
+            Err(e) => return usage(e),
+        },
+        _ => cfg,
+    };
     let dir = match RunDir::prepare(&args.out, &cfg, args.force) {
         Ok(d) => d,
         // A folder that holds a run, whose run is live, or that cannot be created or locked (not
@@ -220,7 +234,7 @@ fn run(args: RunArgs) -> i32 {
     }
     let result = match cfg.transport.kind {
         TransportKind::Inproc => crate::inproc::run(&cfg, &dir, true),
-        TransportKind::Processes => crate::processes::run(&cfg, &dir, true),
+        TransportKind::Processes | TransportKind::Zenoh => crate::processes::run(&cfg, &dir, true),
     };
     match result {
         Ok(summary) => {
@@ -241,6 +255,10 @@ fn print_hand_start(cfg: &s2es_common::Config, dir: &RunDir) -> i32 {
         Err(e) => return failed(e),
     };
     let run = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
+    if cfg.transport.kind == TransportKind::Zenoh {
+        print!("{}", crate::hosts::hand_start(cfg, &run, &world, &agent));
+        return 0;
+    }
     // Stale resources of a crashed earlier run of this folder go now, before any process starts.
     s2es_common::iox::cleanup_namespace(&s2es_common::iox::namespace_for(&run));
     println!("prepared {}; start each process in its own terminal:", run.display());
@@ -293,6 +311,16 @@ fn bench(args: BenchArgs) -> i32 {
             Err(_) => return usage(format!("--wait: unknown wait mode `{w}` (spin, yield, event, hybrid)")),
         }
     }
+    let mut transports = Vec::new();
+    for t in &args.transport {
+        match toml::Value::String(t.clone()).try_into() {
+            Ok(kind @ (TransportKind::Processes | TransportKind::Zenoh)) => transports.push(kind),
+            _ => return usage(format!("--transport: `{t}` is not a multi-process transport (processes, zenoh)")),
+        }
+    }
+    if transports.contains(&TransportKind::Zenoh) && !cfg!(feature = "zenoh") {
+        return usage("--transport: this build has no Zenoh transport (build with --features zenoh)");
+    }
     let plan = crate::bench::BenchPlan {
         algo: args.algo,
         agents: args.agents,
@@ -302,6 +330,7 @@ fn bench(args: BenchArgs) -> i32 {
         seed: args.seed,
         probe_rounds: args.probe_rounds,
         waits,
+        transports,
         repeat: args.repeat,
     };
     match crate::bench::run(&plan) {

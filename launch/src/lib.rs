@@ -6,6 +6,7 @@ pub mod claims;
 pub mod claims_report;
 pub mod cli;
 pub mod experiment;
+pub mod hosts;
 pub mod inproc;
 pub mod paper_claims;
 pub mod plot;

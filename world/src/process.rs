@@ -1,14 +1,15 @@
 //! The world as its own process: lock the run folder (or keep the launcher's lock), read its
-//! configuration, wait for the agents over iceoryx2, run the driver, write the summary, leave no
+//! configuration, wait for the agents over iceoryx2 (or Zenoh), run the driver, write the summary, leave no
 //! shared memory behind.
 
 use crate::driver::{WorldDriver, WorldError};
 use s2es_common::config::ConfigError;
+use s2es_common::config::TransportKind;
 use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for, seal_namespace};
 use s2es_common::records::{RecordError, RunStatus, Summary, files};
 use s2es_common::runlock::{LockError, RunLock};
 use s2es_common::signals::Launcher;
-use s2es_common::transport::TransportError;
+use s2es_common::transport::{TransportError, WorldLink};
 use s2es_common::{config::build::from_run_dir, logging, signals};
 use std::path::Path;
 use std::time::{Instant, SystemTime};
@@ -29,6 +30,17 @@ pub enum WorldProcessError {
     LauncherGone(String),
 }
 
+impl WorldProcessError {
+    /// 2 for a transport that cannot start as configured (a bad endpoint), 1 for everything else.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            WorldProcessError::Transport(TransportError::Unusable(_))
+            | WorldProcessError::World(WorldError::Transport(TransportError::Unusable(_))) => 2,
+            _ => 1,
+        }
+    }
+}
+
 /// Run the world of the run in `run_dir`; the summary says how it ended, whatever the result.
 pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldProcessError> {
     let cfg = from_run_dir(run_dir)?;
@@ -45,17 +57,23 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     // A tank's own line of why it stopped the run, read while the world's node is still alive: once it
     // is gone, every tank leaves with "world is dead", which is a consequence, not the cause.
     let mut named = None;
-    let result = IoxWorld::create(&IoxConfig::from_run(&cfg, namespace.as_str()))
-        .map_err(WorldError::from)
-        .and_then(|mut link| {
-            seal_namespace(&namespace);
-            let ran = world.run(&mut link, run_dir, &mut |_| !signals::stop_requested() && launcher.gone().is_none());
-            if let Err(e) = &ran {
-                named = tank_cause(run_dir, e, since);
-            }
-            ran
-        })
-        .map_err(WorldProcessError::from);
+    let mut drive = |mut link: &mut dyn WorldLink| {
+        let ran = world.run(&mut link, run_dir, &mut |_| !signals::stop_requested() && launcher.gone().is_none());
+        if let Err(e) = &ran {
+            named = tank_cause(run_dir, e, since);
+        }
+        ran
+    };
+    let result = match cfg.transport.kind {
+        TransportKind::Zenoh => zenoh_world(&cfg, run_dir).map_err(WorldError::from).and_then(|mut l| drive(&mut *l)),
+        _ => IoxWorld::create(&IoxConfig::from_run(&cfg, namespace.as_str())).map_err(WorldError::from).and_then(
+            |mut link| {
+                seal_namespace(&namespace);
+                drive(&mut link)
+            },
+        ),
+    }
+    .map_err(WorldProcessError::from);
     // A launcher that died is the cause of whatever followed (a stop, tanks leaving).
     let result = match (result, launcher.gone()) {
         (Err(e), Some(gone)) => Err(WorldProcessError::LauncherGone(format!("{gone}; the world stopped: {e}"))),
@@ -68,12 +86,25 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     };
     let summary = Summary::new(&cfg, status, error, world.totals(), started.elapsed().as_secs_f64());
     let written = summary.write(run_dir);
-    let cleaned = cleanup_namespace(&namespace);
+    let cleaned = (cfg.transport.kind != TransportKind::Zenoh).then(|| cleanup_namespace(&namespace));
     tracing::info!(?status, ?cleaned, "world done");
     // The run's own failure first; a summary that could not be written after it.
     result?;
     written?;
     Ok(summary)
+}
+
+/// The world's end of a Zenoh run: a router listening on `transport.zenoh.listen`, once every tank
+/// is connected.
+#[cfg(feature = "zenoh")]
+fn zenoh_world(cfg: &s2es_common::Config, run_dir: &Path) -> Result<Box<dyn WorldLink>, TransportError> {
+    use s2es_common::zenoh::{ZenohConfig, ZenohWorld};
+    Ok(Box::new(ZenohWorld::create(&ZenohConfig::from_run(cfg, run_dir))?))
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn zenoh_world(_: &s2es_common::Config, _: &Path) -> Result<Box<dyn WorldLink>, TransportError> {
+    Err(TransportError::Unusable("this world binary was built without the zenoh feature".into()))
 }
 
 /// The line that says why the run failed, when a tank is gone: the first tank that stopped the run on

@@ -1,0 +1,176 @@
+//! Runs over Zenoh (`transport.kind = zenoh`), on this machine or across hosts: the endpoints and
+//! key prefix a run uses, the commands that start it on several hosts (`--prepare-only`), and
+//! `s2es collect`, which gathers every host's records into one run folder.
+
+use clap::Args;
+use s2es_common::Config;
+use s2es_common::config::ZenohSettings;
+use s2es_common::records::files;
+use std::path::{Path, PathBuf};
+
+/// What `s2es run` fixes before it writes `config.toml`: a key prefix of the run folder, and a free
+/// port when the listen endpoint says 0 (only on this machine: a run across hosts needs a port that
+/// every tank knows in advance). Every host then reads the same settings.
+pub fn resolve(mut cfg: Config, out: &Path, across_hosts: bool) -> Result<Config, String> {
+    let z = &mut cfg.transport.zenoh;
+    if z.prefix.is_empty() {
+        z.prefix = ZenohSettings::derived_prefix(out);
+    }
+    if let Some(host) = z.listen.strip_suffix(":0") {
+        if across_hosts {
+            return Err(format!(
+                "invalid configuration: transport.zenoh.listen: `{}` has port 0, which tanks on other hosts cannot \
+                 know; give a port, e.g. --set transport.zenoh.listen=tcp/0.0.0.0:7447",
+                z.listen
+            ));
+        }
+        let bind = host.trim_start_matches("tcp/").trim_start_matches('[').trim_end_matches(']');
+        let port = std::net::TcpListener::bind((bind, 0))
+            .and_then(|l| l.local_addr())
+            .map_err(|e| format!("invalid configuration: transport.zenoh.listen: cannot bind {}: {e}", z.listen))?
+            .port();
+        z.listen = format!("{host}:{port}");
+    }
+    if across_hosts && z.connect.is_empty() {
+        return Err(format!(
+            "invalid configuration: transport.zenoh.connect: a run across hosts needs the world's address as the tanks \
+             reach it, e.g. --set transport.zenoh.connect=tcp/<world host>:{}",
+            z.listen.rsplit(':').next().unwrap_or("7447")
+        ));
+    }
+    Ok(cfg)
+}
+
+/// The commands of a run across hosts: what to copy where, what to start on each host, and how to
+/// gather the records afterwards.
+pub fn hand_start(cfg: &Config, run: &Path, world: &Path, agent: &Path) -> String {
+    let z = &cfg.transport.zenoh;
+    let (run, config) = (run.display(), run.join(files::CONFIG));
+    let mut text = format!(
+        "prepared {run} for a Zenoh run (key prefix {}).\n\
+         1. on every other host: mkdir -p {run} and copy {} there (it is all a host needs)\n\
+         2. on the world's host, first (listens on {}):\n  {} --run {run}\n\
+         3. on each tank's host, one command per tank (they connect to {}):\n",
+        z.prefix,
+        config.display(),
+        z.listen,
+        world.display(),
+        z.connect_endpoint(),
+    );
+    for i in 0..cfg.run.agents {
+        text.push_str(&format!("  {} --run {run} --id {i}\n", agent.display()));
+    }
+    text.push_str(&format!(
+        "4. afterwards, on the world's host: copy each tank host's folder here (e.g. rsync -a <host>:{run}/ \
+         /tmp/<host>/) and gather it: s2es collect {run} /tmp/<host> ...\n"
+    ));
+    text
+}
+
+/// `s2es collect`.
+#[derive(Args)]
+pub struct CollectArgs {
+    /// The run folder of the world's host (it holds episodes.csv and summary.json).
+    pub into: PathBuf,
+    /// Copies of the other hosts' run folders, each holding the records of its own tanks.
+    #[arg(required = true)]
+    pub from: Vec<PathBuf>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CollectError {
+    #[error("{0}: no config.toml; is it a run folder?")]
+    NotARun(String),
+    #[error("{from} is a folder of another run: its config.toml differs from {into}'s")]
+    OtherRun { from: String, into: String },
+    #[error("{path} differs from the file already in the run folder; remove one of them")]
+    Conflict { path: String },
+    #[error("cannot copy {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CollectError + '_ {
+    move |source| CollectError::Io { path: path.display().to_string(), source }
+}
+
+/// A tank's own files in a run folder (relative paths): its traffic log, checkpoints and logs.
+fn tank_files(dir: &Path, agents: u32) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for i in 0..agents as usize {
+        let me = format!("agent_{i}");
+        let traffic = PathBuf::from(files::traffic(i));
+        if dir.join(&traffic).is_file() {
+            out.push(traffic);
+        }
+        let checkpoints = Path::new("checkpoints").join(&me);
+        if let Ok(entries) = std::fs::read_dir(dir.join(&checkpoints)) {
+            for e in entries.flatten() {
+                out.push(checkpoints.join(e.file_name()));
+            }
+        }
+        if let Ok(entries) = std::fs::read_dir(dir.join(files::LOGS_DIR)) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if name.strip_prefix(&me).is_some_and(|rest| rest.starts_with('.')) {
+                    out.push(Path::new(files::LOGS_DIR).join(name));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Copy every tank's records of each `from` folder into `into`; a file that is there already must be
+/// the same. Returns the tanks whose traffic log is still missing afterwards.
+pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError> {
+    let config = |d: &Path| {
+        std::fs::read_to_string(d.join(files::CONFIG)).map_err(|_| CollectError::NotARun(d.display().to_string()))
+    };
+    let ours = config(into)?;
+    let cfg = s2es_common::config::build::from_toml(&ours, files::CONFIG)
+        .map_err(|_| CollectError::NotARun(into.display().to_string()))?;
+    for dir in from {
+        if config(dir)? != ours {
+            return Err(CollectError::OtherRun { from: dir.display().to_string(), into: into.display().to_string() });
+        }
+        for rel in tank_files(dir, cfg.run.agents) {
+            let (src, dst) = (dir.join(&rel), into.join(&rel));
+            let bytes = std::fs::read(&src).map_err(io(&src))?;
+            match std::fs::read(&dst) {
+                Ok(have) if have == bytes => continue,
+                // A log is rewritten by every start of the tank; the copy from its own host wins.
+                Ok(_) if !rel.starts_with(files::LOGS_DIR) => {
+                    return Err(CollectError::Conflict { path: src.display().to_string() });
+                }
+                _ => {}
+            }
+            if let Some(parent) = dst.parent() {
+                std::fs::create_dir_all(parent).map_err(io(parent))?;
+            }
+            std::fs::write(&dst, bytes).map_err(io(&dst))?;
+        }
+    }
+    Ok((0..cfg.run.agents as usize).filter(|&i| !into.join(files::traffic(i)).is_file()).collect())
+}
+
+pub fn collect_main(args: CollectArgs) -> i32 {
+    match collect(&args.into, &args.from) {
+        Ok(missing) if missing.is_empty() => {
+            println!("collected every tank's records into {}", args.into.display());
+            0
+        }
+        Ok(missing) => {
+            let names: Vec<String> = missing.iter().map(|i| format!("agent_{i}")).collect();
+            eprintln!("error: {} still has no traffic log of {}", args.into.display(), names.join(", "));
+            1
+        }
+        Err(e @ (CollectError::NotARun(_) | CollectError::OtherRun { .. })) => {
+            eprintln!("error: {e}");
+            2
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
