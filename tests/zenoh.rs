@@ -35,11 +35,7 @@ fn zenoh_and_inproc_write_the_same_records() {
             configs += 1;
         }
     }
-    // Tanks in Zenoh's peer mode (still linked to the world's router only) write the same too.
-    let args = ["--algo", "s2es-q", "--agents", "3", "--episodes", "200", "--seed", "13", "--set"];
-    let peer = run_with(&dir, "peer", "zenoh", &[&args[..], &["transport.zenoh.mode=peer"]].concat(), RUN_LIMIT);
-    assert_same_records(&dir.path("s2es-q-3-inproc"), &peer, 3);
-    eprintln!("zenoh equivalence: {} configurations in {:.1} s", configs + 1, started.elapsed().as_secs_f64());
+    eprintln!("zenoh equivalence: {} configurations in {:.1} s", configs, started.elapsed().as_secs_f64());
 }
 
 /// `--prepare-only` prints what to start on each host; started so, each "host" in its own folder,
@@ -141,7 +137,7 @@ fn bad_endpoints_and_an_unreachable_world_are_one_line_and_exit_2() {
         ("transport.zenoh.listen=tcp/0.0.0.0", "transport.zenoh.listen"),
         ("transport.zenoh.connect=tcp/host:99999", "transport.zenoh.connect"),
         ("transport.zenoh.prefix=a//b", "transport.zenoh.prefix"),
-        ("transport.zenoh.mode=router", "transport.zenoh.mode"),
+        ("transport.zenoh.mode=peer", "transport.zenoh.mode"),
     ] {
         let o = s2es_within(&["run", "--transport", "zenoh", "--out", &out, "--set", set], RUN_LIMIT);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -93,7 +93,7 @@ fn drive<L: AgentLink, B: KnowledgeBus>(
     Ok(served?)
 }
 
-/// A tank of a Zenoh run: a client (or peer) of the world's router at `transport.zenoh.connect`.
+/// A tank of a Zenoh run: a client of the world's router at `transport.zenoh.connect`.
 #[cfg(feature = "zenoh")]
 fn zenoh_tank(cfg: &Config, id: usize, run_dir: &Path) -> Result<(), AgentProcessError> {
     use s2es_common::iox::KnowledgeServices;

@@ -210,8 +210,9 @@ pub struct TransportConfig {
 }
 
 /// Where the Zenoh transport listens and connects (docs/architecture.md, "Zenoh"). The world is a
-/// Zenoh router listening on `listen`; every tank connects to `connect`, so discovery never relies
-/// on multicast scouting.
+/// Zenoh router listening on `listen`; every tank is a Zenoh client of it at `connect`, so discovery
+/// never relies on scouting. (Zenoh peers would route knowledge to each other directly, around the
+/// router, and lose the order the phases rely on; tanks are therefore clients.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ZenohSettings {
@@ -220,8 +221,6 @@ pub struct ZenohSettings {
     pub listen: String,
     /// What tanks connect to, `tcp/<host>:<port>`; empty: the listen endpoint on this machine.
     pub connect: String,
-    /// The tanks' Zenoh mode: `client` (every message through the world's router) or `peer`.
-    pub mode: ZenohMode,
     /// Key-expression prefix of the run; empty: derived from the run folder like the iceoryx2
     /// namespace (`s2es run` writes a unique one into `config.toml`, which every host then shares).
     pub prefix: String,
@@ -229,21 +228,8 @@ pub struct ZenohSettings {
 
 impl Default for ZenohSettings {
     fn default() -> Self {
-        ZenohSettings {
-            listen: "tcp/127.0.0.1:0".into(),
-            connect: String::new(),
-            mode: ZenohMode::Client,
-            prefix: String::new(),
-        }
+        ZenohSettings { listen: "tcp/127.0.0.1:0".into(), connect: String::new(), prefix: String::new() }
     }
-}
-
-/// A tank's Zenoh session mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ZenohMode {
-    Client,
-    Peer,
 }
 
 impl ZenohSettings {
@@ -946,6 +932,41 @@ mod tests {
         assert_eq!(with(&["run.checkpoints=[]"]).unwrap().checkpoint_episodes(), vec![30_000]);
         assert_eq!(with(&["run.checkpoints=5"]).unwrap_err().field, "run.checkpoints");
         assert_eq!(with(&["run.checkpoints=[\"a\"]"]).unwrap_err().field, "run.checkpoints");
+    }
+
+    #[test]
+    #[cfg(feature = "zenoh")]
+    fn zenoh_settings_are_nested_keys_checked_only_for_zenoh() {
+        let c = with(&["transport.kind=zenoh", "transport.zenoh.listen=tcp/0.0.0.0:7447"]).unwrap();
+        assert_eq!(c.transport.zenoh.listen, "tcp/0.0.0.0:7447");
+        assert_eq!(c.transport.zenoh.connect_endpoint(), "tcp/127.0.0.1:7447");
+        assert_eq!(from_toml(&to_toml(&c), "config.toml").unwrap(), c);
+        let mut b = ConfigBuilder::new();
+        b.merge_toml("[transport.zenoh]\nconnect = \"tcp/10.0.0.1:7447\"\n", "f.toml").unwrap();
+        let merged = b.build().unwrap();
+        assert_eq!(merged.transport.zenoh.connect, "tcp/10.0.0.1:7447");
+        assert_eq!(merged.transport.zenoh.listen, ZenohSettings::default().listen, "the other keys keep theirs");
+        let mut b = ConfigBuilder::new();
+        let e = b.merge_toml("[transport.zenoh]\nbogus = 1\n", "f.toml").unwrap_err();
+        assert_eq!(e.field, "transport.zenoh.bogus");
+        for (set, field) in [
+            ("transport.zenoh.listen=tcp/0.0.0.0", "transport.zenoh.listen"),
+            ("transport.zenoh.listen=udp/0.0.0.0:1", "transport.zenoh.listen"),
+            ("transport.zenoh.connect=tcp/[zz]:1", "transport.zenoh.connect"),
+            ("transport.zenoh.connect=tcp/h:0", "transport.zenoh.connect"),
+            ("transport.zenoh.prefix=a/*", "transport.zenoh.prefix"),
+        ] {
+            assert_eq!(with(&["transport.kind=zenoh", set]).unwrap_err().field, field, "{set}");
+            assert!(with(&[set]).is_ok(), "{set}: checked only when the run uses Zenoh");
+        }
+    }
+
+    #[test]
+    #[cfg(not(feature = "zenoh"))]
+    fn a_build_without_zenoh_refuses_it_in_one_line() {
+        let e = with(&["transport.kind=zenoh"]).unwrap_err();
+        assert_eq!(e.field, "transport.kind");
+        assert!(e.reason.contains("--features zenoh"), "{e}");
     }
 
     #[test]

@@ -13,7 +13,7 @@
 //! | `<p>/alive/<role>/v<protocol>` | liveliness token | every process → every process |
 //!
 //! The world's session is a Zenoh *router* listening on `transport.zenoh.listen`; every tank is a
-//! client (or peer) that connects to it and to nothing else: multicast and gossip scouting are off,
+//! client that connects to it and to nothing else: multicast and gossip scouting are off,
 //! so discovery is the one configured endpoint. Every message of a run therefore passes the world's
 //! router, in order per link, with reliable delivery and blocking congestion control: a tank's knowledge
 //! put before its reply reaches every peer's queue before the world's next message does, which is the
@@ -46,7 +46,7 @@ use zenoh::sample::{Locality, Sample, SampleKind};
 use zenoh::{Session, Wait};
 
 use crate::checks::{Limits, Rejection};
-use crate::config::{Config, ZenohMode, ZenohSettings};
+use crate::config::{Config, ZenohSettings};
 use crate::messages::{AgentMsg, PROTOCOL_VERSION, WorldMsg};
 use crate::transport::{TransportError, WorldLink, check_agent_msg};
 
@@ -81,7 +81,6 @@ pub struct ZenohConfig {
     pub listen: String,
     /// What tanks connect to.
     pub connect: String,
-    pub mode: ZenohMode,
     /// Bound on the silence of a peer not known alive, and twice the Zenoh lease.
     pub timeout: Duration,
     /// A live but silent peer fails the wait after this; `None`: wait as long as it takes.
@@ -99,7 +98,6 @@ impl ZenohConfig {
             agents: cfg.run.agents as usize,
             listen: z.listen.clone(),
             connect: z.connect_endpoint(),
-            mode: z.mode,
             timeout: Duration::from_millis(cfg.transport.timeout_ms),
             stall: (cfg.transport.stall_ms > 0).then(|| Duration::from_millis(cfg.transport.stall_ms)),
             limits: Limits::of_run(cfg),
@@ -124,16 +122,12 @@ fn mw(what: impl std::fmt::Display) -> TransportError {
     TransportError::Middleware(format!("zenoh: {what}"))
 }
 
-/// A Zenoh session: the world's router, or a tank's client or peer. A setting Zenoh refuses, an
+/// A Zenoh session: the world's router, or a tank's client. A setting Zenoh refuses, an
 /// endpoint it cannot listen on and a world it cannot reach within the timeout are all
 /// [`TransportError::Unusable`]: nothing ran yet.
 fn open_session(cfg: &ZenohConfig, world: bool) -> Result<Session, TransportError> {
     let mut z = zenoh::Config::default();
-    let mode = match (world, cfg.mode) {
-        (true, _) => "router",
-        (false, ZenohMode::Client) => "client",
-        (false, ZenohMode::Peer) => "peer",
-    };
+    let mode = if world { "router" } else { "client" };
     let (listen, connect) =
         if world { (vec![cfg.listen.clone()], vec![]) } else { (vec![], vec![cfg.connect.clone()]) };
     let json = |v: &Vec<String>| serde_json::to_string(v).unwrap_or_default();

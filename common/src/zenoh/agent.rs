@@ -1,5 +1,5 @@
 //! One tank's ends of the Zenoh transport: its coordination link to the world (`AgentLink`) and its
-//! view of the knowledge bus (`KnowledgeBus`), over one client (or peer) session.
+//! view of the knowledge bus (`KnowledgeBus`), over one client session of the world's router.
 
 use std::time::{Duration, Instant};
 

@@ -19,7 +19,6 @@ fn config(agents: usize) -> ZenohConfig {
         agents,
         listen: format!("tcp/127.0.0.1:{port}"),
         connect: format!("tcp/127.0.0.1:{port}"),
-        mode: ZenohMode::Client,
         timeout: Duration::from_millis(3000),
         stall: Some(Duration::from_millis(3000)),
         limits: Limits::for_agents(agents),
