@@ -71,7 +71,8 @@ fn every_malformed_message_stops_the_run_naming_sender_kind_and_field() {
             "es-aexp-sync-all",
             &[],
             "augmented.sender=99",
-            "rejected augmented experience from agent_99: sender is 99, the run has 3 tanks",
+            // Each tank publishes on its own service, so the receiver names the real sender.
+            "rejected augmented experience from agent_2: sender is 99 on agent_2's own service",
         ),
         ("es-aexp-sync-all", &[], "augmented.y=NaN", "rejected augmented experience from agent_2: y is NaN"),
         (
@@ -94,7 +95,12 @@ fn every_malformed_message_stops_the_run_naming_sender_kind_and_field() {
             "augmented.action=7",
             "rejected augmented experience from agent_2: action is 7, not an action",
         ),
-        ("es-exp-sync", &[], "regular.sender=99", "rejected regular experience from agent_99: sender is 99"),
+        (
+            "es-exp-sync",
+            &[],
+            "regular.sender=99",
+            "rejected regular experience from agent_2: sender is 99 on agent_2's own service",
+        ),
         ("es-exp-sync", &[], "regular.reward=NaN", "rejected regular experience from agent_2: reward is NaN"),
         (
             "es-exp-sync",

@@ -18,6 +18,15 @@ fn ns_per(iters: u32, mut f: impl FnMut()) -> f64 {
     t.elapsed().as_nanos() as f64 / iters as f64
 }
 
+/// Mean ns of the part of each iteration that `f` times itself (it returns that part's duration).
+fn split_ns(iters: u32, mut f: impl FnMut() -> std::time::Duration) -> f64 {
+    for _ in 0..iters / 10 {
+        f();
+    }
+    let total: std::time::Duration = (0..iters).map(|_| f()).sum();
+    total.as_nanos() as f64 / iters as f64
+}
+
 fn main() {
     let prefix = format!("s2bench{}_", std::process::id());
     let mut cfg = iceoryx2::config::Config::default();
@@ -58,12 +67,64 @@ fn main() {
         spub.loan_slice_uninit(n).unwrap().write_from_slice(&msgs).send().unwrap();
         black_box(ssub.receive().unwrap());
     });
+    // A knowledge drain at N = 30: every peer published one message this phase. Today: one N × N
+    // service, so each receive scans all N connections. Alternative: one 1 → N service per sender, so a
+    // drain polls each sender's subscriber once.
+    let many = node
+        .service_builder(&"bench/many".try_into().unwrap())
+        .publish_subscribe::<WorldMsg>()
+        .enable_safe_overflow(false)
+        .max_publishers(n)
+        .subscriber_max_buffer_size(2)
+        .open_or_create()
+        .unwrap();
+    let pubs: Vec<_> = (0..n).map(|_| many.publisher_builder().create().unwrap()).collect();
+    let msub = many.subscriber_builder().buffer_size(2).create().unwrap();
+    let shared_drain = split_ns(20_000, || {
+        for p in &pubs {
+            p.send_copy(msg).unwrap();
+        }
+        let t = Instant::now();
+        while let Some(s) = msub.receive().unwrap() {
+            black_box(s.payload());
+        }
+        t.elapsed()
+    });
+    let singles: Vec<_> = (0..n)
+        .map(|i| {
+            let s = node
+                .service_builder(&format!("bench/single{i}").as_str().try_into().unwrap())
+                .publish_subscribe::<WorldMsg>()
+                .enable_safe_overflow(false)
+                .subscriber_max_buffer_size(2)
+                .open_or_create()
+                .unwrap();
+            let p = s.publisher_builder().create().unwrap();
+            let r = s.subscriber_builder().buffer_size(2).create().unwrap();
+            (s, p, r)
+        })
+        .collect();
+    let per_sender_drain = split_ns(20_000, || {
+        for (_, p, _) in &singles {
+            p.send_copy(msg).unwrap();
+        }
+        let t = Instant::now();
+        for (_, _, r) in &singles {
+            if let Some(s) = r.receive().unwrap() {
+                black_box(s.payload());
+            }
+        }
+        t.elapsed()
+    });
     println!("iceoryx2 0.10, one process, ns per operation:");
     println!("| operation | ns |\n|---|---|");
     println!("| send_copy + receive of one WorldMsg (1 → 1) | {send_recv:.0} |");
     println!("| receive on an empty subscriber | {empty:.0} |");
     println!("| has_samples on an empty subscriber | {has:.0} |");
     println!("| loan + write + send + receive of {n} WorldMsg as one slice | {slice_send_recv:.0} |");
+    println!("| drain (after {n} sends) of one subscriber with {n} publishers | {shared_drain:.0} |");
+    println!("| drain (after {n} sends) of {n} one-publisher subscribers | {per_sender_drain:.0} |");
+    drop((pubs, msub, many, singles));
     // iceoryx2 keeps one node counter per prefix in /dev/shm by design: leave nothing behind.
     drop((spub, ssub, slice, publ, sub, one, node));
     for e in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {

@@ -7,8 +7,10 @@
 //! |---|---|---|---|
 //! | `coord/world` (pub-sub + event) | slice of N [`WorldMsg`], agent i's at index i | world → every agent (1 → N) | 2 |
 //! | `coord/replies` (pub-sub + event) | [`AgentMsg`] | every agent → world (N → 1) | 2 |
-//! | `knowledge/augmented` (pub-sub) | [`AugmentedExperience`] | every agent → every agent (N × N) | `knowledge_per_phase` |
-//! | `knowledge/regular` (pub-sub) | [`RegularExperience`] | every agent → every agent (N × N) | `knowledge_per_phase` |
+//! | `knowledge/augmented/agent_<j>` (pub-sub) | [`AugmentedExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
+//! | `knowledge/regular/agent_<j>` (pub-sub) | [`RegularExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
+//!
+//! The other knowledge services are in [`knowledge`].
 //!
 //! Every service has exact `max_publishers`/`max_subscribers` (event: `max_notifiers`/`max_listeners`),
 //! `max_nodes` = the nodes that open it + 2, no safe overflow, history 0, and publishers with
@@ -85,7 +87,7 @@ mod knowledge;
 mod tests;
 
 use knowledge::{AgentKnowledge, Counted};
-pub use knowledge::{KnowledgeServices, answers_service};
+pub use knowledge::{KnowledgeServices, agent_service};
 
 type Ipc = ipc::Service;
 type PubSub<T> = ps_factory::PortFactory<Ipc, T, ()>;

@@ -9,8 +9,9 @@ pub const OBS_LEN: usize = 18;
 pub const N_ACTIONS: usize = 5;
 /// One observation as the network reads it.
 pub type Observation = [f32; OBS_LEN];
-/// Bumped whenever a payload or the phase protocol changes; world and agents refuse a mismatch.
-pub const PROTOCOL_VERSION: u32 = 4;
+/// Bumped whenever a payload, the phase protocol or the service layout changes; world and agents
+/// refuse a mismatch.
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// Which phase a world message opens (docs/architecture.md, "One time step, in phases"). After every
 /// phase that ends with a tank ready to act (Start, Outcome without sharing, Learn) the tank either

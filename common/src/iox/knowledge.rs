@@ -7,16 +7,16 @@
 //!
 //! | service | payload | senders → receivers |
 //! |---|---|---|
-//! | `knowledge/augmented`, `knowledge/regular` | one experience | every agent → every agent |
-//! | `knowledge/inquiry` | eTL inquiry | every agent → every agent |
+//! | `knowledge/augmented/agent_<j>`, `knowledge/regular/agent_<j>` | one experience | agent j → every other agent |
+//! | `knowledge/inquiry/agent_<j>` | eTL inquiry | agent j → every other agent |
 //! | `knowledge/answers/agent_<i>` | eTL answer | every other agent → agent i only |
-//! | `knowledge/episodes` | slice of ≤ max_steps regular experiences | every agent → every agent |
+//! | `knowledge/episodes` | slice of ≤ max_steps regular experiences | every agent → every agent (once an episode) |
 
 use super::{
     IoxConfig, Ipc, Pub, PubSub, Size, Sub, agent_name, is_dead, knowledge_size, mw, node_states, open_failure,
     open_pubsub, open_pubsub_of, publisher, retry_for, service_name, subscriber, version_verifier,
 };
-use crate::checks::Limits;
+use crate::checks::{Limits, Rejection};
 use crate::config::{Config, Shared};
 use crate::messages::{
     Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route,
@@ -28,9 +28,29 @@ use iceoryx2::prelude::*;
 use std::fmt::Debug;
 use std::time::Duration;
 
-/// Agent `i`'s own answer service: every other agent publishes, agent i alone subscribes.
-pub fn answers_service(i: usize) -> String {
-    format!("{}/agent_{i}", KnowledgeKind::Answer.spec().service)
+/// Agent `i`'s own service of a kind: agent i alone publishes (experiences, inquiries) or alone
+/// subscribes (answers).
+pub fn agent_service(kind: KnowledgeKind, i: usize) -> String {
+    format!("{}/agent_{i}", kind.spec().service)
+}
+
+/// How a kind's services are laid out; every kind but the episodes has one service per agent.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Layout {
+    /// `Route::Broadcast`, one service per sender (1 → N − 1).
+    PerSender,
+    /// `Route::ToAsker`, one service per receiver (N − 1 → 1).
+    PerReceiver,
+    /// One N × N service: episodes go once an episode, so its receive scans cost little.
+    Shared,
+}
+
+fn layout(kind: KnowledgeKind) -> Layout {
+    match (kind, kind.spec().route) {
+        (KnowledgeKind::Episode, _) => Layout::Shared,
+        (_, Route::ToAsker) => Layout::PerReceiver,
+        (_, Route::Broadcast) => Layout::PerSender,
+    }
 }
 
 /// Which knowledge kinds a run uses; every process derives the same from the run configuration.
@@ -80,7 +100,7 @@ impl KnowledgeServices {
 
 /// One kind's ports of one agent, whatever the payload type.
 trait KindPorts {
-    /// Send `k` (of this kind) to its receivers; the number of receivers reached (0 on a failed send).
+    /// Send `k` (of this kind) to its receivers; the number of peers reached (0 on a failed send).
     fn publish(&self, k: &Knowledge, to: usize) -> usize;
     /// Every queued message of peers; never blocks.
     fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
@@ -109,23 +129,41 @@ payload!(RegularExperience, Regular);
 payload!(Inquiry, Inquiry);
 payload!(Answer, Answer);
 
-/// A many-to-many service and this agent's publisher and subscriber on it.
+/// `Route::Broadcast` on one service per sender (`<service>/agent_<j>`: agent j publishes, every
+/// other agent subscribes). A receive then looks at one connection, not N (on one shared N × N service
+/// every receive scans all N publishers' queues: 2.2× the cost of a drain at N = 30, `cargo bench -p
+/// s2es-common`), no agent receives its own publications, and the drain reads its peers in id order.
 struct Broadcast<T: Payload> {
+    id: usize,
     name: String,
     publisher: Pub<T>,
-    subscriber: Sub<T>,
-    _service: PubSub<T>,
+    /// (sender id, subscriber on its service), in id order.
+    peers: Vec<(usize, Sub<T>)>,
+    _services: Vec<PubSub<T>>,
 }
 
 impl<T: Payload> Broadcast<T> {
-    fn open(node: &Node<Ipc>, name: &str, size: Size, version: u32, timeout: Duration) -> Result<Self, TransportError> {
-        let service = open_pubsub::<T>(node, name, size, version)?;
-        Ok(Broadcast {
-            name: name.to_string(),
-            publisher: publisher(&service, name, timeout)?,
-            subscriber: subscriber(&service, name, size.buffer)?,
-            _service: service,
-        })
+    fn open(
+        node: &Node<Ipc>,
+        kind: KnowledgeKind,
+        cfg: &IoxConfig,
+        id: usize,
+        version: u32,
+    ) -> Result<Self, TransportError> {
+        let size = per_sender_size(cfg.agents, cfg.knowledge_per_phase);
+        let (mut publisher, mut peers, mut services) = (None, Vec::new(), Vec::new());
+        for j in 0..cfg.agents {
+            let name = agent_service(kind, j);
+            let service = open_pubsub::<T>(node, &name, size, version)?;
+            if j == id {
+                publisher = Some(self::publisher(&service, &name, cfg.timeout)?);
+            } else {
+                peers.push((j, subscriber(&service, &name, size.buffer)?));
+            }
+            services.push(service);
+        }
+        let publisher = publisher.ok_or_else(|| mw(format!("agent id {id} is out of range")))?;
+        Ok(Broadcast { id, name: agent_service(kind, id), publisher, peers, _services: services })
     }
 }
 
@@ -133,13 +171,26 @@ impl<T: Payload> KindPorts for Broadcast<T> {
     fn publish(&self, k: &Knowledge, _: usize) -> usize {
         T::unwrap(k).and_then(|m| self.publisher.send_copy(m).ok()).unwrap_or(0)
     }
-    /// Own publications skipped: a subscriber also receives its own node's.
+    /// One message per peer at most: a peer sends one per phase, so a second one waits in its queue
+    /// and is refused at the next drain as a message of another step.
     fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        let own = self.publisher.id();
-        while let Some(s) = self.subscriber.receive().map_err(|e| mw(format!("receive on {}: {e:?}", self.name)))? {
-            if s.header().publisher_id() != own {
-                out.push(s.wrap());
+        for (j, sub) in &self.peers {
+            let Some(s) = sub.receive().map_err(|e| mw(format!("receive on {}: {e:?}", self.name)))? else {
+                continue;
+            };
+            let k = s.wrap();
+            if k.sender() != *j {
+                return Err(TransportError::Rejected {
+                    receiver: agent_name(self.id),
+                    sender: agent_name(*j),
+                    kind: k.kind().label(),
+                    reason: Rejection {
+                        field: "sender".into(),
+                        why: format!("is {} on agent_{j}'s own service", k.sender()),
+                    },
+                });
             }
+            out.push(k);
         }
         Ok(())
     }
@@ -187,7 +238,9 @@ impl EpisodePorts {
 impl KindPorts for EpisodePorts {
     fn publish(&self, k: &Knowledge, _: usize) -> usize {
         let Knowledge::Episode(e) = k else { return 0 };
-        self.publisher.loan_slice_uninit(e.len()).ok().and_then(|s| s.write_from_slice(e).send().ok()).unwrap_or(0)
+        // The shared service also delivers to this agent's own subscriber.
+        let reached = self.publisher.loan_slice_uninit(e.len()).ok().and_then(|s| s.write_from_slice(e).send().ok());
+        reached.unwrap_or(0).saturating_sub(1)
     }
     fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let own = self.publisher.id();
@@ -214,7 +267,7 @@ impl<T: Payload> ToAsker<T> {
         let mut incoming = None;
         let mut outgoing = Vec::with_capacity(cfg.agents);
         for j in 0..cfg.agents {
-            let name = answers_service(j);
+            let name = agent_service(KnowledgeKind::Answer, j);
             let service = open_pubsub::<T>(node, &name, size, version)?;
             if j == id {
                 incoming = Some((subscriber(&service, &name, cfg.knowledge_per_phase)?, service));
@@ -224,7 +277,7 @@ impl<T: Payload> ToAsker<T> {
             }
         }
         let incoming = incoming.ok_or_else(|| mw(format!("agent id {id} is out of range")))?;
-        Ok(ToAsker { name: answers_service(id), incoming, outgoing })
+        Ok(ToAsker { name: agent_service(KnowledgeKind::Answer, id), incoming, outgoing })
     }
 }
 
@@ -251,17 +304,18 @@ fn open_ports(
     id: usize,
     version: u32,
 ) -> Result<Box<dyn KindPorts>, TransportError> {
-    let (size, timeout, name) = (knowledge_size(cfg.agents, cfg.knowledge_per_phase), cfg.timeout, kind.spec().service);
     Ok(match kind {
-        KnowledgeKind::Augmented => {
-            Box::new(Broadcast::<AugmentedExperience>::open(node, name, size, version, timeout)?)
-        }
-        KnowledgeKind::Regular => Box::new(Broadcast::<RegularExperience>::open(node, name, size, version, timeout)?),
-        KnowledgeKind::Inquiry => Box::new(Broadcast::<Inquiry>::open(node, name, size, version, timeout)?),
+        KnowledgeKind::Augmented => Box::new(Broadcast::<AugmentedExperience>::open(node, kind, cfg, id, version)?),
+        KnowledgeKind::Regular => Box::new(Broadcast::<RegularExperience>::open(node, kind, cfg, id, version)?),
+        KnowledgeKind::Inquiry => Box::new(Broadcast::<Inquiry>::open(node, kind, cfg, id, version)?),
         KnowledgeKind::Answer => Box::new(ToAsker::<Answer>::open(node, cfg, id, version)?),
-        KnowledgeKind::Episode => {
-            Box::new(EpisodePorts::open(node, size, cfg.services.max_episode_len, version, timeout)?)
-        }
+        KnowledgeKind::Episode => Box::new(EpisodePorts::open(
+            node,
+            knowledge_size(cfg.agents, cfg.knowledge_per_phase),
+            cfg.services.max_episode_len,
+            version,
+            cfg.timeout,
+        )?),
     })
 }
 
@@ -306,18 +360,17 @@ impl AgentKnowledge {
         TransportError::Undelivered { what: format!("{}'s {what}", agent_name(self.id)), reached, expected }
     }
 
-    /// Publish to every peer; `send` also reaches this agent's own subscriber, so N receivers means
-    /// all N − 1 peers. Whom a message names as its sender is for its receivers to check.
+    /// Publish to every peer. Whom a message names as its sender is for its receivers to check.
     pub(super) fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
         let spec = msg.kind().spec();
         if spec.route != Route::Broadcast {
             return Err(TransportError::Protocol(format!("{} goes to one peer only (send_to)", spec.label)));
         }
         let reached = self.ports(spec.kind)?.publish(msg, 0);
-        if reached != self.agents {
-            return Err(self.undelivered(spec.label, reached.saturating_sub(1), self.agents - 1));
+        if reached != self.agents - 1 {
+            return Err(self.undelivered(spec.label, reached, self.agents - 1));
         }
-        Ok(reached - 1)
+        Ok(reached)
     }
 
     /// Send to the one peer that asked.
@@ -345,7 +398,7 @@ impl AgentKnowledge {
     pub(super) fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let before = out.len();
         self.ports(kind)?.drain(out)?;
-        // Own publications were skipped by publisher id, so one that names this agent is a peer's lie.
+        // No agent receives its own publications, so one that names this agent is a peer's lie.
         for k in &out[before..] {
             self.limits.knowledge(k, self.id).map_err(|r| TransportError::rejected_knowledge(self.id, k, r))?;
         }
@@ -356,6 +409,12 @@ impl AgentKnowledge {
 /// Agent i's answer service: every other agent publishes, agent i subscribes.
 fn to_asker_size(agents: usize, per_phase: usize) -> Size {
     Size { receivers: 1, ..knowledge_size(agents, per_phase) }
+}
+
+/// Agent j's broadcast service: agent j publishes, every other agent subscribes (at least one
+/// subscriber slot, so a run of one agent can open it).
+fn per_sender_size(agents: usize, per_phase: usize) -> Size {
+    Size { senders: 1, receivers: agents.saturating_sub(1).max(1), ..knowledge_size(agents, per_phase) }
 }
 
 /// A knowledge service as the world holds it: only to count its ports.
@@ -407,39 +466,38 @@ pub(super) fn open_counted(
     per_phase: usize,
     version: u32,
 ) -> Result<Vec<Counted>, TransportError> {
-    let size = knowledge_size(agents, per_phase);
     let mut all = Vec::new();
     for kind in s.kinds() {
-        let name = kind.spec().service;
-        let every = |service: Box<dyn Counts>| Counted { service, publishers: agents, subscribers: agents };
-        match kind {
-            KnowledgeKind::Augmented => {
-                all.push(every(Box::new(open_pubsub::<AugmentedExperience>(node, name, size, version)?)))
-            }
-            KnowledgeKind::Regular => {
-                all.push(every(Box::new(open_pubsub::<RegularExperience>(node, name, size, version)?)))
-            }
-            KnowledgeKind::Inquiry => all.push(every(Box::new(open_pubsub::<Inquiry>(node, name, size, version)?))),
-            KnowledgeKind::Episode => all.push(every(Box::new(open_episodes(node, size, version)?))),
-            KnowledgeKind::Answer => {
-                for j in 0..agents {
-                    let service =
-                        open_pubsub::<Answer>(node, &answers_service(j), to_asker_size(agents, per_phase), version)?;
-                    all.push(Counted { service: Box::new(service), publishers: agents - 1, subscribers: 1 });
-                }
-            }
+        let (size, publishers, subscribers) = match layout(kind) {
+            Layout::PerSender => (per_sender_size(agents, per_phase), 1, agents - 1),
+            Layout::PerReceiver => (to_asker_size(agents, per_phase), agents - 1, 1),
+            Layout::Shared => (knowledge_size(agents, per_phase), agents, agents),
+        };
+        let names: Vec<String> = match layout(kind) {
+            Layout::Shared => vec![kind.spec().service.to_string()],
+            _ => (0..agents).map(|j| agent_service(kind, j)).collect(),
+        };
+        for name in &names {
+            let service: Box<dyn Counts> = match kind {
+                KnowledgeKind::Augmented => Box::new(open_pubsub::<AugmentedExperience>(node, name, size, version)?),
+                KnowledgeKind::Regular => Box::new(open_pubsub::<RegularExperience>(node, name, size, version)?),
+                KnowledgeKind::Inquiry => Box::new(open_pubsub::<Inquiry>(node, name, size, version)?),
+                KnowledgeKind::Answer => Box::new(open_pubsub::<Answer>(node, name, size, version)?),
+                KnowledgeKind::Episode => Box::new(open_episodes(node, size, version)?),
+            };
+            all.push(Counted { service, publishers, subscribers });
         }
     }
     Ok(all)
 }
 
-/// Knowledge ports one agent owns in a run with these services: a publisher and a subscriber per
-/// broadcast kind; one subscriber and a publisher to each other agent per to-asker kind.
+/// Knowledge ports one agent owns in a run with these services: on a kind with a service per agent,
+/// one port on each agent's service (N); on the shared episode service, a publisher and a subscriber.
 pub(super) fn ports_per_agent(s: KnowledgeServices, agents: usize) -> usize {
     s.kinds()
-        .map(|k| match k.spec().route {
-            Route::Broadcast => 2,
-            Route::ToAsker => agents,
+        .map(|k| match layout(k) {
+            Layout::PerSender | Layout::PerReceiver => agents,
+            Layout::Shared => 2,
         })
         .sum()
 }

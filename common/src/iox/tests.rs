@@ -101,12 +101,20 @@ impl Procs {
             .args(["--exact", CHILD_TEST, "--nocapture", "--test-threads=1", "-q"])
             .env(CHILD_ENV, spec)
             .stdin(Stdio::null())
-            .stdout(Stdio::null())
+            .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
             .expect("spawn a child");
         self.children.push(child);
         self.children.len() - 1
+    }
+
+    /// Whether child `k` prints `line` (among the test harness's own lines) before it exits; a child
+    /// exits within its timeout.
+    fn prints(&mut self, k: usize, line: &str) -> bool {
+        use std::io::BufRead;
+        let Some(out) = self.children[k].stdout.take() else { return false };
+        std::io::BufReader::new(out).lines().map_while(Result::ok).any(|l| l == line)
     }
 
     fn kill(&mut self, k: usize) {
@@ -266,6 +274,9 @@ fn world_forever(cfg: &IoxConfig) -> Result<(), TransportError> {
     for step in 0.. {
         let msgs = vec![WorldMsg::new(Phase::Start, 0, step); cfg.agents];
         world.round(&msgs, &mut replies)?;
+        if step == 0 {
+            println!("first round done");
+        }
     }
     Ok(())
 }
@@ -496,18 +507,9 @@ fn cleanup_after_every_process_was_killed() {
     procs.spawn("world", &cfg, 0, 0);
     procs.spawn("agent", &cfg, 0, 0);
     procs.spawn("agent", &cfg, 1, 0);
-    // Wait until all three nodes are up and the world is past its barrier (both agents have a message).
-    let icfg = cfg.iceoryx().unwrap();
-    let started = Instant::now();
-    loop {
-        let alive = node_states(&icfg).map(|(s, _)| s.values().filter(|l| **l == Liveness::Alive).count());
-        if alive == Some(3) {
-            break;
-        }
-        assert!(started.elapsed() < Duration::from_secs(10), "the run never came up");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    std::thread::sleep(Duration::from_millis(100));
+    // Kill only once every process is past its creation (a node killed while it creates its ports
+    // may leave what no cleanup can attribute): the world's first round needs both agents.
+    assert!(procs.prints(0, "first round done"), "the run never came up");
     for k in 0..3 {
         procs.kill(k);
     }
@@ -582,18 +584,22 @@ fn knowledge_bus_in_one_process() {
         let mut got = Vec::new();
         a0.drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert!(got.is_empty(), "own publications are skipped");
+        // A drain takes at most one message per peer (a peer sends one a phase): the second waits.
+        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0]);
         a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0, 0]);
         got.clear();
         a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
-        assert!(got.is_empty(), "a drain empties the queue");
-        // A publication in someone else's name is for its receivers to refuse: agent 0 is told it
-        // received its own experience from a peer.
+        assert!(got.is_empty(), "the queue is empty");
+        // A publication in someone else's name is for its receivers to refuse: it came over agent 1's
+        // own service, so agent 0 names agent 1.
         a1.publish(&experience(0, &msg)).unwrap();
         let err = a0.drain(KnowledgeKind::Augmented, &mut got).expect_err("a peer spoke for agent_0");
         assert!(
-            err.to_string()
-                .contains("agent_0 rejected augmented experience from agent_0: sender is agent_0, the receiver itself"),
+            err.to_string().contains(
+                "agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"
+            ),
             "{err}"
         );
         // More than knowledge_per_phase in one phase cannot be queued: an error after the timeout.
