@@ -6,7 +6,8 @@
 //! | service | payload | publishers → subscribers | buffer per connection |
 //! |---|---|---|---|
 //! | `coord/world` (pub-sub + event) | slice of N [`WorldMsg`], agent i's at index i | world → every agent (1 → N) | 2 |
-//! | `coord/replies` (pub-sub + event) | [`AgentMsg`] | every agent → world (N → 1) | 2 |
+//! | `coord/replies/agent_<i>` (pub-sub) | [`AgentMsg`] | agent i → world (1 → 1) | 2 |
+//! | `coord/replies` (event) | — | every agent → world (N → 1) | — |
 //! | `knowledge/augmented/agent_<j>` (pub-sub) | [`AugmentedExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
 //! | `knowledge/regular/agent_<j>` (pub-sub) | [`RegularExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
 //!
@@ -97,8 +98,15 @@ type Sub<T> = Subscriber<Ipc, T, ()>;
 
 /// Node name of the world process.
 pub const WORLD_NODE: &str = "world";
-/// Agents → world: the reply service (N → 1).
+/// Agents → world: the prefix of every agent's reply service (`coord/replies/agent_<i>`, 1 → 1), and
+/// the one event service (N → 1) of the replies.
 pub const REPLIES_SERVICE: &str = "coord/replies";
+
+/// Agent `i`'s own reply service. One service per agent, not one N → 1 service: a receive then looks
+/// at one queue, not all N, and the world polls only the agents that have not answered yet.
+pub fn reply_service(i: usize) -> String {
+    format!("{REPLIES_SERVICE}/agent_{i}")
+}
 
 /// The service attribute that carries [`PROTOCOL_VERSION`].
 pub const PROTOCOL_ATTRIBUTE: &str = "s2es.protocol";
@@ -561,6 +569,11 @@ fn replies_size(n: usize) -> Size {
     Size { senders: n, receivers: 1, nodes: n + 1 + NODE_MARGIN, buffer: COORD_BUFFER }
 }
 
+/// One agent's reply service: the agent and the world.
+fn reply_size() -> Size {
+    Size { senders: 1, receivers: 1, nodes: 2 + NODE_MARGIN, buffer: COORD_BUFFER }
+}
+
 /// The world opens the knowledge services too (to count their ports), hence N + 1 nodes.
 fn knowledge_size(n: usize, per_phase: usize) -> Size {
     Size { senders: n, receivers: n, nodes: n + 1 + NODE_MARGIN, buffer: per_phase }
@@ -658,13 +671,13 @@ struct CoordOut {
     events: Events,
 }
 
-/// The world's end: the `coord/world` publisher and the `coord/replies` subscriber.
+/// The world's end: the `coord/world` publisher and a subscriber on every agent's reply service.
 pub struct IoxWorld {
     cfg: IoxConfig,
     coord: CoordOut,
-    replies_sub: Sub<AgentMsg>,
+    /// Agent i's reply subscriber (and its service) at index i.
+    replies: Vec<(Sub<AgentMsg>, PubSub<AgentMsg>)>,
     replies_listener: Listener<Ipc>,
-    replies: PubSub<AgentMsg>,
     replies_events: Events,
     knowledge: Vec<Counted>,
     slots: Vec<Option<AgentMsg>>,
@@ -695,10 +708,14 @@ impl IoxWorld {
             .create()
             .map_err(|e| mw(format!("cannot create a publisher on {COORD_SERVICE}: {e:?}")))?;
         let coord = CoordOut { publisher, notifier: notifier(&events, COORD_SERVICE)?, service, events };
-        let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
+        let mut replies = Vec::with_capacity(n);
+        for i in 0..n {
+            let name = reply_service(i);
+            let service = open_pubsub::<AgentMsg>(&node, &name, reply_size(), version)?;
+            replies.push((subscriber(&service, &name, COORD_BUFFER)?, service));
+        }
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let world = IoxWorld {
-            replies_sub: subscriber(&replies, REPLIES_SERVICE, COORD_BUFFER)?,
             replies_listener: listener(&replies_events, REPLIES_SERVICE)?,
             knowledge: knowledge::open_counted(&node, cfg.services, n, cfg.knowledge_per_phase, version)?,
             cfg: cfg.clone(),
@@ -723,7 +740,9 @@ impl IoxWorld {
         };
         count(self.coord.service.dynamic_config().number_of_subscribers(), n);
         count(self.coord.events.dynamic_config().number_of_listeners(), n);
-        count(self.replies.dynamic_config().number_of_publishers(), n);
+        for (_, service) in &self.replies {
+            count(service.dynamic_config().number_of_publishers(), 1);
+        }
         count(self.replies_events.dynamic_config().number_of_notifiers(), n);
         for k in &self.knowledge {
             let (publishers, subscribers) = k.connected();
@@ -775,10 +794,12 @@ impl IoxWorld {
             note(&d.node_id);
             CallbackProgression::Continue
         });
-        self.replies.dynamic_config().list_publishers(|d| {
-            note(&d.node_id);
-            CallbackProgression::Continue
-        });
+        for (_, service) in &self.replies {
+            service.dynamic_config().list_publishers(|d| {
+                note(&d.node_id);
+                CallbackProgression::Continue
+            });
+        }
         self.replies_events.dynamic_config().list_notifiers(|d| {
             note(&d.node_id);
             CallbackProgression::Continue
@@ -842,9 +863,20 @@ impl IoxWorld {
         Ok(())
     }
 
-    fn accept(&mut self, msgs: &[WorldMsg], r: &AgentMsg) -> Result<(), TransportError> {
+    /// Agent `i`'s reply, from its own service.
+    fn accept(&mut self, i: usize, msgs: &[WorldMsg], r: &AgentMsg) -> Result<(), TransportError> {
+        if r.agent as usize != i {
+            return Err(TransportError::Rejected {
+                receiver: WORLD_NODE.into(),
+                sender: agent_name(i),
+                kind: "a reply",
+                reason: crate::checks::Rejection {
+                    field: "agent".into(),
+                    why: format!("is {} on {}'s own service", r.agent, agent_name(i)),
+                },
+            });
+        }
         check_agent_msg(&self.cfg.checks(), r)?;
-        let i = r.agent as usize;
         let Some(sent) = msgs.get(i) else {
             return Err(TransportError::Protocol(format!(
                 "a reply from agent_{i}, but the run has {} agents",
@@ -860,9 +892,7 @@ impl IoxWorld {
         let Some(slot) = self.slots.get_mut(i) else {
             return Err(TransportError::Protocol(format!("a reply from agent_{i} has no slot")));
         };
-        if slot.replace(*r).is_some() {
-            return Err(TransportError::Protocol(format!("agent_{i} answered twice in one round")));
-        }
+        *slot = Some(*r);
         Ok(())
     }
 }
@@ -881,12 +911,20 @@ impl WorldLink for IoxWorld {
         let mut last_check = last_progress;
         let mut warned = last_progress - self.cfg.timeout;
         loop {
-            while let Some(sample) =
-                self.replies_sub.receive().map_err(|e| mw(format!("receive on {REPLIES_SERVICE}: {e:?}")))?
-            {
+            // Only the agents that have not answered: a second reply would wait, and be refused next
+            // round as an answer to another message.
+            for i in 0..n {
+                if self.slots[i].is_some() {
+                    continue;
+                }
+                let Some(sample) =
+                    self.replies[i].0.receive().map_err(|e| mw(format!("receive on {}: {e:?}", reply_service(i))))?
+                else {
+                    continue;
+                };
                 let r = *sample;
                 drop(sample);
-                self.accept(msgs, &r)?;
+                self.accept(i, msgs, &r)?;
                 got += 1;
                 last_progress = Instant::now();
             }
@@ -916,7 +954,7 @@ impl WorldLink for IoxWorld {
             }
             pause(self.cfg.wait, &self.replies_listener, last_progress)?;
         }
-        // `got == n` replies, none twice, each in its own slot: every slot is filled.
+        // `got == n` replies, each read from an empty slot's service: every slot is filled.
         replies.extend(self.slots.iter().flatten());
         Ok(())
     }
@@ -976,7 +1014,7 @@ impl IoxAgent {
         let node = create_node(&icfg, &agent_name(id))?;
         let coord = open_coord(&node, n, version)?;
         let coord_events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
-        let replies = open_pubsub::<AgentMsg>(&node, REPLIES_SERVICE, replies_size(n), version)?;
+        let replies = open_pubsub::<AgentMsg>(&node, &reply_service(id), reply_size(), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let link = IoxLink {
             id,
@@ -991,7 +1029,7 @@ impl IoxAgent {
                 .create()
                 .map_err(|e| mw(format!("cannot create a subscriber on {COORD_SERVICE}: {e:?}")))?,
             listener: listener(&coord_events, COORD_SERVICE)?,
-            reply: publisher(&replies, REPLIES_SERVICE, cfg.timeout)?,
+            reply: publisher(&replies, &reply_service(id), cfg.timeout)?,
             reply_notifier: notifier(&replies_events, REPLIES_SERVICE)?,
             coord,
             _coord_events: coord_events,

@@ -171,7 +171,8 @@ fn child_process() {
     let id: usize = f[3].parse().unwrap();
     let extra: u64 = f[6].parse().unwrap();
     let result = match f[0] {
-        "agent" => echo_agent(&cfg, id, extra),
+        "agent" => echo_agent(&cfg, id, extra, 0),
+        "liar" => echo_agent(&cfg, id, 0, extra),
         "world" => world_forever(&cfg),
         other => Err(TransportError::Handler(format!("unknown child role {other}"))),
     };
@@ -209,7 +210,9 @@ fn experience(id: usize, msg: &WorldMsg) -> Knowledge {
 /// Answer every world message; publish one experience per Outcome; on Learn drain and check that
 /// exactly the N − 1 peers' experiences of this step arrived (their count goes back in `packets`).
 /// After `hang_after` messages (0: never) it stops answering.
-fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), TransportError> {
+/// An agent that answers every round; it hangs at message `hang_after`, or answers message `lie_at`
+/// in its neighbour's name over its own reply service (both: 0 = never).
+fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64) -> Result<(), TransportError> {
     let mut agent = IoxAgent::create(cfg, id)?;
     let n = cfg.agents;
     let mut inbox = Vec::new();
@@ -262,6 +265,12 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
                 return Ok(());
             }
             None => unreachable!("recv checks the phase"),
+        }
+        if seen == lie_at {
+            // Past the link's own check, straight onto this agent's reply service.
+            reply.agent = ((id + 1) % n) as u32;
+            agent.link.reply.send_copy(reply).map_err(|e| mw(format!("{e:?}")))?;
+            continue;
         }
         agent.reply(&reply)?;
     }
@@ -415,6 +424,29 @@ fn stalled_agent(tag: &str, kill: bool) -> (TransportError, Duration, Procs, Iox
 unsafe extern "C" {
     #[link_name = "kill"]
     fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+#[test]
+fn a_reply_in_another_agents_name_is_refused_naming_its_sender() {
+    let _g = serial();
+    let ns = test_ns("liar");
+    let cfg = config(&ns, 2, WaitMode::Yield);
+    let mut procs = Procs::new(&ns);
+    procs.spawn("agent", &cfg, 0, 0);
+    procs.spawn("liar", &cfg, 1, 3);
+    {
+        let mut world = IoxWorld::create(&cfg).expect("world");
+        let mut replies = Vec::new();
+        let mut round = |step| world.round(&vec![WorldMsg::new(Phase::Start, 0, step); 2], &mut replies);
+        round(0).expect("round 1");
+        round(1).expect("round 2");
+        let err = round(2).expect_err("agent_1 answers round 3 as agent_0");
+        assert_eq!(err.to_string(), "world rejected a reply from agent_1: agent is 0 on agent_1's own service");
+    }
+    procs.wait(0, Duration::from_secs(10));
+    procs.wait(1, Duration::from_secs(10));
+    drop(procs);
+    assert_clean(&ns);
 }
 
 #[test]
@@ -597,9 +629,8 @@ fn knowledge_bus_in_one_process() {
         a1.publish(&experience(0, &msg)).unwrap();
         let err = a0.drain(KnowledgeKind::Augmented, &mut got).expect_err("a peer spoke for agent_0");
         assert!(
-            err.to_string().contains(
-                "agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"
-            ),
+            err.to_string()
+                .contains("agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"),
             "{err}"
         );
         // More than knowledge_per_phase in one phase cannot be queued: an error after the timeout.
