@@ -81,7 +81,7 @@ use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe 
 use crate::checks::Limits;
 use crate::config::WaitMode;
 use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, WorldMsg};
-use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink, check_agent_msg, check_world_msg};
+use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink, accept_reply, check_world_msg};
 
 mod knowledge;
 #[cfg(test)]
@@ -862,39 +862,6 @@ impl IoxWorld {
         }
         Ok(())
     }
-
-    /// Agent `i`'s reply, from its own service.
-    fn accept(&mut self, i: usize, msgs: &[WorldMsg], r: &AgentMsg) -> Result<(), TransportError> {
-        if r.agent as usize != i {
-            return Err(TransportError::Rejected {
-                receiver: WORLD_NODE.into(),
-                sender: agent_name(i),
-                kind: "a reply",
-                reason: crate::checks::Rejection {
-                    field: "agent".into(),
-                    why: format!("is {} on {}'s own service", r.agent, agent_name(i)),
-                },
-            });
-        }
-        check_agent_msg(&self.cfg.checks(), r)?;
-        let Some(sent) = msgs.get(i) else {
-            return Err(TransportError::Protocol(format!(
-                "a reply from agent_{i}, but the run has {} agents",
-                msgs.len()
-            )));
-        };
-        if (r.episode, r.step, r.phase) != (sent.episode, sent.step, sent.phase) {
-            return Err(TransportError::Protocol(format!(
-                "agent_{i} answered episode {} step {} phase {} to a message of episode {} step {} phase {}",
-                r.episode, r.step, r.phase, sent.episode, sent.step, sent.phase
-            )));
-        }
-        let Some(slot) = self.slots.get_mut(i) else {
-            return Err(TransportError::Protocol(format!("a reply from agent_{i} has no slot")));
-        };
-        *slot = Some(*r);
-        Ok(())
-    }
 }
 
 impl WorldLink for IoxWorld {
@@ -924,7 +891,7 @@ impl WorldLink for IoxWorld {
                 };
                 let r = *sample;
                 drop(sample);
-                self.accept(i, msgs, &r)?;
+                accept_reply(&self.cfg.checks(), i, msgs, &mut self.slots, &r)?;
                 got += 1;
                 last_progress = Instant::now();
             }

@@ -90,6 +90,21 @@ impl TransportError {
     }
 }
 
+impl TransportError {
+    /// A message on agent `owner`'s own channel whose `field` names `named`, not its owner.
+    pub fn not_its_owner(
+        receiver: String,
+        owner: usize,
+        kind: &'static str,
+        field: &str,
+        named: impl std::fmt::Display,
+    ) -> TransportError {
+        let sender = crate::Role::Agent(owner).to_string();
+        let why = format!("is {named} on {sender}'s own service");
+        TransportError::Rejected { receiver, sender, kind, reason: Rejection { field: field.into(), why } }
+    }
+}
+
 /// Check a world message as agent `receiver` gets it.
 pub fn check_world_msg(limits: &Limits, receiver: usize, m: &WorldMsg) -> Result<(), TransportError> {
     limits.world_msg(m).map_err(|reason| TransportError::Rejected {
@@ -108,6 +123,41 @@ pub fn check_agent_msg(limits: &Limits, m: &AgentMsg) -> Result<(), TransportErr
         kind: "a reply",
         reason,
     })
+}
+
+/// Agent `from`'s reply, as the world gets it on `from`'s own channel (its iceoryx2 service or
+/// Zenoh key), into its slot of the round: a reply naming another agent, failing a check,
+/// answering another message than the round's, or coming twice is refused.
+pub fn accept_reply(
+    limits: &Limits,
+    from: usize,
+    msgs: &[WorldMsg],
+    slots: &mut [Option<AgentMsg>],
+    r: &AgentMsg,
+) -> Result<(), TransportError> {
+    let world = crate::Role::World.to_string();
+    if r.agent as usize != from {
+        return Err(TransportError::not_its_owner(world, from, "a reply", "agent", r.agent));
+    }
+    check_agent_msg(limits, r)?;
+    let Some(sent) = msgs.get(from) else {
+        return Err(TransportError::Protocol(format!(
+            "a reply from agent_{from}, but the run has {} agents",
+            msgs.len()
+        )));
+    };
+    if (r.episode, r.step, r.phase) != (sent.episode, sent.step, sent.phase) {
+        return Err(TransportError::Protocol(format!(
+            "agent_{from} answered episode {} step {} phase {} to a message of episode {} step {} phase {}",
+            r.episode, r.step, r.phase, sent.episode, sent.step, sent.phase
+        )));
+    }
+    match slots.get_mut(from) {
+        Some(slot @ None) => *slot = Some(*r),
+        Some(Some(_)) => return Err(TransportError::Protocol(format!("agent_{from} answered twice in one round"))),
+        None => return Err(TransportError::Protocol(format!("a reply from agent_{from} has no slot"))),
+    }
+    Ok(())
 }
 
 /// In-memory knowledge bus: one inbox per agent; a drain checks what it hands out, as the iceoryx2

@@ -45,10 +45,10 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-use crate::checks::{Limits, Rejection};
+use crate::checks::Limits;
 use crate::config::{Config, ZenohSettings};
 use crate::messages::{AgentMsg, PROTOCOL_VERSION, WorldMsg};
-use crate::transport::{TransportError, WorldLink, check_agent_msg};
+use crate::transport::{TransportError, WorldLink, accept_reply};
 
 mod agent;
 #[cfg(test)]
@@ -380,38 +380,16 @@ impl ZenohWorld {
         Ok(())
     }
 
+    /// A reply, from the key of the agent it names.
     fn accept(&mut self, msgs: &[WorldMsg], s: &Sample) -> Result<(), TransportError> {
         let key = s.key_expr().as_str();
         let Some(from) = sender_of(key, self.cfg.agents) else {
             return Err(TransportError::Protocol(format!("the world got a reply on {key}, not a tank's key")));
         };
-        let rejected = |reason: Rejection| TransportError::Rejected {
-            receiver: WORLD.into(),
-            sender: agent_name(from),
-            kind: "a reply",
-            reason,
-        };
-        let r = wire::decode_reply(&s.payload().to_bytes(), self.cfg.version).map_err(rejected)?;
-        check_agent_msg(&self.cfg.checks(), &r)?;
-        if r.agent as usize != from {
-            return Err(rejected(Rejection {
-                field: "agent".into(),
-                why: format!("names agent_{}, but came on {}'s key", r.agent, agent_name(from)),
-            }));
-        }
-        let Some(sent) = msgs.get(from) else {
-            return Err(TransportError::Protocol(format!("a reply from agent_{from} outside the round")));
-        };
-        if (r.episode, r.step, r.phase) != (sent.episode, sent.step, sent.phase) {
-            return Err(TransportError::Protocol(format!(
-                "agent_{from} answered episode {} step {} phase {} to a message of episode {} step {} phase {}",
-                r.episode, r.step, r.phase, sent.episode, sent.step, sent.phase
-            )));
-        }
-        if self.slots.get_mut(from).and_then(|slot| slot.replace(r)).is_some() {
-            return Err(TransportError::Protocol(format!("agent_{from} answered twice in one round")));
-        }
-        Ok(())
+        let r = wire::decode_reply(&s.payload().to_bytes(), self.cfg.version).map_err(|reason| {
+            TransportError::Rejected { receiver: WORLD.into(), sender: agent_name(from), kind: "a reply", reason }
+        })?;
+        accept_reply(&self.cfg.checks(), from, msgs, &mut self.slots, &r)
     }
 }
 

@@ -222,10 +222,7 @@ impl ZenohBus {
         let k = wire::decode_knowledge(&s.payload().to_bytes(), spec.kind, self.cfg.version, self.max_episode_len)
             .map_err(rejected)?;
         if k.sender() != from {
-            return Err(rejected(Rejection {
-                field: "sender".into(),
-                why: format!("names agent_{}, but came on {}'s key", k.sender(), agent_name(from)),
-            }));
+            return Err(TransportError::not_its_owner(me.clone(), from, spec.label, "sender", k.sender()));
         }
         match self.inbox.get_mut(spec.kind as usize) {
             Some(inbox) => inbox.push(k),
@@ -289,26 +286,5 @@ impl KnowledgeBus for ZenohBus {
             limits.knowledge(k, me).map_err(|r| TransportError::rejected_knowledge(me, k, r))?;
         }
         Ok(())
-    }
-}
-
-impl AgentLink for ZenohAgent {
-    fn recv(&mut self) -> Result<WorldMsg, TransportError> {
-        self.link.recv()
-    }
-    fn reply(&mut self, msg: &AgentMsg) -> Result<(), TransportError> {
-        self.link.reply(msg)
-    }
-}
-
-impl KnowledgeBus for ZenohAgent {
-    fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
-        self.bus.publish(msg)
-    }
-    fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
-        self.bus.send_to(peer, msg)
-    }
-    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        self.bus.drain(kind, out)
     }
 }

@@ -154,5 +154,5 @@ fn a_reply_in_another_tanks_name_is_rejected_naming_the_key_owner() {
     let err = round(&mut world, Phase::Hello).unwrap_err();
     liar.join().unwrap();
     let text = err.to_string();
-    assert!(text.starts_with("world rejected a reply from agent_1: agent"), "{text}");
+    assert_eq!(text, "world rejected a reply from agent_1: agent is 0 on agent_1's own service");
 }
