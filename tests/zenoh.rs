@@ -179,3 +179,32 @@ fn bad_endpoints_and_an_unreachable_world_are_one_line_and_exit_2() {
     assert!(err.starts_with(&format!("agent_0: error: cannot reach the world at tcp/127.0.0.1:{port}")), "{err}");
     assert!(started.elapsed() < Duration::from_secs(10), "{:?}", started.elapsed());
 }
+
+#[test]
+fn bench_puts_zenoh_beside_iceoryx2_and_in_process() {
+    let args = [
+        "bench",
+        "--agents",
+        "2",
+        "--wait",
+        "yield",
+        "--transport",
+        "processes,zenoh",
+        "--episodes",
+        "10",
+        "--probe-rounds",
+        "50",
+    ];
+    let o = s2es_within(&args, RUN_LIMIT);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    for wait in ["Yield", "zenoh"] {
+        let rows: Vec<&str> = text.lines().filter(|l| l.starts_with(&format!("| 2 | {wait} |"))).collect();
+        assert_eq!(rows.len(), 2, "a row in each table for {wait}:\n{text}");
+        let cells: Vec<&str> = rows[0].split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
+        let round: f64 = cells[9].parse().unwrap_or_else(|_| panic!("an empty round in {}", rows[0]));
+        assert!(round > 0.0, "{}", rows[0]);
+    }
+    let o = s2es_within(&["bench", "--transport", "inproc"], RUN_LIMIT);
+    assert_eq!(o.status.code(), Some(2), "in-process is the baseline, not a transport to compare");
+}
