@@ -32,7 +32,7 @@
 //! every agent's token is there, so every subscriber is known to the router before the Hello round. A
 //! token of another protocol version is refused at once, naming both versions. A killed process's
 //! token goes when its TCP link closes; a host that became unreachable loses its tokens when the
-//! Zenoh lease runs out, set to half the timeout, so a vanished peer is named within the timeout.
+//! Zenoh lease runs out, set to the timeout, so a vanished peer is named within about the timeout.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -61,8 +61,9 @@ pub use agent::{ZenohAgent, ZenohBus, ZenohLink};
 const LIVENESS_EVERY: Duration = Duration::from_millis(50);
 /// An agent waits this many timeouts for its next world message (the world names a silent agent first).
 const AGENT_PATIENCE: u32 = 2;
-/// Zenoh's lease bounds, ms: a lease is half the timeout within these.
-const LEASE_MS: (u64, u64) = (250, 10_000);
+/// Zenoh's lease bounds, ms: a lease is the timeout within these. (Half the timeout declared live
+/// but starved processes dead on a machine under a load of 40: a lease is a time bound, not a pid.)
+const LEASE_MS: (u64, u64) = (250, 60_000);
 
 /// The role names of the tokens and errors: `world`, `agent_<i>`.
 pub const WORLD: &str = "world";
@@ -81,7 +82,7 @@ pub struct ZenohConfig {
     pub listen: String,
     /// What tanks connect to.
     pub connect: String,
-    /// Bound on the silence of a peer not known alive, and twice the Zenoh lease.
+    /// Bound on the silence of a peer not known alive, and the Zenoh lease.
     pub timeout: Duration,
     /// A live but silent peer fails the wait after this; `None`: wait as long as it takes.
     pub stall: Option<Duration>,
@@ -114,7 +115,7 @@ impl ZenohConfig {
     }
 
     fn lease_ms(&self) -> u64 {
-        (self.timeout.as_millis() as u64 / 2).clamp(LEASE_MS.0, LEASE_MS.1)
+        (self.timeout.as_millis() as u64).clamp(LEASE_MS.0, LEASE_MS.1)
     }
 }
 
