@@ -9,6 +9,7 @@
 use crate::checkpoint::{checkpoint_dir, encode_network};
 use crate::learner::{Decision, Experience, Learner, Target};
 use s2es_common::config::{EtlConfig, Shared};
+use s2es_common::messages::names;
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{CsvWriter, RecordError, TrafficRow, files};
 use s2es_common::transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
@@ -356,6 +357,11 @@ impl AgentDriver {
 
     /// The peers' messages the world announced: `announced` in all, `own` of them this tank's.
     fn peers_announced(&self, msg: &WorldMsg, own: u32) -> Result<u32, AgentError> {
+        if names(msg.senders, self.me) != (own > 0) {
+            return Err(
+                self.protocol(format!("the world announced the senders {:#x}, but this tank sent {own}", msg.senders))
+            );
+        }
         msg.knowledge.checked_sub(own).ok_or_else(|| {
             self.protocol(format!("the world announced {} messages, but this tank alone sent {own}", msg.knowledge))
         })
@@ -373,7 +379,9 @@ impl AgentDriver {
     ) -> Result<(), AgentError> {
         self.inbox.clear();
         let t = self.profile.start();
-        bus.drain(kind, &mut self.inbox)?;
+        // Only the peers the world announced; this tank's own messages never come back.
+        let peers = msg.senders & !(1u64 << self.me);
+        bus.drain(kind, peers, &mut self.inbox)?;
         self.profile.stop(Activity::Drain, t);
         if self.inbox.len() != expected as usize {
             return Err(AgentError::Shortfall {
@@ -732,7 +740,7 @@ mod tests {
         let reply = tank.on_message(&last, &mut bus.port(0)).unwrap();
         assert_eq!((reply.communications, reply.packets, reply.action), (1, 2, NO_ACTION));
         let mut got = Vec::new();
-        bus.port(2).drain(KnowledgeKind::Episode, &mut got).unwrap();
+        bus.port(2).drain(KnowledgeKind::Episode, s2es_common::messages::EVERY_SENDER, &mut got).unwrap();
         let [Knowledge::Episode(t)] = &got[..] else { panic!("one episode, got {got:?}") };
         assert_eq!(t.iter().map(|x| x.obs).collect::<Vec<_>>(), obs[..2]);
         assert_eq!(t.iter().map(|x| x.next_obs).collect::<Vec<_>>(), obs[1..]);
@@ -748,7 +756,7 @@ mod tests {
         (crash.end, crash.terminated, crash.episode_over) = (EndKind::Mine as u8, 1, 1);
         assert_eq!(other.on_message(&crash, &mut bus.port(1)).unwrap().communications, 0);
         let mut end = world_msg(Phase::EpisodeEnd, 1, None);
-        end.knowledge = 1;
+        (end.knowledge, end.senders) = (1, 0b1);
         let before = other.learner().network().clone();
         other.on_message(&end, &mut bus.port(1)).unwrap();
         assert_ne!(other.learner().network(), &before, "the received episode was replayed");
@@ -787,7 +795,7 @@ mod tests {
                     bus.port(j).publish(&peer(j as u32)).unwrap();
                 }
                 let mut learn = world_msg(Phase::Learn, 0, None);
-                learn.knowledge = 3 + sent;
+                (learn.knowledge, learn.senders) = (3 + sent, 0b1110 | sent as u64);
                 tank.on_message(&learn, &mut bus.port(0)).unwrap();
                 tank.learner().network().clone()
             })
@@ -868,6 +876,7 @@ mod tests {
                 tank.state = state;
                 let mut msg = WorldMsg::new(phase, 0, 0);
                 msg.knowledge = if matches!(phase, Advise | Learn | EpisodeEnd) { own_sends(&state) } else { 0 };
+                msg.senders = msg.knowledge as u64;
                 let result = tank.on_message(&msg, &mut bus.port(0));
                 assert_eq!(result.is_ok(), accepted.contains(&phase), "{phase:?} while {}: {result:?}", state.name());
                 if let Err(e) = result {

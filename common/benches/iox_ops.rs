@@ -90,6 +90,10 @@ fn main() {
         }
         t.elapsed()
     });
+    // Late in learning the triggers rarely fire: what a drain costs when no peer sent anything.
+    let shared_empty = ns_per(200_000, || {
+        black_box(msub.receive().unwrap().is_some());
+    });
     let singles: Vec<_> = (0..n)
         .map(|i| {
             let s = node
@@ -124,6 +128,13 @@ fn main() {
     println!("| loan + write + send + receive of {n} WorldMsg as one slice | {slice_send_recv:.0} |");
     println!("| drain (after {n} sends) of one subscriber with {n} publishers | {shared_drain:.0} |");
     println!("| drain (after {n} sends) of {n} one-publisher subscribers | {per_sender_drain:.0} |");
+    let per_sender_empty = ns_per(200_000, || {
+        for (_, _, r) in &singles {
+            black_box(r.receive().unwrap().is_some());
+        }
+    });
+    println!("| empty drain of one subscriber with {n} publishers | {shared_empty:.0} |");
+    println!("| empty drain of {n} one-publisher subscribers | {per_sender_empty:.0} |");
     drop((pubs, msub, many, singles));
     // iceoryx2 keeps one node counter per prefix in /dev/shm by design: leave nothing behind.
     drop((spub, ssub, slice, publ, sub, one, node));

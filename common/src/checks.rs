@@ -142,6 +142,15 @@ impl Limits {
                 format!("is {}, more than the run's {} tanks send", m.knowledge, self.agents),
             ));
         }
+        if m.senders & !self.all() != 0 {
+            return Err(reject("senders", format!("{:#x} names tanks outside the run", m.senders)));
+        }
+        if m.senders.count_ones() != m.knowledge {
+            return Err(reject(
+                "senders",
+                format!("names {} tanks, but knowledge is {}", m.senders.count_ones(), m.knowledge),
+            ));
+        }
         bounded("reward", m.reward, 0.0, 1.0)?;
         EndKind::from_u8(m.end).ok_or_else(|| reject("end", format!("is {}, not an end kind", m.end)))?;
         for (field, v) in [
@@ -177,7 +186,7 @@ impl Limits {
         if m.packets as usize > most {
             return Err(reject("packets", format!("is {}, more than {most}", m.packets)));
         }
-        let allowed = if self.agents >= 64 { u64::MAX } else { (1u64 << self.agents) - 1 } & !(1u64 << agent);
+        let allowed = self.all() & !(1u64 << agent);
         if m.answered & !allowed != 0 {
             return Err(reject(
                 "answered",
@@ -188,6 +197,11 @@ impl Limits {
             action("action", m.action)?;
         }
         Ok(())
+    }
+
+    /// Bit i for every agent i of the run.
+    fn all(&self) -> u64 {
+        if self.agents >= 64 { u64::MAX } else { (1u64 << self.agents) - 1 }
     }
 
     /// An agent id of the run.
@@ -346,6 +360,10 @@ mod tests {
         assert_eq!(field_of(l.world_msg(&WorldMsg { valid: 0, ..w })), "valid");
         assert_eq!(field_of(l.world_msg(&WorldMsg { end: 5, ..w })), "end");
         assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 5, ..w })), "knowledge");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 2, senders: 0b1010, ..w })), "");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, senders: 1 << N, ..w })), "senders");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, senders: 0b11, ..w })), "senders");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, ..w })), "senders");
         assert_eq!(field_of(l.world_msg(&WorldMsg { starts_next: 1, episode: 99, ..w })), "starts_next");
         assert_eq!(field_of(l.world_msg(&WorldMsg::new(Phase::Stop, 0, 0))), "");
 

@@ -1064,8 +1064,8 @@ impl KnowledgeBus for IoxAgent {
     fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
         self.bus.send_to(peer, msg)
     }
-    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        self.bus.drain(kind, out)
+    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        self.bus.drain(kind, from, out)
     }
 }
 
@@ -1166,7 +1166,7 @@ impl KnowledgeBus for IoxBus {
     fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
         self.ports.send_to(peer, msg)
     }
-    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        self.ports.drain(kind, out)
+    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        self.ports.drain(kind, from, out)
     }
 }

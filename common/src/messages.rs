@@ -99,6 +99,9 @@ pub struct WorldMsg {
     pub knowledge: u32,
     /// The reward of the step this outcome reports (Outcome only).
     pub reward: f32,
+    /// Who sent the `knowledge` messages: bit j for agent j (one message each). A receiver reads only
+    /// these peers' queues, so a drain costs the messages sent, not the tanks in the run.
+    pub senders: u64,
     /// `Phase` as u8.
     pub phase: u8,
     /// `EndKind` of this step for this tank (Outcome only).
@@ -125,7 +128,16 @@ pub struct WorldMsg {
     pub _pad: [u8; 2],
     /// The first observation of the episode this message starts.
     pub first_obs: Observation,
+    pub _tail: [u8; 4],
 }
+
+/// Whether bit `id` of a [`WorldMsg::senders`] mask is set (false for ids beyond the mask).
+pub fn names(senders: u64, id: usize) -> bool {
+    id < 64 && senders >> id & 1 == 1
+}
+
+/// A senders mask that names every agent (what a drain outside the phase protocol asks for).
+pub const EVERY_SENDER: u64 = u64::MAX;
 
 impl WorldMsg {
     pub fn new(phase: Phase, episode: u32, step: u32) -> WorldMsg {
@@ -134,6 +146,7 @@ impl WorldMsg {
             step,
             knowledge: 0,
             reward: 0.0,
+            senders: 0,
             phase: phase as u8,
             end: 0,
             terminated: 0,
@@ -147,6 +160,7 @@ impl WorldMsg {
             first_valid: 0,
             _pad: [0; 2],
             first_obs: [0.0; OBS_LEN],
+            _tail: [0; 4],
         }
     }
     pub fn phase(&self) -> Option<Phase> {
@@ -415,7 +429,7 @@ mod tests {
 
     #[test]
     fn payload_sizes_are_stable() {
-        assert_eq!(size_of::<WorldMsg>(), 16 + 8 + 72 + 4 + 72);
+        assert_eq!(size_of::<WorldMsg>(), 16 + 8 + 8 + 72 + 4 + 72 + 4);
         assert_eq!(size_of::<AgentMsg>(), 40);
         assert_eq!(size_of::<Inquiry>(), 16 + 72);
         assert_eq!(size_of::<Answer>(), 24);

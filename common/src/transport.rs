@@ -59,7 +59,9 @@ pub trait KnowledgeBus {
     /// Move every message of `kind` that peers published since the last drain of that kind into
     /// `out` (own messages excluded). A phase drains only the kind it expects, so messages already
     /// sent for the next phase (an eTL answer while inquiries are read) wait for their own phase.
-    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
+    /// `from` names the peers the world announced as senders (`WorldMsg::senders`); a transport may
+    /// read only their queues, so a message of another peer waits for a phase that announces it.
+    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
 }
 
 /// An agent as the in-process transport drives it: one world message in, one answer out.
@@ -142,13 +144,13 @@ impl KnowledgeBus for MemoryPort<'_> {
             _ => Err(TransportError::Protocol(format!("agent_{} cannot send to agent_{peer}", self.me))),
         }
     }
-    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let (me, limits) = (self.me, self.bus.limits);
         let Some(inbox) = self.bus.inboxes.get_mut(me) else {
             return Err(TransportError::Protocol(format!("agent_{me} has no inbox")));
         };
         let before = out.len();
-        out.extend(inbox.extract_if(.., |k| k.kind() == kind));
+        out.extend(inbox.extract_if(.., |k| k.kind() == kind && crate::messages::names(from, k.sender())));
         for k in &out[before..] {
             limits.knowledge(k, me).map_err(|r| TransportError::rejected_knowledge(me, k, r))?;
         }
@@ -204,7 +206,7 @@ impl<H: AgentHandler> WorldLink for InProcess<H> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::messages::{AugmentedExperience, OBS_LEN};
+    use crate::messages::{AugmentedExperience, EVERY_SENDER, OBS_LEN};
 
     fn exp(sender: u32) -> Knowledge {
         Knowledge::Augmented(AugmentedExperience {
@@ -225,20 +227,20 @@ mod tests {
         let mut bus = MemoryBus::new(Limits::for_agents(3));
         assert_eq!(bus.port(1).publish(&exp(1)).unwrap(), 2);
         let mut got = Vec::new();
-        bus.port(1).drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        bus.port(1).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert!(got.is_empty());
-        bus.port(0).drain(KnowledgeKind::Regular, &mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Regular, EVERY_SENDER, &mut got).unwrap();
         assert!(got.is_empty(), "a drain takes only the kind asked for");
-        bus.port(0).drain(KnowledgeKind::Augmented, &mut got).unwrap();
-        bus.port(2).drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        bus.port(2).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![1, 1]);
-        bus.port(0).drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert_eq!(got.len(), 2, "a drain empties the inbox");
         bus.port(2).send_to(0, &exp(2)).unwrap();
         let mut only = Vec::new();
-        bus.port(1).drain(KnowledgeKind::Augmented, &mut only).unwrap();
+        bus.port(1).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut only).unwrap();
         assert!(only.is_empty(), "a direct send reaches its addressee only");
-        bus.port(0).drain(KnowledgeKind::Augmented, &mut only).unwrap();
+        bus.port(0).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut only).unwrap();
         assert_eq!(only, vec![exp(2)]);
         assert!(bus.port(1).send_to(1, &exp(1)).is_err());
     }

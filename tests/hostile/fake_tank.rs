@@ -89,8 +89,8 @@ impl<B: KnowledgeBus> KnowledgeBus for HostileBus<'_, B> {
         let msg = self.corrupt.knowledge(msg);
         self.inner.send_to(peer, &msg)
     }
-    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        self.inner.drain(kind, out)
+    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        self.inner.drain(kind, from, out)
     }
 }
 

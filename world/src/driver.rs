@@ -56,6 +56,22 @@ pub struct WorldDriver {
 struct Sends {
     communications: u32,
     packets: u64,
+    /// Bit i: agent i sent in the round.
+    senders: u64,
+}
+
+/// What the next phase's messages announce of the knowledge sent in a round: how many, and by whom.
+#[derive(Debug, Clone, Copy, Default)]
+struct Announced {
+    knowledge: u32,
+    senders: u64,
+}
+
+impl Announced {
+    fn into_msg(self, mut m: WorldMsg) -> WorldMsg {
+        (m.knowledge, m.senders) = (self.knowledge, self.senders);
+        m
+    }
 }
 
 impl WorldDriver {
@@ -178,7 +194,7 @@ impl WorldDriver {
         loop {
             let step = self.state.step;
             self.take_actions();
-            if self.advising && sent > 0 {
+            if self.advising && sent.knowledge > 0 {
                 self.advise(link, episode, step, sent)?;
             }
             self.collect_actions()?;
@@ -196,8 +212,7 @@ impl WorldDriver {
             sent = self.closing_round(link, over && next && last == Phase::Outcome)?;
             if self.shares {
                 fill(&mut self.msgs, self.params.agents, |_| {
-                    let mut m = WorldMsg::new(Phase::Learn, episode, step);
-                    m.knowledge = sent;
+                    let mut m = sent.into_msg(WorldMsg::new(Phase::Learn, episode, step));
                     m.episode_over = over as u8;
                     m
                 });
@@ -206,9 +221,7 @@ impl WorldDriver {
             if over {
                 if self.episode_sharing {
                     fill(&mut self.msgs, self.params.agents, |_| {
-                        let mut m = WorldMsg::new(Phase::EpisodeEnd, episode, step);
-                        m.knowledge = sent;
-                        m
+                        sent.into_msg(WorldMsg::new(Phase::EpisodeEnd, episode, step))
                     });
                     self.closing_round(link, next && last == Phase::EpisodeEnd)?;
                 }
@@ -225,7 +238,7 @@ impl WorldDriver {
     /// The round of `self.msgs`; with `start_next`, it also starts the next episode: the minefield is
     /// reset, the messages carry each tank's first observation, and what the tanks send in reply
     /// belongs to the next episode's row.
-    fn closing_round<L: WorldLink>(&mut self, link: &mut L, start_next: bool) -> Result<u32, WorldError> {
+    fn closing_round<L: WorldLink>(&mut self, link: &mut L, start_next: bool) -> Result<Announced, WorldError> {
         if !start_next {
             return self.round(link);
         }
@@ -234,7 +247,7 @@ impl WorldDriver {
         self.put_start();
         self.msgs.iter_mut().for_each(|m| m.starts_next = 1);
         self.started = Some(self.exchange(link)?);
-        Ok(0)
+        Ok(Announced::default())
     }
 
     /// The phase whose round ends an episode: episode end (episode sharing), else learn (experience
@@ -265,18 +278,22 @@ impl WorldDriver {
     }
 
     /// eTL: `asked` inquiries are out; let every tank answer, then every asker decide.
-    fn advise<L: WorldLink>(&mut self, link: &mut L, episode: u32, step: u32, asked: u32) -> Result<(), WorldError> {
-        self.broadcast(link, |_| {
-            let mut m = WorldMsg::new(Phase::Advise, episode, step);
-            m.knowledge = asked;
-            m
-        })?;
-        // Each asker learns how many answers are addressed to it.
+    fn advise<L: WorldLink>(
+        &mut self,
+        link: &mut L,
+        episode: u32,
+        step: u32,
+        asked: Announced,
+    ) -> Result<(), WorldError> {
+        self.broadcast(link, |_| asked.into_msg(WorldMsg::new(Phase::Advise, episode, step)))?;
+        // Each asker learns how many answers are addressed to it, and from whom.
         let replies = &self.replies;
         fill(&mut self.msgs, self.params.agents, |i| {
-            let mut m = WorldMsg::new(Phase::Decide, episode, step);
-            m.knowledge = replies.iter().filter(|r| r.answered & (1 << i) != 0).count() as u32;
-            m
+            let senders = (replies.iter().enumerate())
+                .filter(|(_, r)| r.answered & (1 << i) != 0)
+                .fold(0u64, |m, (j, _)| m | 1 << j);
+            let answers = Announced { knowledge: senders.count_ones(), senders };
+            answers.into_msg(WorldMsg::new(Phase::Decide, episode, step))
         });
         self.round(link)?;
         for (chosen, r) in self.chosen.iter_mut().zip(&self.replies) {
@@ -316,14 +333,18 @@ impl WorldDriver {
     }
 
     /// One barrier round: message `make(i)` to agent i, every reply back.
-    fn broadcast<L: WorldLink>(&mut self, link: &mut L, make: impl Fn(usize) -> WorldMsg) -> Result<u32, WorldError> {
+    fn broadcast<L: WorldLink>(
+        &mut self,
+        link: &mut L,
+        make: impl Fn(usize) -> WorldMsg,
+    ) -> Result<Announced, WorldError> {
         fill(&mut self.msgs, self.params.agents, make);
         self.round(link)
     }
 
     /// One barrier round of the messages in `self.msgs`; returns the knowledge sends the agents made
     /// in it, which also count into the episode's row.
-    fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<u32, WorldError> {
+    fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<Announced, WorldError> {
         let sends = self.exchange(link)?;
         Ok(self.count(sends))
     }
@@ -334,17 +355,29 @@ impl WorldDriver {
         link.round(&self.msgs, &mut self.replies)?;
         self.profile.stop(Activity::Wait, t);
         self.rounds += 1;
+        // Outside the advise phase (answers to several askers) a tank sends at most one message a
+        // phase, so the next phase can announce the senders and their count.
+        let advise = self.msgs.first().is_some_and(|m| m.phase == Phase::Advise as u8);
+        if let Some((i, r)) = self.replies.iter().enumerate().find(|(_, r)| !advise && r.communications > 1) {
+            return Err(WorldError::Protocol {
+                who: Role::Agent(i).to_string(),
+                what: format!("sent {} knowledge messages in one phase, at most 1 is allowed", r.communications),
+            });
+        }
         Ok(Sends {
             communications: self.replies.iter().map(|r| r.communications).sum(),
             packets: self.replies.iter().map(|r| r.packets as u64).sum(),
+            senders: (self.replies.iter().enumerate())
+                .filter(|(_, r)| r.communications > 0)
+                .fold(0u64, |m, (i, _)| m | 1 << i),
         })
     }
 
-    /// Count `sends` into the episode's row; returns their number.
-    fn count(&mut self, sends: Sends) -> u32 {
+    /// Count `sends` into the episode's row; returns what the next phase announces of them.
+    fn count(&mut self, sends: Sends) -> Announced {
         self.row.communications += sends.communications as u64;
         self.row.packets += sends.packets;
-        sends.communications
+        Announced { knowledge: sends.communications, senders: sends.senders }
     }
 }
 

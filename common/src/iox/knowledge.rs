@@ -19,7 +19,7 @@ use super::{
 use crate::checks::{Limits, Rejection};
 use crate::config::{Config, Shared};
 use crate::messages::{
-    Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route,
+    Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route, names,
 };
 use crate::transport::TransportError;
 use iceoryx2::config::Config as IceConfig;
@@ -102,8 +102,9 @@ impl KnowledgeServices {
 trait KindPorts {
     /// Send `k` (of this kind) to its receivers; the number of peers reached (0 on a failed send).
     fn publish(&self, k: &Knowledge, to: usize) -> usize;
-    /// Every queued message of peers; never blocks.
-    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
+    /// The queued messages of peers (of those `from` names, where the layout has a queue per sender);
+    /// never blocks.
+    fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
 }
 
 /// A sized payload of one kind.
@@ -171,10 +172,11 @@ impl<T: Payload> KindPorts for Broadcast<T> {
     fn publish(&self, k: &Knowledge, _: usize) -> usize {
         T::unwrap(k).and_then(|m| self.publisher.send_copy(m).ok()).unwrap_or(0)
     }
-    /// One message per peer at most: a peer sends one per phase, so a second one waits in its queue
-    /// and is refused at the next drain as a message of another step.
-    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        for (j, sub) in &self.peers {
+    /// One message per announced peer at most: a peer sends one per phase, so a second one, or one
+    /// the world did not announce, waits in its queue and is refused at the next drain that reads it
+    /// as a message of another step. Unannounced peers cost nothing (late in learning, most of them).
+    fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        for (j, sub) in self.peers.iter().filter(|(j, _)| names(from, *j)) {
             let Some(s) = sub.receive().map_err(|e| mw(format!("receive on {}: {e:?}", self.name)))? else {
                 continue;
             };
@@ -242,7 +244,7 @@ impl KindPorts for EpisodePorts {
         let reached = self.publisher.loan_slice_uninit(e.len()).ok().and_then(|s| s.write_from_slice(e).send().ok());
         reached.unwrap_or(0).saturating_sub(1)
     }
-    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&self, _: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let own = self.publisher.id();
         while let Some(s) = self.subscriber.receive().map_err(|e| mw(format!("receive on episodes: {e:?}")))? {
             if s.header().publisher_id() != own {
@@ -288,7 +290,7 @@ impl<T: Payload> KindPorts for ToAsker<T> {
             _ => 0,
         }
     }
-    fn drain(&self, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&self, _: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         while let Some(s) = self.incoming.0.receive().map_err(|e| mw(format!("receive on {}: {e:?}", self.name)))? {
             out.push(s.wrap());
         }
@@ -395,9 +397,14 @@ impl AgentKnowledge {
     }
 
     /// Everything queued of one kind, own publications skipped, each message checked; never blocks.
-    pub(super) fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    pub(super) fn drain(
+        &mut self,
+        kind: KnowledgeKind,
+        from: u64,
+        out: &mut Vec<Knowledge>,
+    ) -> Result<(), TransportError> {
         let before = out.len();
-        self.ports(kind)?.drain(out)?;
+        self.ports(kind)?.drain(from, out)?;
         // No agent receives its own publications, so one that names this agent is a peer's lie.
         for k in &out[before..] {
             self.limits.knowledge(k, self.id).map_err(|r| TransportError::rejected_knowledge(self.id, k, r))?;

@@ -3,7 +3,7 @@
 //! that role. After every test nothing of its namespace may remain in `/dev/shm` or the iceoryx2 root.
 
 use super::*;
-use crate::messages::{AugmentedExperience, NO_ACTION, OBS_LEN, Phase};
+use crate::messages::{AugmentedExperience, EVERY_SENDER, NO_ACTION, OBS_LEN, Phase};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
 
@@ -241,7 +241,7 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64) -> Resul
             }
             Some(Phase::Learn) => {
                 inbox.clear();
-                agent.drain(KnowledgeKind::Augmented, &mut inbox)?;
+                agent.drain(KnowledgeKind::Augmented, msg.senders, &mut inbox)?;
                 let expected = msg.knowledge as usize - 1;
                 let mut senders: Vec<usize> = inbox.iter().map(Knowledge::sender).collect();
                 senders.sort_unstable();
@@ -318,7 +318,12 @@ fn drive(world: &mut IoxWorld, n: usize, steps: u32, episode: u32) -> Result<(),
         assert_eq!(sends as usize, n);
         published += sends as u64;
         msgs.clear();
-        msgs.extend((0..n).map(|_| WorldMsg { knowledge: sends, ..WorldMsg::new(Phase::Learn, episode, step) }));
+        let senders = replies.iter().filter(|r| r.communications > 0).fold(0u64, |m, r| m | 1 << r.agent);
+        msgs.extend((0..n).map(|_| WorldMsg {
+            knowledge: sends,
+            senders,
+            ..WorldMsg::new(Phase::Learn, episode, step)
+        }));
         world.round(&msgs, &mut replies)?;
         check_replies(&replies, n, Phase::Learn, episode, step);
         assert!(replies.iter().all(|r| r.packets as usize == n - 1 && r.action == NO_ACTION));
@@ -614,20 +619,23 @@ fn knowledge_bus_in_one_process() {
         assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
         assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
         let mut got = Vec::new();
-        a0.drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert!(got.is_empty(), "own publications are skipped");
+        // Only announced senders are read: agent 0's messages wait while the world names nobody.
+        a1.drain(KnowledgeKind::Augmented, 0b10, &mut got).unwrap();
+        assert!(got.is_empty(), "agent_0 was not announced");
         // A drain takes at most one message per peer (a peer sends one a phase): the second waits.
-        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, 0b01, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0]);
-        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0, 0]);
         got.clear();
-        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert!(got.is_empty(), "the queue is empty");
         // A publication in someone else's name is for its receivers to refuse: it came over agent 1's
         // own service, so agent 0 names agent 1.
         a1.publish(&experience(0, &msg)).unwrap();
-        let err = a0.drain(KnowledgeKind::Augmented, &mut got).expect_err("a peer spoke for agent_0");
+        let err = a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).expect_err("a peer spoke for agent_0");
         assert!(
             err.to_string()
                 .contains("agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"),
