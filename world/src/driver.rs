@@ -423,3 +423,42 @@ fn tally(row: &mut EpisodeRow, result: &StepResult) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Tanks that answer every phase correctly, except that agent 0 claims two experiences in the
+    /// share phase.
+    struct Boaster;
+
+    impl WorldLink for Boaster {
+        fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError> {
+            replies.clear();
+            for (i, m) in msgs.iter().enumerate() {
+                let mut r = AgentMsg::reply_to(i, m);
+                let valid = if m.starts_next != 0 || m.phase == Phase::Start as u8 { m.first_valid } else { m.valid };
+                match m.phase() {
+                    Some(Phase::Hello) => r.version = PROTOCOL_VERSION,
+                    Some(Phase::Outcome) => r.communications = if i == 0 { 2 } else { 1 },
+                    _ if valid != 0 => r.action = valid.trailing_zeros() as u8,
+                    _ => {}
+                }
+                replies.push(r);
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_tank_that_claims_two_messages_in_one_phase_is_named() {
+        let mut cfg = Config::default();
+        cfg.run.algo = s2es_common::config::Algorithm::EsAexpSyncAll;
+        cfg.run.episodes = 1;
+        let dir = std::env::temp_dir().join(format!("s2es-world-boaster-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let err = WorldDriver::new(&cfg).run(&mut Boaster, &dir, &mut |_| true).expect_err("agent_0 boasts");
+        assert_eq!(err.to_string(), "agent_0: sent 2 knowledge messages in one phase, at most 1 is allowed");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
