@@ -1,11 +1,13 @@
 //! The command line. User mistakes end in one line on stderr and exit code 2; failures of a run that
 //! started end in one line and exit code 1.
 
+use crate::args::{ShowArgs, algo_help, config_help, with_default};
+use crate::exit::{EXIT_INTERRUPTED, EXIT_USAGE, failed, usage};
 use crate::rundir::{RunDir, RunDirError, RunFailure};
 use clap::{Args, Parser, Subcommand};
 use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
-use s2es_common::config::{Algorithm, ConfigError, MAX_AGENTS, TransportKind};
+use s2es_common::config::{ConfigError, MAX_AGENTS, TransportKind};
 use s2es_common::records::{RunStatus, Summary};
 use std::path::PathBuf;
 use toml::Value;
@@ -98,59 +100,6 @@ pub struct RunArgs {
     #[arg(long)]
     prepare_only: bool,
 }
-
-/// `--algo` help: every algorithm this build knows, from the code, so the help cannot fall behind.
-pub(crate) fn algo_help() -> String {
-    let names: Vec<&str> = Algorithm::ALL.iter().map(|a| a.name()).collect();
-    format!("Algorithm: {}", names.join(", "))
-}
-
-/// `--config` help: every section a configuration file may hold, from the code.
-pub(crate) fn config_help(what: &str) -> String {
-    format!("{what}, with any of the sections {}", Config::sections().join(", "))
-}
-
-/// A flag's help with the default of the configuration key it sets, from the code's defaults.
-fn with_default(what: &str, key: &str) -> String {
-    let defaults = toml::Table::try_from(Config::default()).expect("defaults serialize");
-    let (section, field) = key.split_once('.').expect("keys are section.field");
-    match defaults.get(section).and_then(|s| s.get(field)) {
-        // A string unquoted, as the user types it.
-        Some(Value::String(v)) => format!("{what} [default: {v}]"),
-        Some(v) => format!("{what} [default: {v}]"),
-        None => unreachable!("{key} is not a configuration key"),
-    }
-}
-
-#[derive(Args)]
-#[command(group = clap::ArgGroup::new("what").required(true).args(["layout", "run"]))]
-pub struct ShowArgs {
-    /// Layout file (JSON: size, tanks with heading and status, target, mines).
-    #[arg(long)]
-    layout: Option<PathBuf>,
-    /// Print JSON instead of the ASCII grid.
-    #[arg(long, requires = "layout")]
-    json: bool,
-    /// A run folder with checkpoints: play one greedy episode (epsilon 0) of its saved policies.
-    #[arg(long, requires = "episode")]
-    pub run: Option<PathBuf>,
-    /// With --run: the checkpoint, i.e. the policies after this many training episodes.
-    #[arg(long, requires = "run")]
-    pub episode: Option<u32>,
-    /// With --run: the seed of the minefield layout (default: the run's seed, i.e. its first episode's layout).
-    #[arg(long, requires = "run")]
-    pub seed: Option<u64>,
-    /// With --run: also draw the trajectories into this PNG file.
-    #[arg(long, requires = "run")]
-    pub png: Option<PathBuf>,
-}
-
-/// Exit code of a user mistake.
-pub const EXIT_USAGE: i32 = 2;
-/// Exit code of a run that failed.
-pub const EXIT_FAILED: i32 = 1;
-/// Exit code of a run stopped by Ctrl-C or SIGTERM (128 + SIGINT).
-pub const EXIT_INTERRUPTED: i32 = 130;
 
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
@@ -308,14 +257,4 @@ fn bench(args: BenchArgs) -> i32 {
         Ok(()) => 0,
         Err(e) => failed(e),
     }
-}
-
-fn usage(e: impl std::fmt::Display) -> i32 {
-    eprintln!("error: {e}");
-    EXIT_USAGE
-}
-
-fn failed(e: impl std::fmt::Display) -> i32 {
-    eprintln!("error: {e}");
-    EXIT_FAILED
 }

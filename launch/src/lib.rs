@@ -1,10 +1,12 @@
 //! The launcher: command line, run folders, the in-process runner, process spawning and supervision.
 
+pub mod args;
 pub mod barrier;
 pub mod bench;
 pub mod claims;
 pub mod claims_report;
 pub mod cli;
+pub mod exit;
 pub mod experiment;
 pub mod inproc;
 pub mod paper_claims;

@@ -8,6 +8,7 @@
 //! the mean `mean ± t(0.975, n − 1) · std / √n` with Student's t (NaN for one run). A run's value for
 //! a block is the mean over that block's episodes (blocks of 100 by default).
 
+use crate::exit::{failed, usage};
 use crate::plot::{
     BoxGroup, BoxPanel, CurveFigure, Panel, PlotError, PowerPanel, ScalingFigure, Series, algo_color, save_both,
 };
@@ -625,22 +626,17 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
 /// `s2es report DIR [--out OUT] [--block B]`.
 pub fn report_main(args: ReportArgs) -> i32 {
     if args.block == 0 {
-        eprintln!("error: --block must be at least 1");
-        return crate::cli::EXIT_USAGE;
+        return usage("--block must be at least 1");
     }
     if !args.dir.is_dir() {
-        eprintln!("error: {} is not a folder", args.dir.display());
-        return crate::cli::EXIT_USAGE;
+        return usage(format!("{} is not a folder", args.dir.display()));
     }
     let out = args.out.unwrap_or_else(|| args.dir.join("report"));
     let preamble = match &args.preamble {
         None => String::new(),
         Some(p) => match std::fs::read_to_string(p) {
             Ok(text) => format!("{}\n\n", text.trim_end()),
-            Err(e) => {
-                eprintln!("error: cannot read --preamble {}: {e}", p.display());
-                return crate::cli::EXIT_USAGE;
-            }
+            Err(e) => return usage(format!("cannot read --preamble {}: {e}", p.display())),
         },
     };
     match write_report(&args.dir, &out, args.block, &preamble) {
@@ -655,14 +651,8 @@ pub fn report_main(args: ReportArgs) -> i32 {
             println!("report: {}", out.join("report.md").display());
             0
         }
-        Err(e @ ReportError::NoRuns { .. }) => {
-            eprintln!("error: {e}");
-            crate::cli::EXIT_USAGE
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            crate::cli::EXIT_FAILED
-        }
+        Err(e @ ReportError::NoRuns { .. }) => usage(e),
+        Err(e) => failed(e),
     }
 }
 

@@ -2,6 +2,7 @@
 //! agent processes count as one job, and a crash of one run never takes the sweep down). Runs whose
 //! `summary.json` says complete are skipped, so an interrupted sweep resumes where it stopped.
 
+use crate::exit::{EXIT_FAILED, EXIT_INTERRUPTED, usage};
 use crate::experiment::RunSpec;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{Config, ConfigError};
@@ -421,7 +422,7 @@ pub struct ExperimentArgs {
     /// `processes` (one process per tank, iceoryx2) or `inproc`.
     #[arg(long, default_value = "processes")]
     transport: String,
-    #[arg(long, value_name = "FILE", help = crate::cli::config_help(
+    #[arg(long, value_name = "FILE", help = crate::args::config_help(
         "A TOML configuration file applied to every run (the grid's settings take precedence)"
     ))]
     config: Option<PathBuf>,
@@ -435,26 +436,22 @@ pub struct ExperimentArgs {
 
 /// Exit codes: 0 every run complete, 1 some run failed, 2 bad arguments, 130 interrupted.
 pub fn experiment_main(args: ExperimentArgs) -> i32 {
-    let usage = |e: &dyn std::fmt::Display| {
-        eprintln!("error: {e}");
-        crate::cli::EXIT_USAGE
-    };
     let exp = match crate::experiment::Experiment::parse(&args.experiment) {
         Ok(e) => e,
-        Err(e) => return usage(&e),
+        Err(e) => return usage(e),
     };
     let shard = match args.shard.as_deref().map(crate::experiment::Shard::parse).transpose() {
         Ok(s) => s.unwrap_or(crate::experiment::Shard::WHOLE),
-        Err(e) => return usage(&e),
+        Err(e) => return usage(e),
     };
     if args.runs == 0 {
-        return usage(&"--runs must be at least 1");
+        return usage("--runs must be at least 1");
     }
     if args.jobs == Some(0) {
-        return usage(&"--jobs must be at least 1");
+        return usage("--jobs must be at least 1");
     }
     if args.episodes == Some(0) {
-        return usage(&"--episodes must be at least 1");
+        return usage("--episodes must be at least 1");
     }
     // The grid names each run folder; an override of a grid key would make the name lie.
     const GRID_KEYS: [&str; 8] = [
@@ -468,7 +465,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         "transport.kind",
     ];
     if let Some(s) = args.sets.iter().find(|s| GRID_KEYS.contains(&s.split('=').next().unwrap_or("").trim())) {
-        return usage(&format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
+        return usage(format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
     }
     let episodes = args.episodes.unwrap_or(exp.default_episodes());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -493,14 +490,14 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         Ok(o) => {
             println!("{}", describe(&o, &args.out, started.elapsed().as_secs_f64()));
             if o.interrupted {
-                crate::cli::EXIT_INTERRUPTED
+                EXIT_INTERRUPTED
             } else if o.failed.is_empty() {
                 0
             } else {
-                crate::cli::EXIT_FAILED
+                EXIT_FAILED
             }
         }
-        Err(e) => usage(&e),
+        Err(e) => usage(e),
     }
 }
 

@@ -341,7 +341,7 @@ impl Figure for TrajectoryFigure<'_> {
 }
 
 /// `s2es show --run DIR --episode K [--seed S] [--png FILE]`.
-pub fn show_main(args: crate::cli::ShowArgs) -> i32 {
+pub fn show_main(args: crate::args::ShowArgs) -> i32 {
     let run = args.run.expect("--run is given");
     let episode = args.episode.expect("--episode comes with --run");
     match show(&run, episode, args.seed, args.png.as_deref()) {
@@ -349,10 +349,7 @@ pub fn show_main(args: crate::cli::ShowArgs) -> i32 {
             print!("{text}");
             0
         }
-        Err(e) => {
-            eprintln!("error: {e}");
-            crate::cli::EXIT_USAGE
-        }
+        Err(e) => crate::exit::usage(e),
     }
 }
 
