@@ -4,7 +4,7 @@
 
 mod support;
 use s2es_common::config::{Algorithm, Config};
-use s2es_common::records::files;
+use s2es_common::files;
 use s2es_common::runlock::LOCK_FILE;
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -9,8 +9,9 @@
 use crate::checkpoint::{checkpoint_dir, encode_network};
 use crate::learner::{Decision, Experience, Learner, Target};
 use s2es_common::config::{EtlConfig, Shared};
+use s2es_common::files;
 use s2es_common::profile::{Activity, Profile};
-use s2es_common::records::{CsvWriter, RecordError, TrafficRow, files};
+use s2es_common::records::{CsvWriter, RecordError, TrafficRow};
 use s2es_common::transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
 use s2es_common::{
     AgentMsg, Answer, AugmentedExperience, Config, EndKind, Inquiry, Knowledge, KnowledgeKind, Observation,

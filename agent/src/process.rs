@@ -4,8 +4,8 @@
 use crate::driver::{AgentDriver, AgentError, serve};
 use s2es_common::config::ConfigError;
 use s2es_common::config::build::from_run_dir;
+use s2es_common::files;
 use s2es_common::iox::{IoxAgent, IoxConfig, cleanup_namespace, namespace_for, seal_namespace};
-use s2es_common::records::files;
 use s2es_common::runlock::RunLock;
 use s2es_common::transport::TransportError;
 use s2es_common::{Role, logging, signals};

@@ -714,7 +714,7 @@ pub mod build {
 
     /// The resolved configuration of a run folder (the world and agent processes start from it).
     pub fn from_run_dir(run_dir: &std::path::Path) -> Result<Config, ConfigError> {
-        let path = run_dir.join(crate::records::files::CONFIG);
+        let path = run_dir.join(crate::files::CONFIG);
         let origin = path.display().to_string();
         let text = bounded::read_to_string(&path, MAX_CONFIG_BYTES, "configuration file").map_err(|e| {
             err(&origin, format!("cannot read it: {e} (prepare the folder with `s2es run ... --prepare-only`)"))

@@ -6,7 +6,7 @@ use tracing_subscriber::EnvFilter;
 /// Send this process's tracing output to `<run_dir>/logs/<name>.log` (default level: info).
 /// Logging is best effort: a log that cannot be opened never stops a run.
 pub fn init(run_dir: &Path, name: &str) {
-    let dir = run_dir.join(crate::records::files::LOGS_DIR);
+    let dir = run_dir.join(crate::files::LOGS_DIR);
     let Ok(file) = std::fs::create_dir_all(&dir).and_then(|_| std::fs::File::create(dir.join(format!("{name}.log"))))
     else {
         return;

@@ -4,8 +4,9 @@
 use crate::progress::Progress;
 use crate::rundir::{RunDir, RunFailure};
 use s2es_common::Config;
+use s2es_common::files;
 use s2es_common::iox::{cleanup_namespace, namespace_for};
-use s2es_common::records::{EpisodeRow, RunStatus, RunTotals, Summary, files};
+use s2es_common::records::{EpisodeRow, RunStatus, RunTotals, Summary};
 use s2es_common::runlock;
 use s2es_common::signals;
 use std::fs::File;

@@ -14,7 +14,8 @@ use crate::plot::{
 };
 use crate::stats::{Stat, power_fit, stat};
 use plotters::prelude::SeriesLabelPosition;
-use s2es_common::records::{EpisodeRow, RunStatus, Summary, files};
+use s2es_common::files;
+use s2es_common::records::{EpisodeRow, RunStatus, Summary};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};

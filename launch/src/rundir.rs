@@ -3,7 +3,8 @@
 
 use s2es_common::Config;
 use s2es_common::config::build::to_toml;
-use s2es_common::records::{RecordError, RunStatus, Summary, files};
+use s2es_common::files;
+use s2es_common::records::{RecordError, RunStatus, Summary};
 use s2es_common::runlock::{LockError, RunLock};
 use std::path::{Path, PathBuf};
 

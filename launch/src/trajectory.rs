@@ -13,7 +13,7 @@ use s2es_agent::learner::max_valid;
 use s2es_agent::network::Network;
 use s2es_common::config::build::from_toml;
 use s2es_common::config::derive_seed;
-use s2es_common::records::files;
+use s2es_common::files;
 use s2es_common::{Config, EndKind, N_ACTIONS, Role, is_valid};
 use s2es_world::layout::ACTION_NAMES;
 use s2es_world::minefield::{self, Params, Sensing, State};

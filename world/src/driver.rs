@@ -4,8 +4,9 @@
 use crate::minefield::{self, Params, Sensing, State, StepResult};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use s2es_common::files;
 use s2es_common::profile::{Activity, Profile};
-use s2es_common::records::{CsvWriter, EpisodeRow, RecordError, RunTotals, files};
+use s2es_common::records::{CsvWriter, EpisodeRow, RecordError, RunTotals};
 use s2es_common::transport::{TransportError, WorldLink};
 use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, WorldMsg, is_valid};
 use std::path::Path;

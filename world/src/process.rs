@@ -4,8 +4,9 @@
 
 use crate::driver::{WorldDriver, WorldError};
 use s2es_common::config::ConfigError;
+use s2es_common::files;
 use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for, seal_namespace};
-use s2es_common::records::{RecordError, RunStatus, Summary, files};
+use s2es_common::records::{RecordError, RunStatus, Summary};
 use s2es_common::runlock::{LockError, RunLock};
 use s2es_common::signals::Launcher;
 use s2es_common::transport::TransportError;

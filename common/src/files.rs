@@ -1,0 +1,20 @@
+//! File names inside a run folder (docs/architecture.md, "Records"): a module of their own, so the
+//! configuration (which reads `config.toml`) and the records need not import each other.
+
+pub const CONFIG: &str = "config.toml";
+pub const EPISODES: &str = "episodes.csv";
+pub const SUMMARY: &str = "summary.json";
+pub const TRAFFIC_DIR: &str = "traffic";
+pub const LOGS_DIR: &str = "logs";
+pub fn traffic(agent: usize) -> String {
+    format!("{TRAFFIC_DIR}/agent_{agent}.csv")
+}
+/// The one-line cause a process leaves when it stops the run (e.g. a message it rejected), so
+/// the world can name it in the summary instead of only "agent_1 is dead".
+pub fn failure(role: &str) -> String {
+    format!("{LOGS_DIR}/{role}.failure")
+}
+/// A tank's seconds per activity, when `transport.profile` is on.
+pub fn profile(role: &str) -> String {
+    format!("{LOGS_DIR}/{role}.profile.json")
+}
