@@ -55,11 +55,7 @@ fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) ->
 
 fn timed_run(cfg: &Config, dir: &Path) -> Result<Summary, String> {
     let run = RunDir::prepare(dir, cfg, true).map_err(|e| e.to_string())?;
-    let result = match cfg.transport.kind {
-        TransportKind::Inproc => crate::inproc::run(cfg, &run, false),
-        TransportKind::Processes => crate::processes::run(cfg, &run, false),
-    };
-    result.map_err(|e| e.to_string())
+    crate::runner::run(cfg, &run, false).map_err(|e| e.to_string())
 }
 
 /// `episodes.csv` without its timing column, to check both runs did the same work.

@@ -7,7 +7,7 @@ use crate::rundir::{RunDir, RunDirError, RunFailure};
 use clap::{Args, Parser, Subcommand};
 use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
-use s2es_common::config::{ConfigError, MAX_AGENTS, TransportKind};
+use s2es_common::config::{ConfigError, MAX_AGENTS};
 use s2es_common::records::{RunStatus, Summary};
 use std::path::PathBuf;
 use toml::Value;
@@ -167,11 +167,7 @@ fn run(args: RunArgs) -> i32 {
     if args.prepare_only {
         return print_hand_start(&cfg, &dir);
     }
-    let result = match cfg.transport.kind {
-        TransportKind::Inproc => crate::inproc::run(&cfg, &dir, true),
-        TransportKind::Processes => crate::processes::run(&cfg, &dir, true),
-    };
-    match result {
+    match crate::runner::run(&cfg, &dir, true) {
         Ok(summary) => {
             print_summary(&summary, &dir);
             0

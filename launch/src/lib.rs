@@ -3,6 +3,7 @@
 pub mod args;
 pub mod barrier;
 pub mod bench;
+pub mod child;
 pub mod claims;
 pub mod claims_report;
 pub mod cli;
@@ -15,6 +16,8 @@ pub mod processes;
 pub mod progress;
 pub mod report;
 pub mod rundir;
+pub mod runner;
 pub mod stats;
 pub mod sweep;
+pub mod tail;
 pub mod trajectory;

@@ -1,20 +1,20 @@
 //! The multi-process runner: spawn one world and N agent processes over iceoryx2, show progress,
 //! reap them, and turn any crash into one line naming the process, with no shared memory left.
 
+use crate::child::{self, SpawnError};
 use crate::progress::Progress;
 use crate::rundir::{RunDir, RunFailure};
+use crate::tail::EpisodeTail;
 use s2es_common::Config;
 use s2es_common::files;
 use s2es_common::iox::{cleanup_namespace, namespace_for};
-use s2es_common::records::{EpisodeRow, RunStatus, RunTotals, Summary};
+use s2es_common::records::{RunStatus, RunTotals, Summary};
 use s2es_common::runlock;
 use s2es_common::signals;
-use std::fs::File;
-use std::io::{Read, Seek, SeekFrom};
-use std::os::fd::{AsRawFd, RawFd};
+use std::os::fd::RawFd;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
 
 /// How a multi-process run failed, as the one line the user sees.
@@ -24,11 +24,8 @@ pub enum ProcessRunError {
     MissingBinary { name: &'static str, path: String },
     #[error("run folder {0} is in use by live processes of another run")]
     InUse(String),
-    #[error("cannot start {who}: {source}")]
-    Spawn { who: String, source: std::io::Error },
-    /// The file a child's stderr goes to: named, since "cannot start" would blame the binary.
-    #[error("cannot write {path}: {source}")]
-    StderrFile { path: String, source: std::io::Error },
+    #[error(transparent)]
+    Spawn(#[from] SpawnError),
 }
 
 /// The `world` and `agent` binaries, expected beside the running launcher.
@@ -57,8 +54,6 @@ struct Proc {
 const STOP_GRACE: Duration = Duration::from_secs(2);
 /// Once the world has exited, the tanks notice within ~0.1 s; this bounds a tank that does not.
 const FOLLOW_WORLD: Duration = Duration::from_secs(2);
-/// Bytes of a child's stderr file reserved up front, so its last line fits even on a full disk.
-const STDERR_RESERVE: libc::off_t = 4096;
 
 impl Proc {
     fn poll(&mut self) -> Option<ExitStatus> {
@@ -69,8 +64,7 @@ impl Proc {
     }
     fn signal(&mut self, sig: libc::c_int) {
         if self.poll().is_none() {
-            // SAFETY: kill has no memory effects; the child is ours and not yet reaped.
-            unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+            child::signal(&mut self.child, sig);
         }
     }
     fn kill(&mut self) {
@@ -91,7 +85,7 @@ impl Proc {
             _ => format!("{} ended abnormally", self.who),
         };
         let prefix = format!("{}: ", self.who);
-        Some(match last_line(&self.stderr).filter(|_| detail) {
+        Some(match child::last_line(&self.stderr).filter(|_| detail) {
             Some(line) => {
                 let line = line.strip_prefix(&prefix).unwrap_or(&line);
                 format!("{what}: {}", line.strip_prefix("error: ").unwrap_or(line))
@@ -115,26 +109,13 @@ fn stop_all(procs: &mut [Proc]) {
     procs.iter_mut().for_each(Proc::kill);
 }
 
-/// The last line a process printed on stderr, if any (a trailing `note:` of a panic trace aside).
-pub fn last_line(path: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(path).ok()?;
-    text.lines().rev().map(str::trim).find(|l| !l.is_empty() && !l.starts_with("note:")).map(String::from)
-}
-
 fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path, lock_fd: RawFd) -> Result<Proc, ProcessRunError> {
     let stderr = dir.join(files::LOGS_DIR).join(format!("{who}.stderr"));
-    let err_log = File::create(&stderr)
-        .map_err(|source| ProcessRunError::StderrFile { path: stderr.display().to_string(), source })?;
-    // SAFETY: fallocate on an fd we own; failure (e.g. no space) only loses the reservation.
-    unsafe { libc::fallocate(err_log.as_raw_fd(), libc::FALLOC_FL_KEEP_SIZE, 0, STDERR_RESERVE) };
     let launcher = std::process::id() as libc::pid_t;
     let mut cmd = Command::new(bin);
     cmd.args(args)
         .env(runlock::INHERITED_FD_ENV, lock_fd.to_string())
-        .env(signals::LAUNCHER_PID_ENV, launcher.to_string())
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(err_log);
+        .env(signals::LAUNCHER_PID_ENV, launcher.to_string());
     // SAFETY: the closure calls only async-signal-safe functions (fcntl, prctl, getppid).
     unsafe {
         cmd.pre_exec(move || {
@@ -145,7 +126,7 @@ fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path, lock_fd: RawFd) -> 
             signals::die_with_parent(launcher)
         });
     }
-    let child = cmd.spawn().map_err(|source| ProcessRunError::Spawn { who: who.to_string(), source })?;
+    let child = child::spawn_logged(&mut cmd, who, &stderr)?;
     Ok(Proc { who: who.to_string(), child, exit: None, stderr })
 }
 
@@ -203,7 +184,7 @@ enum Ended {
 fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc], show_progress: bool) -> (Ended, RunTotals) {
     let grace = Duration::from_millis(cfg.transport.timeout_ms) * 2 + Duration::from_secs(2);
     let mut progress = Progress::new(cfg.run.episodes, show_progress);
-    let mut tail = Tail::new(run_dir.join(files::EPISODES));
+    let mut tail = EpisodeTail::new(run_dir.join(files::EPISODES));
     let mut deadline: Option<Instant> = None;
     let mut interrupted = false;
     let mut seen = RunTotals::default();
@@ -216,7 +197,7 @@ fn supervise(cfg: &Config, run_dir: &Path, procs: &mut [Proc], show_progress: bo
         if signals::stop_requested() && !interrupted {
             interrupted = true;
             // The world flushes, tells the agents to stop, and exits.
-            unsafe { libc::kill(procs[0].child.id() as libc::pid_t, libc::SIGINT) };
+            procs[0].signal(libc::SIGINT);
             deadline.get_or_insert(Instant::now() + grace);
         }
         let alive = procs.iter_mut().map(|p| p.poll().is_none() as usize).sum::<usize>();
@@ -293,35 +274,5 @@ fn finish(
             summary.episodes_done
         ))),
         Ended::Normally => Err(RunFailure::Failed(line)),
-    }
-}
-
-/// Reads the rows the world appends to `episodes.csv`, for progress.
-struct Tail {
-    path: PathBuf,
-    offset: u64,
-    partial: String,
-}
-
-impl Tail {
-    fn new(path: PathBuf) -> Tail {
-        Tail { path, offset: 0, partial: String::new() }
-    }
-
-    fn read(&mut self, each: &mut dyn FnMut(&EpisodeRow)) {
-        let Ok(mut f) = File::open(&self.path) else { return };
-        if f.seek(SeekFrom::Start(self.offset)).is_err() {
-            return;
-        }
-        let mut buf = String::new();
-        let Ok(n) = f.read_to_string(&mut buf) else { return };
-        self.offset += n as u64;
-        self.partial.push_str(&buf);
-        while let Some(end) = self.partial.find('\n') {
-            let line: String = self.partial.drain(..=end).collect();
-            if let Some(row) = EpisodeRow::parse(line.trim_end()) {
-                each(&row);
-            }
-        }
     }
 }

@@ -2,18 +2,19 @@
 //! agent processes count as one job, and a crash of one run never takes the sweep down). Runs whose
 //! `summary.json` says complete are skipped, so an interrupted sweep resumes where it stopped.
 
+use crate::child;
 use crate::exit::{EXIT_FAILED, EXIT_INTERRUPTED, usage};
 use crate::experiment::RunSpec;
+use crate::tail::EpisodeTail;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{Config, ConfigError};
 use s2es_common::files;
 use s2es_common::records::{RunStatus, Summary};
 use s2es_common::signals;
 use std::collections::BTreeSet;
-use std::fs::File;
-use std::io::{IsTerminal, Read, Seek, SeekFrom, Write};
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 use toml::Value;
 
@@ -128,29 +129,9 @@ struct Job {
     run: RunSpec,
     dir: PathBuf,
     child: Child,
-    lines: LineCount,
-}
-
-/// Counts the rows the run's world has appended to `episodes.csv`, for progress.
-struct LineCount {
-    path: PathBuf,
-    offset: u64,
-    lines: u64,
-}
-
-impl LineCount {
-    fn episodes(&mut self) -> u64 {
-        if let Ok(mut f) = File::open(&self.path) {
-            if f.seek(SeekFrom::Start(self.offset)).is_ok() {
-                let mut buf = Vec::new();
-                if let Ok(n) = f.read_to_end(&mut buf) {
-                    self.offset += n as u64;
-                    self.lines += buf.iter().filter(|&&b| b == b'\n').count() as u64;
-                }
-            }
-        }
-        self.lines.saturating_sub(1) // the header
-    }
+    tail: EpisodeTail,
+    /// Episode rows its world has written so far.
+    episodes: u64,
 }
 
 /// Run every run of `runs` that is not complete yet, `opts.jobs` at a time.
@@ -209,16 +190,16 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                 Ok(job) => running.push(job),
                 Err(e) => {
                     bar.clear();
-                    eprintln!("FAILED {run}: cannot start: {e}");
+                    eprintln!("FAILED {run}: {e}");
                     bar.finished(run.cost());
-                    outcome.failed.push((run, format!("cannot start: {e}")));
+                    outcome.failed.push((run, e));
                 }
             }
         }
         if stopping && !stop_sent {
             // A Ctrl-C on the terminal reached the children already; a SIGTERM to the sweep did not.
-            for job in &running {
-                unsafe { libc::kill(job.child.id() as libc::pid_t, libc::SIGINT) };
+            for job in &mut running {
+                child::signal(&mut job.child, libc::SIGINT);
             }
             stop_sent = true;
         }
@@ -238,7 +219,10 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                         s => {
                             let why = s
                                 .and_then(|s| s.error)
-                                .or_else(|| last_line(&job.dir.join(files::LOGS_DIR).join(SWEEP_STDERR)))
+                                .or_else(|| {
+                                    child::last_line(&job.dir.join(files::LOGS_DIR).join(SWEEP_STDERR))
+                                        .map(|l| l.trim_start_matches("error: ").to_string())
+                                })
                                 .unwrap_or_else(|| format!("s2es run ended with {status}"));
                             bar.clear();
                             if !stopping {
@@ -254,7 +238,11 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
         }
         let partial: f64 = running
             .iter_mut()
-            .map(|j| j.run.cost() * (j.lines.episodes() as f64 / j.run.episodes.max(1) as f64).min(1.0))
+            .map(|j| {
+                let n = &mut j.episodes;
+                j.tail.read(&mut |_| *n += 1);
+                j.run.cost() * (j.episodes as f64 / j.run.episodes.max(1) as f64).min(1.0)
+            })
             .sum();
         bar.draw(partial, &outcome, running.len());
     }
@@ -273,10 +261,10 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
 /// Where a run's `s2es run` child writes its stderr.
 pub const SWEEP_STDERR: &str = "sweep.stderr";
 
-fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> std::io::Result<Job> {
+fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> Result<Job, String> {
     let dir = opts.out.join(run.rel_dir());
-    std::fs::create_dir_all(dir.join(files::LOGS_DIR))?;
-    let err = File::create(dir.join(files::LOGS_DIR).join(SWEEP_STDERR))?;
+    let logs = dir.join(files::LOGS_DIR);
+    std::fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
     let mut cmd = Command::new(exe);
     cmd.arg("run");
     for (key, value) in run_flags(run, opts) {
@@ -290,15 +278,8 @@ fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> std::io::Result<Job>
     }
     // --force: whatever an earlier, unfinished attempt left in the folder goes.
     cmd.arg("--out").arg(&dir).arg("--force");
-    let child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(err).spawn()?;
-    let lines = LineCount { path: dir.join(files::EPISODES), offset: 0, lines: 0 };
-    Ok(Job { run: run.clone(), dir, child, lines })
-}
-
-fn last_line(path: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let line = text.lines().rev().find(|l| !l.trim().is_empty())?;
-    Some(line.trim().trim_start_matches("error: ").to_string())
+    let child = child::spawn_logged(&mut cmd, "s2es run", &logs.join(SWEEP_STDERR)).map_err(|e| e.to_string())?;
+    Ok(Job { run: run.clone(), tail: EpisodeTail::new(dir.join(files::EPISODES)), dir, child, episodes: 0 })
 }
 
 /// The overall progress line: runs done, running, failed, elapsed and ETA, on a terminal only.

@@ -1,0 +1,81 @@
+//! Following the `episodes.csv` a run's world appends to, for progress: only whole rows, each once,
+//! however the writes are cut.
+
+use s2es_common::records::EpisodeRow;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::PathBuf;
+
+/// Reads the rows appended to `episodes.csv` since the last call.
+pub struct EpisodeTail {
+    path: PathBuf,
+    offset: u64,
+    /// The bytes of a row whose end has not been written yet.
+    partial: Vec<u8>,
+}
+
+impl EpisodeTail {
+    pub fn new(path: PathBuf) -> EpisodeTail {
+        EpisodeTail { path, offset: 0, partial: Vec::new() }
+    }
+
+    /// Hand every whole row appended since the last call to `each`; the header and a malformed line
+    /// are passed over, a file not there yet is no rows.
+    pub fn read(&mut self, each: &mut dyn FnMut(&EpisodeRow)) {
+        let Ok(mut f) = File::open(&self.path) else { return };
+        if f.seek(SeekFrom::Start(self.offset)).is_err() {
+            return;
+        }
+        let start = self.partial.len();
+        let Ok(n) = f.read_to_end(&mut self.partial) else {
+            self.partial.truncate(start);
+            return;
+        };
+        self.offset += n as u64;
+        let Some(end) = self.partial.iter().rposition(|&b| b == b'\n') else { return };
+        for line in self.partial[..end].split(|&b| b == b'\n') {
+            if let Some(row) = std::str::from_utf8(line).ok().and_then(|l| EpisodeRow::parse(l.trim_end())) {
+                each(&row);
+            }
+        }
+        self.partial.drain(..=end);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    #[test]
+    fn whole_rows_are_read_once_however_the_writes_are_cut() {
+        let dir = std::env::temp_dir().join(format!("s2es-tail-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("episodes.csv");
+        let mut tail = EpisodeTail::new(path.clone());
+        let mut seen = Vec::new();
+        tail.read(&mut |r| seen.push(r.episode));
+        assert!(seen.is_empty(), "no file yet: no rows");
+        let rows: Vec<String> = (0..3)
+            .map(|e| EpisodeRow { episode: e, successes: 1, success_rate: 0.5, steps: 7, ..Default::default() }.csv())
+            .collect();
+        let text = format!("{}\n{}\n{}\n{}\n", EpisodeRow::HEADER, rows[0], rows[1], rows[2]);
+        let mut f = File::create(&path).unwrap();
+        // Cut in the header, then 3 bytes into row 1, then right after its end, then at the end.
+        let cuts = [10, EpisodeRow::HEADER.len() + rows[0].len() + 5, text.len() - rows[2].len() - 1, text.len()];
+        let mut at = 0;
+        let mut after = Vec::new();
+        for cut in cuts {
+            f.write_all(&text.as_bytes()[at..cut]).unwrap();
+            f.flush().unwrap();
+            at = cut;
+            tail.read(&mut |r| seen.push(r.episode));
+            after.push(seen.len());
+        }
+        assert_eq!(seen, vec![0, 1, 2]);
+        assert_eq!(after, vec![0, 1, 2, 3], "a row counts only once its line has ended");
+        tail.read(&mut |r| seen.push(r.episode));
+        assert_eq!(seen.len(), 3, "nothing new, nothing read");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
