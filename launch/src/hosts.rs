@@ -2,10 +2,11 @@
 //! key prefix a run uses, the commands that start it on several hosts (`--prepare-only`), and
 //! `s2es collect`, which gathers every host's records into one run folder.
 
+use crate::exit::{failed, usage};
 use clap::Args;
 use s2es_common::Config;
 use s2es_common::config::ZenohSettings;
-use s2es_common::records::files;
+use s2es_common::files;
 use std::path::{Path, PathBuf};
 
 /// What `s2es run` fixes before it writes `config.toml`: a key prefix of the run folder, and a free
@@ -161,16 +162,9 @@ pub fn collect_main(args: CollectArgs) -> i32 {
         }
         Ok(missing) => {
             let names: Vec<String> = missing.iter().map(|i| format!("agent_{i}")).collect();
-            eprintln!("error: {} still has no traffic log of {}", args.into.display(), names.join(", "));
-            1
+            failed(format!("{} still has no traffic log of {}", args.into.display(), names.join(", ")))
         }
-        Err(e @ (CollectError::NotARun(_) | CollectError::OtherRun { .. })) => {
-            eprintln!("error: {e}");
-            2
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            1
-        }
+        Err(e @ (CollectError::NotARun(_) | CollectError::OtherRun { .. })) => usage(e),
+        Err(e) => failed(e),
     }
 }

@@ -2,16 +2,19 @@
 //! agent processes count as one job, and a crash of one run never takes the sweep down). Runs whose
 //! `summary.json` says complete are skipped, so an interrupted sweep resumes where it stopped.
 
+use crate::child;
+use crate::exit::{EXIT_FAILED, EXIT_INTERRUPTED, usage};
 use crate::experiment::RunSpec;
+use crate::tail::EpisodeTail;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{Config, ConfigError};
-use s2es_common::records::{RunStatus, Summary, files};
+use s2es_common::files;
+use s2es_common::records::{RunStatus, Summary};
 use s2es_common::signals;
 use std::collections::BTreeSet;
-use std::fs::File;
-use std::io::{IsTerminal, Read, Seek, SeekFrom, Write};
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 use toml::Value;
 
@@ -126,29 +129,9 @@ struct Job {
     run: RunSpec,
     dir: PathBuf,
     child: Child,
-    lines: LineCount,
-}
-
-/// Counts the rows the run's world has appended to `episodes.csv`, for progress.
-struct LineCount {
-    path: PathBuf,
-    offset: u64,
-    lines: u64,
-}
-
-impl LineCount {
-    fn episodes(&mut self) -> u64 {
-        if let Ok(mut f) = File::open(&self.path) {
-            if f.seek(SeekFrom::Start(self.offset)).is_ok() {
-                let mut buf = Vec::new();
-                if let Ok(n) = f.read_to_end(&mut buf) {
-                    self.offset += n as u64;
-                    self.lines += buf.iter().filter(|&&b| b == b'\n').count() as u64;
-                }
-            }
-        }
-        self.lines.saturating_sub(1) // the header
-    }
+    tail: EpisodeTail,
+    /// Episode rows its world has written so far.
+    episodes: u64,
 }
 
 /// Run every run of `runs` that is not complete yet, `opts.jobs` at a time.
@@ -207,16 +190,16 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                 Ok(job) => running.push(job),
                 Err(e) => {
                     bar.clear();
-                    eprintln!("FAILED {run}: cannot start: {e}");
+                    eprintln!("FAILED {run}: {e}");
                     bar.finished(run.cost());
-                    outcome.failed.push((run, format!("cannot start: {e}")));
+                    outcome.failed.push((run, e));
                 }
             }
         }
         if stopping && !stop_sent {
             // A Ctrl-C on the terminal reached the children already; a SIGTERM to the sweep did not.
-            for job in &running {
-                unsafe { libc::kill(job.child.id() as libc::pid_t, libc::SIGINT) };
+            for job in &mut running {
+                child::signal(&mut job.child, libc::SIGINT);
             }
             stop_sent = true;
         }
@@ -236,7 +219,10 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                         s => {
                             let why = s
                                 .and_then(|s| s.error)
-                                .or_else(|| last_line(&job.dir.join(files::LOGS_DIR).join(SWEEP_STDERR)))
+                                .or_else(|| {
+                                    child::last_line(&job.dir.join(files::LOGS_DIR).join(SWEEP_STDERR))
+                                        .map(|l| l.trim_start_matches("error: ").to_string())
+                                })
                                 .unwrap_or_else(|| format!("s2es run ended with {status}"));
                             bar.clear();
                             if !stopping {
@@ -252,7 +238,11 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
         }
         let partial: f64 = running
             .iter_mut()
-            .map(|j| j.run.cost() * (j.lines.episodes() as f64 / j.run.episodes.max(1) as f64).min(1.0))
+            .map(|j| {
+                let n = &mut j.episodes;
+                j.tail.read(&mut |_| *n += 1);
+                j.run.cost() * (j.episodes as f64 / j.run.episodes.max(1) as f64).min(1.0)
+            })
             .sum();
         bar.draw(partial, &outcome, running.len());
     }
@@ -271,10 +261,10 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
 /// Where a run's `s2es run` child writes its stderr.
 pub const SWEEP_STDERR: &str = "sweep.stderr";
 
-fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> std::io::Result<Job> {
+fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> Result<Job, String> {
     let dir = opts.out.join(run.rel_dir());
-    std::fs::create_dir_all(dir.join(files::LOGS_DIR))?;
-    let err = File::create(dir.join(files::LOGS_DIR).join(SWEEP_STDERR))?;
+    let logs = dir.join(files::LOGS_DIR);
+    std::fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
     let mut cmd = Command::new(exe);
     cmd.arg("run");
     for (key, value) in run_flags(run, opts) {
@@ -288,15 +278,8 @@ fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> std::io::Result<Job>
     }
     // --force: whatever an earlier, unfinished attempt left in the folder goes.
     cmd.arg("--out").arg(&dir).arg("--force");
-    let child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(err).spawn()?;
-    let lines = LineCount { path: dir.join(files::EPISODES), offset: 0, lines: 0 };
-    Ok(Job { run: run.clone(), dir, child, lines })
-}
-
-fn last_line(path: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let line = text.lines().rev().find(|l| !l.trim().is_empty())?;
-    Some(line.trim().trim_start_matches("error: ").to_string())
+    let child = child::spawn_logged(&mut cmd, "s2es run", &logs.join(SWEEP_STDERR)).map_err(|e| e.to_string())?;
+    Ok(Job { run: run.clone(), tail: EpisodeTail::new(dir.join(files::EPISODES)), dir, child, episodes: 0 })
 }
 
 /// The overall progress line: runs done, running, failed, elapsed and ETA, on a terminal only.
@@ -421,7 +404,7 @@ pub struct ExperimentArgs {
     /// `processes` (one process per tank, iceoryx2) or `inproc`.
     #[arg(long, default_value = "processes")]
     transport: String,
-    #[arg(long, value_name = "FILE", help = crate::cli::config_help(
+    #[arg(long, value_name = "FILE", help = crate::args::config_help(
         "A TOML configuration file applied to every run (the grid's settings take precedence)"
     ))]
     config: Option<PathBuf>,
@@ -435,26 +418,22 @@ pub struct ExperimentArgs {
 
 /// Exit codes: 0 every run complete, 1 some run failed, 2 bad arguments, 130 interrupted.
 pub fn experiment_main(args: ExperimentArgs) -> i32 {
-    let usage = |e: &dyn std::fmt::Display| {
-        eprintln!("error: {e}");
-        crate::cli::EXIT_USAGE
-    };
     let exp = match crate::experiment::Experiment::parse(&args.experiment) {
         Ok(e) => e,
-        Err(e) => return usage(&e),
+        Err(e) => return usage(e),
     };
     let shard = match args.shard.as_deref().map(crate::experiment::Shard::parse).transpose() {
         Ok(s) => s.unwrap_or(crate::experiment::Shard::WHOLE),
-        Err(e) => return usage(&e),
+        Err(e) => return usage(e),
     };
     if args.runs == 0 {
-        return usage(&"--runs must be at least 1");
+        return usage("--runs must be at least 1");
     }
     if args.jobs == Some(0) {
-        return usage(&"--jobs must be at least 1");
+        return usage("--jobs must be at least 1");
     }
     if args.episodes == Some(0) {
-        return usage(&"--episodes must be at least 1");
+        return usage("--episodes must be at least 1");
     }
     // The grid names each run folder; an override of a grid key would make the name lie.
     const GRID_KEYS: [&str; 8] = [
@@ -468,7 +447,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         "transport.kind",
     ];
     if let Some(s) = args.sets.iter().find(|s| GRID_KEYS.contains(&s.split('=').next().unwrap_or("").trim())) {
-        return usage(&format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
+        return usage(format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
     }
     let episodes = args.episodes.unwrap_or(exp.default_episodes());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -493,14 +472,14 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         Ok(o) => {
             println!("{}", describe(&o, &args.out, started.elapsed().as_secs_f64()));
             if o.interrupted {
-                crate::cli::EXIT_INTERRUPTED
+                EXIT_INTERRUPTED
             } else if o.failed.is_empty() {
                 0
             } else {
-                crate::cli::EXIT_FAILED
+                EXIT_FAILED
             }
         }
-        Err(e) => usage(&e),
+        Err(e) => usage(e),
     }
 }
 

@@ -270,7 +270,8 @@ impl KnowledgeBus for ZenohBus {
 
     /// Everything received so far of `kind`, each message checked; never blocks. What the world
     /// announced was put before the world's message that opened this phase, so it is here.
-    fn drain(&mut self, kind: KnowledgeKind, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    /// Only the senders `from` names are taken; another peer's message waits for its own phase.
+    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         while let Ok(Some(s)) = self.broadcasts.try_recv() {
             self.file(&s)?;
         }
@@ -279,7 +280,7 @@ impl KnowledgeBus for ZenohBus {
         }
         let before = out.len();
         if let Some(inbox) = self.inbox.get_mut(kind as usize) {
-            out.append(inbox);
+            out.extend(inbox.extract_if(.., |k| crate::messages::names(from, k.sender())));
         }
         let (limits, me) = (self.limits(), self.id);
         for k in &out[before..] {

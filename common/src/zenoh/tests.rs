@@ -75,7 +75,7 @@ fn a_round_and_knowledge_between_tanks_over_loopback() {
                 link.reply(&AgentMsg::reply_to(id, &hello))?;
                 let learn = link.recv()?;
                 let mut got = Vec::new();
-                bus.drain(KnowledgeKind::Augmented, &mut got)?;
+                bus.drain(KnowledgeKind::Augmented, crate::messages::EVERY_SENDER, &mut got)?;
                 link.reply(&AgentMsg::reply_to(id, &learn))?;
                 Ok(got.iter().map(Knowledge::sender).collect())
             })

@@ -79,6 +79,7 @@ wire_struct!(WorldMsg {
     step,
     knowledge,
     reward,
+    senders,
     phase,
     end,
     terminated,
@@ -92,6 +93,7 @@ wire_struct!(WorldMsg {
     first_valid,
     _pad,
     first_obs,
+    _tail,
 });
 wire_struct!(AgentMsg { agent, episode, step, version, communications, packets, answered, phase, action, _pad });
 wire_struct!(AugmentedExperience { sender, episode, step, y, q, action, has_q, _pad, obs });
