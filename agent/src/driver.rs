@@ -686,6 +686,7 @@ pub fn serve<L: AgentLink, B: KnowledgeBus>(
         link.reply(&reply)?;
         driver.profile.stop(Activity::Wait, t);
         if msg.phase() == Some(Phase::Stop) {
+            link.farewell();
             return Ok(());
         }
     }

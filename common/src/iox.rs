@@ -132,6 +132,8 @@ const LIVENESS_EVERY: Duration = Duration::from_millis(100);
 /// whole timeout for the slowest agent before it sends, and it is the world that should report a
 /// silent agent, not every agent that the world is silent.
 const AGENT_PATIENCE: u32 = 2;
+/// Poll period of an agent waiting for the world to leave (shutdown only).
+const FAREWELL_POLL: Duration = Duration::from_millis(1);
 /// Poll period of the readiness barrier (setup only).
 const BARRIER_POLL: Duration = Duration::from_micros(200);
 
@@ -221,7 +223,12 @@ impl IoxConfig {
 
     fn iceoryx(&self) -> Result<IceConfig, TransportError> {
         self.validate()?;
-        iceoryx_config(&self.namespace)
+        let mut cfg = iceoryx_config(&self.namespace)?;
+        // iceoryx2 waits 1 s by default for another process to finish creating a service or port;
+        // a run opens ~N services per process at once, and on a loaded machine a creator can be off
+        // the CPU for longer. The run's own bound applies instead.
+        cfg.global.creation_timeout = cfg.global.creation_timeout.max(self.timeout);
+        Ok(cfg)
     }
 }
 
@@ -819,6 +826,27 @@ impl IoxWorld {
         TransportError::Timeout { who, waited_ms: millis(waited) }
     }
 
+    /// Read the replies of the agents that have not answered; how many came. A second reply of an
+    /// agent would wait, and be refused next round as an answer to another message.
+    fn collect(&mut self, msgs: &[WorldMsg]) -> Result<usize, TransportError> {
+        let mut got = 0;
+        for i in 0..self.cfg.agents {
+            if self.slots[i].is_some() {
+                continue;
+            }
+            let Some(sample) =
+                self.replies[i].0.receive().map_err(|e| mw(format!("receive on {}: {e:?}", reply_service(i))))?
+            else {
+                continue;
+            };
+            let r = *sample;
+            drop(sample);
+            accept_reply(&self.cfg.checks(), i, msgs, &mut self.slots, &r)?;
+            got += 1;
+        }
+        Ok(got)
+    }
+
     /// The first dead agent among those that have not answered, if any.
     fn dead_among(&self, missing: impl Iterator<Item = usize>) -> Option<TransportError> {
         let (states, _) = node_states(self.node.config())?;
@@ -878,21 +906,9 @@ impl WorldLink for IoxWorld {
         let mut last_check = last_progress;
         let mut warned = last_progress - self.cfg.timeout;
         loop {
-            // Only the agents that have not answered: a second reply would wait, and be refused next
-            // round as an answer to another message.
-            for i in 0..n {
-                if self.slots[i].is_some() {
-                    continue;
-                }
-                let Some(sample) =
-                    self.replies[i].0.receive().map_err(|e| mw(format!("receive on {}: {e:?}", reply_service(i))))?
-                else {
-                    continue;
-                };
-                let r = *sample;
-                drop(sample);
-                accept_reply(&self.cfg.checks(), i, msgs, &mut self.slots, &r)?;
-                got += 1;
+            let new = self.collect(msgs)?;
+            if new > 0 {
+                got += new;
                 last_progress = Instant::now();
             }
             if got == n {
@@ -1022,6 +1038,9 @@ impl AgentLink for IoxAgent {
     fn reply(&mut self, msg: &AgentMsg) -> Result<(), TransportError> {
         self.link.reply(msg)
     }
+    fn farewell(&mut self) {
+        self.link.farewell()
+    }
 }
 
 impl KnowledgeBus for IoxAgent {
@@ -1101,6 +1120,23 @@ impl AgentLink for IoxLink {
                 last_check = Instant::now();
             }
             pause(self.wait, &self.listener, start)?;
+        }
+    }
+
+    /// Stay until the world has left (its coordination publisher is gone), it is dead, or the timeout
+    /// passed: a sample lives in its publisher's shared memory, and a reply the world has not read yet
+    /// can vanish with its sender's process (seen after Stop, the one reply a tank leaves after).
+    fn farewell(&mut self) {
+        let start = Instant::now();
+        let mut last_check = start;
+        while self.coord.dynamic_config().number_of_publishers() > 0 && start.elapsed() < self.timeout {
+            if last_check.elapsed() >= LIVENESS_EVERY {
+                if self.world_dead() {
+                    return;
+                }
+                last_check = Instant::now();
+            }
+            std::thread::sleep(FAREWELL_POLL);
         }
     }
 

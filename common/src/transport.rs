@@ -59,6 +59,9 @@ pub trait AgentLink {
     fn recv(&mut self) -> Result<WorldMsg, TransportError>;
     /// Answer the world.
     fn reply(&mut self, msg: &AgentMsg) -> Result<(), TransportError>;
+    /// After the Stop reply: wait (bounded) until the world no longer needs this end, where a reply
+    /// could be lost with its sender's process.
+    fn farewell(&mut self) {}
 }
 
 /// One agent's view of the knowledge-transfer bus.

@@ -117,6 +117,9 @@ impl<L: AgentLink> AgentLink for HostileLink<'_, L> {
         }
         self.inner.reply(&msg)
     }
+    fn farewell(&mut self) {
+        self.inner.farewell()
+    }
 }
 
 fn main() {

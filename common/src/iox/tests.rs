@@ -262,6 +262,7 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64) -> Resul
             }
             Some(Phase::Stop) => {
                 agent.reply(&reply)?;
+                agent.farewell();
                 return Ok(());
             }
             None => unreachable!("recv checks the phase"),
@@ -450,6 +451,31 @@ fn a_reply_in_another_agents_name_is_refused_naming_its_sender() {
     }
     procs.wait(0, Duration::from_secs(10));
     procs.wait(1, Duration::from_secs(10));
+    drop(procs);
+    assert_clean(&ns);
+}
+
+#[test]
+fn agents_stay_until_the_world_has_read_their_stop_replies() {
+    let _g = serial();
+    let ns = test_ns("left");
+    let cfg = config(&ns, 2, WaitMode::Yield);
+    let mut procs = Procs::new(&ns);
+    procs.spawn("agent", &cfg, 0, 0);
+    procs.spawn("agent", &cfg, 1, 0);
+    {
+        let mut world = IoxWorld::create(&cfg).expect("world");
+        let stop = vec![WorldMsg::new(Phase::Stop, 0, 0); 2];
+        world.deliver(&stop).expect("stop sent");
+        // A busy world reads the replies late; a tank gone by then could take its reply along.
+        std::thread::sleep(Duration::from_millis(300));
+        for k in 0..2 {
+            assert!(procs.children[k].try_wait().expect("try_wait").is_none(), "agent_{k} left before the world");
+        }
+        assert_eq!(world.collect(&stop).expect("replies"), 2);
+    }
+    assert_eq!(procs.wait(0, Duration::from_secs(10)), Some(EXIT_STOPPED));
+    assert_eq!(procs.wait(1, Duration::from_secs(10)), Some(EXIT_STOPPED));
     drop(procs);
     assert_clean(&ns);
 }
