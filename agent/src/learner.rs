@@ -72,6 +72,10 @@ pub struct Learner {
     peer_q: Vec<f32>,
     replay: Option<ReplayBuffer<Experience>>,
     replay_batch: usize,
+    /// Gradient steps per environment step of the replay learner (the synchronized one takes one).
+    replay_updates: u32,
+    /// `when = schedule`: episodes (from 0) below this share.
+    until: u32,
     scratch: Vec<Experience>,
     samples: Vec<Sample>,
 }
@@ -99,6 +103,8 @@ impl Learner {
             peer_q: vec![0.0; cfg.run.agents as usize],
             replay,
             replay_batch: cfg.transfer.replay_batch as usize,
+            replay_updates: cfg.transfer.replay_updates,
+            until: cfg.transfer.until,
             scratch: Vec::new(),
             samples: Vec::new(),
         }
@@ -220,6 +226,7 @@ impl Learner {
             (_, When::Always) => true,
             (_, When::QTrigger) => q_trigger(decision.q[decision.action as usize], &self.peer_q, self.me, &self.f, tau),
             (_, When::EntropyTrigger) => entropy_trigger(&decision.q, &self.f, tau, self.h_t),
+            (_, When::Schedule) => episode < self.until,
         }
     }
 
@@ -231,30 +238,38 @@ impl Learner {
     }
 
     /// One learning step on this step's experiences, already in sender-id order: synchronized
-    /// (exactly these, then forgotten) or replay (into the buffer, then a sampled batch).
+    /// (exactly these, then forgotten) or replay (into the buffer, then `replay_updates` sampled
+    /// batches, one gradient step each).
     pub fn learn(&mut self, step: &[Experience]) {
-        self.scratch.clear();
-        match &mut self.replay {
-            None => self.scratch.extend_from_slice(step),
+        let updates = match &mut self.replay {
+            None => 1,
             Some(buffer) => {
                 for e in step {
                     buffer.push(*e);
                 }
-                if buffer.len() >= self.replay_batch {
-                    buffer.sample(&mut self.rng, self.replay_batch, &mut self.scratch);
-                }
+                self.replay_updates
             }
+        };
+        for _ in 0..updates {
+            self.scratch.clear();
+            match &self.replay {
+                None => self.scratch.extend_from_slice(step),
+                Some(buffer) if buffer.len() >= self.replay_batch => {
+                    buffer.sample(&mut self.rng, self.replay_batch, &mut self.scratch)
+                }
+                Some(_) => {}
+            }
+            // Every target from the same network, before the step changes it.
+            let mut samples = std::mem::take(&mut self.samples);
+            samples.clear();
+            samples.extend(self.scratch.iter().map(|e| Sample {
+                obs: e.obs,
+                action: e.action as usize,
+                y: self.target(&e.target),
+            }));
+            self.net.sgd_step(&samples, self.lr);
+            self.samples = samples;
         }
-        // Every target from the same network, before the step changes it.
-        let mut samples = std::mem::take(&mut self.samples);
-        samples.clear();
-        samples.extend(self.scratch.iter().map(|e| Sample {
-            obs: e.obs,
-            action: e.action as usize,
-            y: self.target(&e.target),
-        }));
-        self.net.sgd_step(&samples, self.lr);
-        self.samples = samples;
     }
 
     pub fn replay_len(&self) -> usize {
@@ -357,6 +372,31 @@ mod tests {
         l.learn(&[e, e, e, e, e]);
         assert_eq!(l.replay_len(), 6);
         assert_ne!(l.network(), &before);
+    }
+
+    #[test]
+    fn replay_updates_take_that_many_sampled_steps() {
+        // k updates draw k batches from the stream and step k times: the same as k learn calls on
+        // nothing new, which one update per call makes.
+        let base = ["run.algo=es-aexp-er", "transfer.replay_batch=4", "transfer.replay_capacity=8"];
+        let mut three = Learner::new(&cfg(&[&base[..], &["transfer.replay_updates=3"]].concat()), 0);
+        let mut one = Learner::new(&cfg(&base), 0);
+        let e = |i| Experience { obs: obs(i), action: (i % 5) as u8, target: Target::Fixed(0.2 * i as f32) };
+        let step: Vec<Experience> = (0..5).map(e).collect();
+        three.learn(&step);
+        one.learn(&step);
+        assert_ne!(three.network(), one.network());
+        one.learn(&[]);
+        one.learn(&[]);
+        assert_eq!(three.network(), one.network());
+    }
+
+    #[test]
+    fn the_schedule_shares_before_until_only() {
+        let l = Learner::new(&cfg(&["run.algo=es-aexp-sync-all", "transfer.when=schedule", "transfer.until=7"]), 0);
+        let d = Decision { action: 0, q: [0.5; 5] };
+        assert!((0..7).all(|e| l.should_share(&d, e)));
+        assert!((7..100).all(|e| !l.should_share(&d, e)));
     }
 
     #[test]

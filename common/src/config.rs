@@ -166,6 +166,10 @@ pub struct TransferConfig {
     pub replay_capacity: u32,
     /// Replay batch size, sampled uniformly with replacement.
     pub replay_batch: u32,
+    /// Gradient steps of the replay learner per environment step, each on a batch of its own.
+    pub replay_updates: u32,
+    /// `when = schedule`: every experience is shared in episodes 0..until (counting from 0), none after.
+    pub until: u32,
 }
 
 impl Default for TransferConfig {
@@ -179,6 +183,8 @@ impl Default for TransferConfig {
             h_t: 0.7,
             replay_capacity: 10_000,
             replay_batch: 32,
+            replay_updates: 1,
+            until: 5000,
         }
     }
 }
@@ -356,6 +362,8 @@ pub enum When {
     QTrigger,
     /// Eqs. 9–11.
     EntropyTrigger,
+    /// Content-blind baseline: everything before episode `transfer.until`, nothing after.
+    Schedule,
 }
 
 /// The three choices that configure the one learner.
@@ -381,6 +389,8 @@ pub const MAX_STEPS: u32 = 100_000;
 /// f32's range within a few updates, so the run could only end in NaN.
 pub const MAX_INIT_RANGE: f64 = 10.0;
 pub const MAX_LEARNING_RATE: f64 = 10.0;
+/// Most replay gradient steps per environment step: beyond it a run of the study would take days.
+pub const MAX_REPLAY_UPDATES: u32 = 64;
 /// Shared memory the episode service of episode sharing may take (every tank publishes slices of
 /// `max_steps` transitions into every peer's queue), so a run that cannot allocate it is refused.
 pub const MAX_EPISODE_SEGMENTS_BYTES: u64 = 1 << 30;
@@ -524,6 +534,12 @@ impl Config {
         if t.replay_batch == 0 {
             return Err(err("transfer.replay_batch", "must be at least 1"));
         }
+        if !(1..=MAX_REPLAY_UPDATES).contains(&t.replay_updates) {
+            return Err(err(
+                "transfer.replay_updates",
+                format!("must be in 1..={MAX_REPLAY_UPDATES}, got {}", t.replay_updates),
+            ));
+        }
         if t.replay_capacity < t.replay_batch {
             return Err(err(
                 "transfer.replay_capacity",
@@ -535,6 +551,12 @@ impl Config {
             return Err(err(
                 "transfer.learned",
                 "replay needs something shared; use `synchronized` with nothing shared",
+            ));
+        }
+        if t.replay_updates != 1 && tr.learned != Learned::Replay {
+            return Err(err(
+                "transfer.replay_updates",
+                "only the replay learner takes several steps per environment step; set transfer.learned = \"replay\"",
             ));
         }
         if tr.when == When::QTrigger && tr.shared != Shared::Augmented {
@@ -695,6 +717,13 @@ pub mod build {
             Ok(())
         }
 
+        /// A key's value as set so far (typed as the configuration holds it: integers given for
+        /// floats are floats), or None for an unknown key or an unset override.
+        pub fn value(&self, key: &str) -> Option<&Value> {
+            let (section, field) = key.split_once('.')?;
+            self.table.get(section)?.get(field)
+        }
+
         /// The resolved, validated configuration.
         pub fn build(self) -> Result<Config, ConfigError> {
             let cfg = Config::deserialize(self.table).map_err(|e| err("config", one_line(&e.to_string())))?;
@@ -764,6 +793,10 @@ mod tests {
             ("transfer.b=-1", "transfer.b"),
             ("transfer.h_t=0", "transfer.h_t"),
             ("transfer.h_t=1.1", "transfer.h_t"),
+            ("transfer.replay_updates=0", "transfer.replay_updates"),
+            ("transfer.replay_updates=2", "transfer.replay_updates"),
+            ("transfer.until=-1", "transfer.until"),
+            ("transfer.when=sometimes", "transfer.when"),
             ("etl.p_ask=2", "etl.p_ask"),
             ("etl.kappa=0", "etl.kappa"),
             ("run.algo=bogus", "run.algo"),

@@ -152,7 +152,7 @@ pub struct Records<'a> {
 }
 
 /// Episodes `[from, to)` of a run: the mean of `f` over those rows (NaN when none).
-fn window_mean(rows: &[EpisodeRow], from: u32, to: u32, f: impl Fn(&EpisodeRow) -> f64) -> f64 {
+pub fn window_mean(rows: &[EpisodeRow], from: u32, to: u32, f: impl Fn(&EpisodeRow) -> f64) -> f64 {
     let v: Vec<f64> = rows.iter().filter(|r| r.episode >= from && r.episode < to).map(f).collect();
     if v.is_empty() { f64::NAN } else { stats::mean(&v) }
 }
@@ -165,16 +165,16 @@ pub fn window_width(episodes: u32) -> u32 {
 /// [`early`] or [`converged`] of one column.
 type WindowMean = fn(&RunRecord, fn(&EpisodeRow) -> f64) -> f64;
 
-fn early(r: &RunRecord, f: impl Fn(&EpisodeRow) -> f64) -> f64 {
+pub fn early(r: &RunRecord, f: impl Fn(&EpisodeRow) -> f64) -> f64 {
     window_mean(&r.episodes, 0, window_width(r.summary.episodes_done), f)
 }
 
-fn converged(r: &RunRecord, f: impl Fn(&EpisodeRow) -> f64) -> f64 {
+pub fn converged(r: &RunRecord, f: impl Fn(&EpisodeRow) -> f64) -> f64 {
     let e = r.summary.episodes_done;
     window_mean(&r.episodes, e.saturating_sub(window_width(e)), e, f)
 }
 
-fn success(r: &EpisodeRow) -> f64 {
+pub fn success(r: &EpisodeRow) -> f64 {
     r.success_rate
 }
 
@@ -447,7 +447,7 @@ mod tests {
             "success_rate_first_1000": rate, "success_rate_last_1000": rate, "wall_s": wall_s, "steps_per_s": 1.0
         }))
         .unwrap();
-        RunRecord { dir: format!("{algo}/{seed}").into(), summary, episodes }
+        RunRecord { dir: format!("{algo}/{seed}").into(), summary, episodes, settings: Vec::new() }
     }
 
     /// Runs of `algo` whose early success is `base` plus a small, seed-dependent spread.

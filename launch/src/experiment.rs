@@ -28,19 +28,28 @@ impl Scenario {
     }
 }
 
-/// One run of a sweep: an algorithm on a scenario with one seed.
+/// One run of a sweep: an algorithm on a scenario with one seed, and a grid's settings.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RunSpec {
     pub algo: String,
     pub scenario: Scenario,
     pub seed: u64,
     pub episodes: u32,
+    /// `s2es experiment grid`'s configuration keys and values (canonical, sorted by key); empty for
+    /// the named experiments.
+    pub settings: Vec<(String, String)>,
 }
 
 impl RunSpec {
-    /// `<algorithm>__<grid>x<grid>_a<agents>_b<bombs>/seed_<k>`, relative to the sweep folder.
+    /// `<algorithm>__<grid>x<grid>_a<agents>_b<bombs>[__<key>=<value>,…]/seed_<k>`, relative to the
+    /// sweep folder.
     pub fn rel_dir(&self) -> PathBuf {
-        PathBuf::from(format!("{}__{}", self.algo, self.scenario.label())).join(format!("seed_{}", self.seed))
+        let mut name = format!("{}__{}", self.algo, self.scenario.label());
+        if !self.settings.is_empty() {
+            let kv: Vec<String> = self.settings.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            name.push_str(&format!("__{}", kv.join(",")));
+        }
+        PathBuf::from(name).join(format!("seed_{}", self.seed))
     }
 
     /// Relative cost, for progress and ordering: tank-episodes.
@@ -112,13 +121,18 @@ impl Experiment {
         for algo in self.algorithms() {
             for scenario in self.scenarios() {
                 for seed in 1..=seeds as u64 {
-                    runs.push(RunSpec { algo: algo.to_string(), scenario, seed, episodes });
+                    runs.push(RunSpec { algo: algo.to_string(), scenario, seed, episodes, settings: Vec::new() });
                 }
             }
         }
-        runs.sort_by(|a, b| (&a.algo, a.scenario, a.seed).cmp(&(&b.algo, b.scenario, b.seed)));
+        sort_canonical(&mut runs);
         runs
     }
+}
+
+/// The order shards partition: by (algorithm, scenario, settings, seed).
+pub fn sort_canonical(runs: &mut [RunSpec]) {
+    runs.sort_by(|a, b| (&a.algo, a.scenario, &a.settings, a.seed).cmp(&(&b.algo, b.scenario, &b.settings, b.seed)));
 }
 
 /// `k/m`: the k-th (1-based) of m disjoint parts of a sweep.

@@ -66,6 +66,8 @@ macro_rules! legend {
     };
 }
 
+pub(crate) use {legend, mesh};
+
 /// Register the bundled font with plotters (once per process).
 pub fn init_fonts() {
     static ONCE: Once = Once::new();
@@ -136,7 +138,7 @@ pub fn draw_title<DB: DrawingBackend>(
 }
 
 /// The largest caption size ≤ `max_size` (down to 10) at which `text` fits one line of `area`.
-fn caption_size<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, text: &str, max_size: u32) -> u32 {
+pub(crate) fn caption_size<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, text: &str, max_size: u32) -> u32 {
     let room = area.dim_in_pixel().0.saturating_sub(2 * TITLE_PAD);
     (10..=max_size)
         .rev()

@@ -46,18 +46,21 @@ pub enum ReportError {
     Plot(#[from] PlotError),
 }
 
-/// One complete run: its summary and episode rows.
+/// One complete run: its summary, episode rows and settings.
 #[derive(Debug, Clone)]
 pub struct RunRecord {
     pub dir: PathBuf,
     pub summary: Summary,
     pub episodes: Vec<EpisodeRow>,
+    /// What its `config.toml` sets apart from the defaults (`grid::settings_of`); empty without one.
+    pub settings: Vec<(String, String)>,
 }
 
-/// Algorithm and scenario: what the runs of a group share.
+/// Algorithm with its settings, and scenario: what the runs of a group share.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct GroupKey {
     pub scenario: ScenarioKey,
+    /// The algorithm, followed by its settings if any (`grid::method_label`): `s2es-q a=0.005`.
     pub algo: String,
 }
 
@@ -182,7 +185,20 @@ pub fn find_runs(root: &Path) -> Result<(Vec<RunRecord>, Vec<(PathBuf, String)>)
             other.push((dir, why));
             continue;
         }
-        runs.push(RunRecord { dir, summary, episodes });
+        // A run's settings are in its config.toml; one that cannot be read is left out, loudly.
+        let settings = if dir.join(files::CONFIG).exists() {
+            match s2es_common::config::build::from_run_dir(&dir) {
+                Ok(cfg) => crate::grid::settings_of(&cfg),
+                Err(e) => {
+                    eprintln!("warning: {}: {e}; left out", dir.display());
+                    other.push((dir, e.to_string()));
+                    continue;
+                }
+            }
+        } else {
+            Vec::new()
+        };
+        runs.push(RunRecord { dir, summary, episodes, settings });
     }
     Ok((runs, other))
 }
@@ -200,7 +216,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The runs grouped by algorithm and scenario. A run of the same seed as one already in its group but
+/// The runs grouped by algorithm with its settings, and scenario. A run of the same seed as one already in its group but
 /// on the other transport holds the very same records (the project's equivalence property), so it
 /// counts once: its seed is not a second sample. The transports' times are compared apart
 /// ([`transport_growth`]).
@@ -208,8 +224,10 @@ pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
     let mut g: BTreeMap<GroupKey, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         let s = &r.summary;
-        let key =
-            GroupKey { scenario: ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs }, algo: s.algo.clone() };
+        let key = GroupKey {
+            scenario: ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs },
+            algo: crate::grid::method_label(&s.algo, &r.settings),
+        };
         let members = g.entry(key).or_default();
         if !members.iter().any(|m| m.summary.seed == s.seed && m.summary.transport != s.transport) {
             members.push(r);
@@ -240,10 +258,12 @@ pub fn transport_growth(runs: &[RunRecord], algo: &str, size: u32, bombs: u32) -
         .collect()
 }
 
-/// The paper's algorithm order first, then any other by name.
+/// The paper's algorithm order first (a method by its algorithm, then its settings), then any other
+/// by name.
 fn algo_rank(a: &str) -> (usize, String) {
     let order = crate::plot::ALGORITHM_ORDER;
-    (order.iter().position(|o| *o == a).unwrap_or(order.len()), a.to_string())
+    let base = a.split(' ').next().unwrap_or(a);
+    (order.iter().position(|o| *o == base).unwrap_or(order.len()), a.to_string())
 }
 
 /// The ablation groups drawn as figures of their own (the paper's Figs. 7–9; which algorithms each
@@ -407,6 +427,43 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
     save_both(&comms, &out.join("communications"))?;
     figures
         .push((out.join("communications"), "Knowledge-transfer communications per episode (Figs. 6, 10 style)".into()));
+
+    // The communication–success frontier of every scenario with two methods or more.
+    let mut frontier_md = String::new();
+    let mut frontier_csv = String::from(
+        "algorithm,setting,size,agents,bombs,runs,packets_mean,packets_ci95,early_mean,early_ci95,converged_mean,converged_ci95,drop_mean,drop_ci95\n",
+    );
+    for sc in scenarios.iter().filter(|sc| groups.keys().filter(|k| k.scenario == **sc).count() >= 2) {
+        let points = crate::frontier::points(&groups, *sc);
+        let fig = crate::frontier::FrontierFigure {
+            title: format!("Communication vs success on {} (95 % CI over seeds)", sc.title()),
+            points: points.clone(),
+        };
+        let stem = out.join(format!("frontier_{}", sc.label()));
+        save_both(&fig, &stem)?;
+        figures.push((stem, format!("Communication–success frontier on {}", sc.title())));
+        frontier_md.push_str(&crate::frontier::table(sc, &points));
+        frontier_md.push('\n');
+        for p in &points {
+            let nums =
+                [p.packets, p.early, p.converged, p.drop].map(|s| format!("{},{}", fmt_f(s.mean), fmt_f(s.ci95)));
+            let _ = writeln!(
+                frontier_csv,
+                "{},{},{},{},{},{},{}",
+                p.algo,
+                p.setting,
+                sc.size,
+                sc.agents,
+                sc.bombs,
+                p.runs,
+                nums.join(",")
+            );
+        }
+    }
+    if !frontier_md.is_empty() {
+        wr(&out.join("frontier.csv"), &frontier_csv)?;
+        wr(&out.join("frontier.md"), &frontier_md)?;
+    }
 
     // Scalability: a (grid, mines) family with at least three tank counts.
     let mut families: BTreeMap<(u32, u32), BTreeSet<u32>> = BTreeMap::new();
@@ -600,6 +657,10 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
         md.push_str("Time per episode on the world's clock (`stepping_s`: episodes only, no start-up), per transport: the growth exponent over n and the mean at the largest n. The two transports write the same records, so a seed run on both counts once in every other figure and table; here they are set side by side to show what the processes add.\n\n| algorithm | family | processes | in-process | processes / in-process at the largest n |\n|---|---|---|---|---|\n");
         md.push_str(&transport_notes);
         md.push('\n');
+    }
+    if !frontier_md.is_empty() {
+        md.push_str("## Frontier\n\nOne point per method (algorithm and setting) and scenario: [frontier.csv](frontier.csv), [frontier.md](frontier.md).\n\n");
+        md.push_str(&frontier_md);
     }
     md.push_str("## Tables\n\n");
     for (name, text) in &tables {

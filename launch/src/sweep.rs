@@ -75,6 +75,9 @@ pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigEr
         };
         b.set_value(key, value)?;
     }
+    for (key, value) in &run.settings {
+        b.set(&format!("{key}={value}"))?;
+    }
     for s in &opts.sets {
         b.set(s)?;
     }
@@ -100,9 +103,9 @@ fn flag_name(key: &str) -> String {
     format!("--{}", key.rsplit('.').next().expect("a key").replace('_', "-")).replace("--kind", "--transport")
 }
 
-/// Whether the folder holds a complete run of exactly this spec; a complete run of another spec is
-/// an error (never overwritten, never mixed in).
-fn is_complete(dir: &Path, run: &RunSpec) -> Result<bool, SweepError> {
+/// Whether the folder holds a complete run of exactly this spec and settings (`cfg`, the run's
+/// configuration); a complete run of another spec is an error (never overwritten, never mixed in).
+fn is_complete(dir: &Path, run: &RunSpec, cfg: &Config) -> Result<bool, SweepError> {
     let Some(s) = Summary::read(dir) else { return Ok(false) };
     if s.status != RunStatus::Complete {
         return Ok(false);
@@ -118,7 +121,15 @@ fn is_complete(dir: &Path, run: &RunSpec) -> Result<bool, SweepError> {
             ),
         });
     }
-    Ok(true)
+    let settings = |c: &Config| crate::grid::method_label("", &crate::grid::settings_of(c));
+    match s2es_common::config::build::from_run_dir(dir) {
+        Ok(have) if settings(&have) == settings(cfg) => Ok(true),
+        Ok(have) => Err(SweepError::Mismatch {
+            path: dir.display().to_string(),
+            what: format!("its settings are [{} ], the sweep's [{} ]", settings(&have), settings(cfg)),
+        }),
+        Err(e) => Err(SweepError::Mismatch { path: dir.display().to_string(), what: e.to_string() }),
+    }
 }
 
 /// One run in flight.
@@ -159,8 +170,8 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
     let mut unknown: Vec<(String, usize)> = Vec::new();
     let mut pending: Vec<RunSpec> = Vec::new();
     for run in runs {
-        match config_for(run, opts) {
-            Ok(_) => {}
+        let cfg = match config_for(run, opts) {
+            Ok(cfg) => cfg,
             Err(e) if e.field == "run.algo" => {
                 match unknown.iter_mut().find(|(a, _)| *a == run.algo) {
                     Some((_, n)) => *n += 1,
@@ -175,8 +186,8 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                 continue;
             }
             Err(e) => return Err(e.into()),
-        }
-        if is_complete(&opts.out.join(run.rel_dir()), run)? {
+        };
+        if is_complete(&opts.out.join(run.rel_dir()), run, &cfg)? {
             outcome.skipped += 1;
         } else {
             pending.push(run.clone());
@@ -282,6 +293,9 @@ fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> std::io::Result<Job>
     }
     if let Some(c) = &opts.config {
         cmd.arg("--config").arg(c);
+    }
+    for (key, value) in &run.settings {
+        cmd.arg("--set").arg(format!("{key}={value}"));
     }
     for s in &opts.sets {
         cmd.arg("--set").arg(s);
@@ -401,10 +415,10 @@ pub fn describe(o: &SweepOutcome, out: &Path, elapsed_s: f64) -> String {
     s
 }
 
-/// `s2es experiment`: the grid of one experiment of docs/model.md §9.
+/// `s2es experiment`: the grid of one experiment of docs/model.md §9, or a grid of any settings.
 #[derive(clap::Args)]
 pub struct ExperimentArgs {
-    /// comparison, ablations or scalability (docs/model.md §9).
+    /// comparison, ablations or scalability (docs/model.md §9), or grid (--algo, --scenario, --vary).
     experiment: String,
     /// Seeds per algorithm and scenario (seed_1 … seed_K).
     #[arg(long, default_value_t = 50)]
@@ -431,6 +445,10 @@ pub struct ExperimentArgs {
     /// The sweep folder: one run folder per algorithm, scenario and seed below it.
     #[arg(long)]
     out: PathBuf,
+    #[command(flatten)]
+    grid: crate::grid::GridArgs,
+    #[command(flatten)]
+    slurm: crate::slurm::SlurmArgs,
 }
 
 /// Exit codes: 0 every run complete, 1 some run failed, 2 bad arguments, 130 interrupted.
@@ -438,10 +456,6 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
     let usage = |e: &dyn std::fmt::Display| {
         eprintln!("error: {e}");
         crate::cli::EXIT_USAGE
-    };
-    let exp = match crate::experiment::Experiment::parse(&args.experiment) {
-        Ok(e) => e,
-        Err(e) => return usage(&e),
     };
     let shard = match args.shard.as_deref().map(crate::experiment::Shard::parse).transpose() {
         Ok(s) => s.unwrap_or(crate::experiment::Shard::WHOLE),
@@ -470,24 +484,66 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
     if let Some(s) = args.sets.iter().find(|s| GRID_KEYS.contains(&s.split('=').next().unwrap_or("").trim())) {
         return usage(&format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
     }
-    let episodes = args.episodes.unwrap_or(exp.default_episodes());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let all = exp.runs(args.runs, episodes);
+    let opts = SweepOptions {
+        out: args.out.clone(),
+        jobs,
+        transport: args.transport.clone(),
+        config: args.config.clone(),
+        sets: args.sets.clone(),
+    };
+    let (all, episodes, what) = if args.experiment == crate::grid::NAME {
+        match crate::grid::plan(&args.grid, args.runs, args.episodes, &opts) {
+            Ok(p) => p,
+            Err(e) => return usage(&e),
+        }
+    } else {
+        if let Some(flag) = args.grid.given() {
+            return usage(&format!("{flag} is a flag of `s2es experiment grid` only"));
+        }
+        let exp = match crate::experiment::Experiment::parse(&args.experiment) {
+            Ok(e) => e,
+            Err(e) => return usage(&format!("{e}, or grid")),
+        };
+        let episodes = args.episodes.unwrap_or(exp.default_episodes());
+        let what = format!(
+            "{} algorithms x {} scenarios x {} seeds, {episodes} episodes each",
+            exp.algorithms().len(),
+            exp.scenarios().len(),
+            args.runs
+        );
+        (exp.runs(args.runs, episodes), episodes, what)
+    };
+    if let Some(script) = &args.slurm.slurm {
+        let mut argv = vec![args.experiment.clone(), "--runs".into(), args.runs.to_string()];
+        argv.extend(["--episodes".into(), episodes.to_string(), "--transport".into(), args.transport.clone()]);
+        argv.extend(args.grid.argv());
+        if let Some(c) = &args.config {
+            argv.extend(["--config".into(), crate::slurm::absolute(c).display().to_string()]);
+        }
+        for s in &args.sets {
+            argv.extend(["--set".into(), s.clone()]);
+        }
+        if args.shard.is_some() {
+            return usage(&"--shard with --slurm: the script gives every array task its own shard");
+        }
+        return match crate::slurm::Job::new(&all, argv, &args.out, &args.transport).write(script, &args.slurm) {
+            Ok(text) => {
+                println!("{text}");
+                0
+            }
+            Err(e) => usage(&e),
+        };
+    }
     let n_all = all.len();
     let runs = shard.select(all);
     println!(
-        "experiment {}: {} runs{} ({} algorithms x {} scenarios x {} seeds, {} episodes each, {})",
-        exp.name(),
+        "experiment {}: {} runs{} ({what}, {})",
+        args.experiment,
         runs.len(),
         if shard == crate::experiment::Shard::WHOLE { String::new() } else { format!(" in shard {shard} of {n_all}") },
-        exp.algorithms().len(),
-        exp.scenarios().len(),
-        args.runs,
-        episodes,
         args.transport
     );
-    let opts =
-        SweepOptions { out: args.out.clone(), jobs, transport: args.transport, config: args.config, sets: args.sets };
     let started = Instant::now();
     match run(&runs, &opts) {
         Ok(o) => {

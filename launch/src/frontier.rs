@@ -1,0 +1,276 @@
+//! The communication–success frontier of a report: one point per (algorithm, setting) and scenario,
+//! x = packets per episode, y = early and converged success (the claims' windows), 95 % CIs over
+//! seeds, and the Pareto front (fewest packets, highest success). Whether a trigger chooses well or
+//! only stops late shows as its place against the content-blind `schedule` at equal packets.
+
+use crate::claims::{converged, early, peak_window, success, window_mean};
+use crate::plot::{FONT, Figure, OrPlot, PlotError, algo_color, caption_size, draw_title, legend, mesh, significant};
+use crate::report::{GroupKey, RunRecord, ScenarioKey};
+use crate::stats::{Stat, stat};
+use plotters::coord::Shift;
+use plotters::coord::combinators::IntoLogRange;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+/// One (algorithm, setting) on one scenario, over its seeds.
+#[derive(Debug, Clone)]
+pub struct FrontierPoint {
+    pub algo: String,
+    /// `key=value …` of its settings, empty for the algorithm's defaults.
+    pub setting: String,
+    pub runs: usize,
+    pub packets: Stat,
+    pub early: Stat,
+    pub converged: Stat,
+    /// Success of the best early-sized window before the converged one, minus converged success:
+    /// how far a method falls after its peak (the replay question).
+    pub drop: Stat,
+}
+
+/// The points of one scenario, in the groups' order.
+pub fn points(groups: &BTreeMap<GroupKey, Vec<&RunRecord>>, scenario: ScenarioKey) -> Vec<FrontierPoint> {
+    groups
+        .iter()
+        .filter(|(k, rs)| k.scenario == scenario && !rs.is_empty())
+        .map(|(_, rs)| {
+            let of = |f: &dyn Fn(&RunRecord) -> f64| stat(&rs.iter().map(|r| f(r)).collect::<Vec<_>>());
+            let drop = match peak_window(rs) {
+                Some((from, to)) => of(&|r| window_mean(&r.episodes, from, to, success) - converged(r, success)),
+                None => stat(&[]),
+            };
+            FrontierPoint {
+                algo: rs[0].summary.algo.clone(),
+                setting: crate::grid::method_label("", &rs[0].settings).trim().to_string(),
+                runs: rs.len(),
+                packets: of(&|r| r.summary.packets_per_episode),
+                early: of(&|r| early(r, success)),
+                converged: of(&|r| converged(r, success)),
+                drop,
+            }
+        })
+        .collect()
+}
+
+/// Indices of the points no other point dominates (at most as many packets and at least as much
+/// success, one of them strictly), sorted by packets: the front of minimising x and maximising y.
+pub fn pareto(points: &[(f64, f64)]) -> Vec<usize> {
+    let mut front: Vec<usize> = (0..points.len())
+        .filter(|&i| {
+            let (x, y) = points[i];
+            x.is_finite() && y.is_finite() && !points.iter().any(|&(qx, qy)| qx <= x && qy >= y && (qx < x || qy > y))
+        })
+        .collect();
+    front.sort_by(|&a, &b| points[a].0.total_cmp(&points[b].0).then(points[b].1.total_cmp(&points[a].1)));
+    front
+}
+
+/// The frontier figure of one scenario: early and converged success, side by side.
+pub struct FrontierFigure {
+    pub title: String,
+    pub points: Vec<FrontierPoint>,
+}
+
+const PANEL_W: u32 = 680;
+const PANEL_H: u32 = 520;
+const TITLE_H: u32 = 44;
+
+impl Figure for FrontierFigure {
+    fn size(&self) -> (u32, u32) {
+        (2 * PANEL_W, PANEL_H + TITLE_H)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), PlotError> {
+        let (top, body) = root.split_vertically(TITLE_H);
+        draw_title(&top, &self.title, 22)?;
+        let (left, right) = body.split_horizontally(PANEL_W);
+        draw_panel(&self.points, "early success (first 10 % of episodes)", |p| &p.early, &left)?;
+        draw_panel(&self.points, "converged success (last 10 % of episodes)", |p| &p.converged, &right)
+    }
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    points: &[FrontierPoint],
+    title: &str,
+    y_of: impl Fn(&FrontierPoint) -> &Stat,
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), PlotError> {
+    let half = |s: &Stat| if s.ci95.is_finite() { s.ci95 } else { 0.0 };
+    let shown: Vec<&FrontierPoint> = points.iter().filter(|p| p.packets.mean > 0.0).collect();
+    let x_lo =
+        shown.iter().map(|p| (p.packets.mean - half(&p.packets)).max(p.packets.mean / 2.0)).fold(f64::MAX, f64::min);
+    let x_hi = shown.iter().map(|p| p.packets.mean + half(&p.packets)).fold(0.0, f64::max);
+    let (x0, x1) = if shown.is_empty() { (0.1, 10.0) } else { (x_lo / 1.5, x_hi * 1.5) };
+    let ys = points.iter().flat_map(|p| {
+        let s = y_of(p);
+        [s.mean - half(s), s.mean + half(s)]
+    });
+    let (y_lo, y_hi) = ys.filter(|v| v.is_finite()).fold((1.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let pad = ((y_hi - y_lo) * 0.08).max(0.02);
+    let (y0, y1) = if y_lo <= y_hi { ((y_lo - pad).max(0.0), (y_hi + pad).min(1.0)) } else { (0.0, 1.0) };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, caption_size(area, title, 17)))
+        .margin(12)
+        .margin_right(40)
+        .x_label_area_size(38)
+        .y_label_area_size(58)
+        .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+        .p()?;
+    mesh!(chart, "packets per episode (log scale)", "success rate", &|v| significant(*v), &|v| format!("{v:.2}"));
+    // Methods that share nothing sit at x = 0, off a log axis: a dashed level line each.
+    for p in points.iter().filter(|p| p.packets.mean <= 0.0) {
+        let y = y_of(p).mean;
+        let color = algo_color(&p.algo);
+        chart.draw_series(DashedLineSeries::new([(x0, y), (x1, y)], 6, 4, color.stroke_width(1))).p()?;
+        let label = format!("{} (no packets)", method(p));
+        chart
+            .draw_series(std::iter::once(Text::new(label, (x0 * 1.05, y), (FONT, 12).into_font().color(&color))))
+            .p()?;
+    }
+    let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.packets.mean, y_of(p).mean)).collect();
+    let front = pareto(&xy);
+    let line: Vec<(f64, f64)> = front.iter().map(|&i| xy[i]).filter(|p| p.0 > 0.0).collect();
+    let mut steps = Vec::new();
+    for (k, &(x, y)) in line.iter().enumerate() {
+        if k > 0 {
+            steps.push((x, line[k - 1].1));
+        }
+        steps.push((x, y));
+    }
+    chart
+        .draw_series(LineSeries::new(steps, BLACK.mix(0.6).stroke_width(1)))
+        .p()?
+        .label("Pareto front")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.6).stroke_width(1)));
+    let mut algos: Vec<&str> = shown.iter().map(|p| p.algo.as_str()).collect();
+    algos.sort_by_key(|a| crate::plot::ALGORITHM_ORDER.iter().position(|o| o == a).unwrap_or(usize::MAX));
+    algos.dedup();
+    for algo in algos {
+        let color = algo_color(algo);
+        let mine: Vec<&&FrontierPoint> = shown.iter().filter(|p| p.algo == algo).collect();
+        let bars = mine.iter().flat_map(|p| {
+            let (x, s) = (p.packets.mean, y_of(p));
+            let (hx, hy) = (half(&p.packets), half(s));
+            [
+                PathElement::new(vec![(x, (s.mean - hy).max(y0)), (x, (s.mean + hy).min(y1))], color.stroke_width(1)),
+                PathElement::new(vec![((x - hx).max(x0), s.mean), (x + hx, s.mean)], color.stroke_width(1)),
+            ]
+        });
+        chart.draw_series(bars).p()?;
+        chart
+            .draw_series(mine.iter().map(|p| Circle::new((p.packets.mean, y_of(p).mean), 4, color.filled())))
+            .p()?
+            .label(algo)
+            .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
+    }
+    // The front's points are named; the table names all.
+    for &i in front.iter().filter(|&&i| xy[i].0 > 0.0) {
+        let p = &points[i];
+        chart.draw_series(std::iter::once(Circle::new(xy[i], 7, BLACK.stroke_width(1)))).p()?;
+        let text = if p.setting.is_empty() { p.algo.clone() } else { p.setting.clone() };
+        chart.draw_series(std::iter::once(Text::new(text, (xy[i].0 * 1.06, xy[i].1), (FONT, 11).into_font()))).p()?;
+    }
+    legend!(chart, SeriesLabelPosition::LowerRight);
+    Ok(())
+}
+
+fn method(p: &FrontierPoint) -> String {
+    if p.setting.is_empty() { p.algo.clone() } else { format!("{} {}", p.algo, p.setting) }
+}
+
+fn with_ci(s: &Stat, digits: usize) -> String {
+    if s.ci95.is_finite() {
+        format!("{:.digits$} [{:.digits$}, {:.digits$}]", s.mean, s.mean - s.ci95, s.mean + s.ci95)
+    } else {
+        format!("{:.digits$}", s.mean)
+    }
+}
+
+/// The markdown table of one scenario's points: every number with its 95 % CI over seeds, and
+/// whether the point is on the front of either panel.
+pub fn table(scenario: &ScenarioKey, points: &[FrontierPoint]) -> String {
+    let on = |f: fn(&FrontierPoint) -> f64| {
+        let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.packets.mean, f(p))).collect();
+        pareto(&xy)
+    };
+    let (fe, fc) = (on(|p| p.early.mean), on(|p| p.converged.mean));
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&a, &b| points[a].packets.mean.total_cmp(&points[b].packets.mean));
+    let mut t = format!(
+        "### Frontier: {}\n\n| method | setting | runs | packets per episode | early success | converged success | peak − converged | Pareto front |\n|---|---|---:|---:|---:|---:|---:|---|\n",
+        scenario.title()
+    );
+    for i in order {
+        let p = &points[i];
+        let front: Vec<&str> = [(fe.contains(&i), "early"), (fc.contains(&i), "converged")]
+            .into_iter()
+            .filter_map(|(on, name)| on.then_some(name))
+            .collect();
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            p.algo,
+            if p.setting.is_empty() { "defaults" } else { &p.setting },
+            p.runs,
+            with_ci(&p.packets, 1),
+            with_ci(&p.early, 3),
+            with_ci(&p.converged, 3),
+            with_ci(&p.drop, 3),
+            front.join(", ")
+        );
+    }
+    t.push_str("\nNumbers are means over seeds with the 95 % confidence interval of the mean in brackets (Student's t). Early and converged success are the first and last 10 % of a run's episodes; peak − converged is the success of the best window of that width before the converged one (stepped by a tenth of it, chosen on the mean over seeds) minus converged success. A point is on the Pareto front when no other point has at most as many packets and at least as much success, one of them strictly.\n");
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pareto_front_of_a_hand_made_set() {
+        // (packets, success): 0 and 1 are cheapest and best in turn; 2 is dominated by 1; 3 costs
+        // more than 1 for more success; 4 ties 3 in success at a higher cost; 5 equals 1 (neither
+        // dominates the other); NaN never counts.
+        let pts = [(0.0, 0.5), (10.0, 0.7), (20.0, 0.6), (40.0, 0.9), (80.0, 0.9), (10.0, 0.7), (f64::NAN, 1.0)];
+        assert_eq!(pareto(&pts), vec![0, 1, 5, 3]);
+        assert_eq!(pareto(&[]), Vec::<usize>::new());
+        assert_eq!(pareto(&[(5.0, 0.1)]), vec![0]);
+    }
+
+    fn point(algo: &str, setting: &str, packets: f64, early: f64, converged: f64) -> FrontierPoint {
+        let s = |m: f64| Stat { n: 5, mean: m, std: 0.01, ci95: 0.012 };
+        FrontierPoint {
+            algo: algo.into(),
+            setting: setting.into(),
+            runs: 5,
+            packets: s(packets),
+            early: s(early),
+            converged: s(converged),
+            drop: s(0.0),
+        }
+    }
+
+    #[test]
+    fn the_figure_fits_and_the_table_marks_the_front() {
+        let pts = vec![
+            point("iql", "", 0.0, 0.3, 0.8),
+            point("s2es-q", "a=0.001 b=5000", 300.0, 0.5, 0.85),
+            point("es-aexp-sync-all", "until=2000 when=schedule", 200.0, 0.45, 0.86),
+            point("es-aexp-sync-all", "", 2000.0, 0.6, 0.84),
+        ];
+        let fig = FrontierFigure {
+            title: "Communication vs success on 16x16, 5 tanks, 10 mines".into(),
+            points: pts.clone(),
+        };
+        crate::plot::tests::assert_fits(&fig, TITLE_H, "frontier");
+        let sc = ScenarioKey { size: 16, agents: 5, bombs: 10 };
+        let t = table(&sc, &pts);
+        let row = |m: &str| t.lines().find(|l| l.contains(m)).unwrap().to_string();
+        assert!(row("| iql | defaults |").ends_with("| early, converged |"), "{t}");
+        assert!(row("until=2000").ends_with("| early, converged |"), "{t}");
+        assert!(row("a=0.001").ends_with("| early |"), "{t}");
+        assert!(row("| es-aexp-sync-all | defaults |").ends_with("| early |"), "{t}");
+        assert!(row("a=0.001").contains("| 300.0 [300.0, 300.0] | 0.500 [0.488, 0.512] |"), "{t}");
+    }
+}
