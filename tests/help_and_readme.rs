@@ -81,7 +81,7 @@ fn every_command_help_names_every_algorithm_and_section_it_accepts() {
         }
         assert!(!text.contains("--set") || takes_config.contains(&c.as_str()), "{c}: --set without --config");
     }
-    assert_eq!(takes_algo, ["run", "bench"], "the commands with --algo");
+    assert_eq!(takes_algo, ["run", "experiment", "bench"], "the commands with --algo");
     assert_eq!(takes_config, ["run", "experiment"], "the commands with --config");
 }
 

@@ -4,7 +4,7 @@
 //! only stops late shows as its place against the content-blind `schedule` at equal packets.
 
 use crate::claims::{converged, early, peak_window, success, window_mean};
-use crate::plot::{FONT, Figure, OrPlot, PlotError, algo_color, caption_size, draw_title, legend, mesh, significant};
+use crate::plot::{FONT, Figure, OrPlot, PlotError, algo_color, caption_size, draw_title, legend, significant};
 use crate::report::{GroupKey, RunRecord, ScenarioKey};
 use crate::stats::{Stat, stat};
 use plotters::coord::Shift;
@@ -16,8 +16,10 @@ use std::fmt::Write;
 /// One (algorithm, setting) on one scenario, over its seeds.
 #[derive(Debug, Clone)]
 pub struct FrontierPoint {
-    pub algo: String,
-    /// `key=value …` of its settings, empty for the algorithm's defaults.
+    /// The method: the algorithm with any override of what × how × when (`es-aexp-sync-all
+    /// when=schedule`); points of one method share a colour.
+    pub method: String,
+    /// `key=value …` of its other settings, empty for the defaults.
     pub setting: String,
     pub runs: usize,
     pub packets: Stat,
@@ -27,6 +29,9 @@ pub struct FrontierPoint {
     /// how far a method falls after its peak (the replay question).
     pub drop: Stat,
 }
+
+/// The keys that make a method of an algorithm (docs/model.md §6), not a setting of it.
+const CHOICES: [&str; 3] = ["transfer.shared", "transfer.learned", "transfer.when"];
 
 /// The points of one scenario, in the groups' order.
 pub fn points(groups: &BTreeMap<GroupKey, Vec<&RunRecord>>, scenario: ScenarioKey) -> Vec<FrontierPoint> {
@@ -39,9 +44,11 @@ pub fn points(groups: &BTreeMap<GroupKey, Vec<&RunRecord>>, scenario: ScenarioKe
                 Some((from, to)) => of(&|r| window_mean(&r.episodes, from, to, success) - converged(r, success)),
                 None => stat(&[]),
             };
+            let (choices, rest): (Vec<_>, Vec<_>) =
+                rs[0].settings.iter().cloned().partition(|(k, _)| CHOICES.contains(&k.as_str()));
             FrontierPoint {
-                algo: rs[0].summary.algo.clone(),
-                setting: crate::grid::method_label("", &rs[0].settings).trim().to_string(),
+                method: crate::grid::method_label(&rs[0].summary.algo, &choices),
+                setting: crate::grid::method_label("", &rest).trim().to_string(),
                 runs: rs.len(),
                 packets: of(&|r| r.summary.packets_per_episode),
                 early: of(&|r| early(r, success)),
@@ -116,11 +123,23 @@ fn draw_panel<DB: DrawingBackend>(
         .y_label_area_size(58)
         .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
         .p()?;
-    mesh!(chart, "packets per episode (log scale)", "success rate", &|v| significant(*v), &|v| format!("{v:.2}"));
+    // One light line between labelled ones: a log axis otherwise draws a dense band per decade.
+    chart
+        .configure_mesh()
+        .x_desc("packets per episode (log scale)")
+        .y_desc("success rate")
+        .x_label_formatter(&|v| significant(*v))
+        .y_label_formatter(&|v| format!("{v:.2}"))
+        .max_light_lines(1)
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()
+        .p()?;
     // Methods that share nothing sit at x = 0, off a log axis: a dashed level line each.
     for p in points.iter().filter(|p| p.packets.mean <= 0.0) {
         let y = y_of(p).mean;
-        let color = algo_color(&p.algo);
+        let color = algo_color(&p.method);
         chart.draw_series(DashedLineSeries::new([(x0, y), (x1, y)], 6, 4, color.stroke_width(1))).p()?;
         let label = format!("{} (no packets)", method(p));
         chart
@@ -142,12 +161,14 @@ fn draw_panel<DB: DrawingBackend>(
         .p()?
         .label("Pareto front")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.6).stroke_width(1)));
-    let mut algos: Vec<&str> = shown.iter().map(|p| p.algo.as_str()).collect();
-    algos.sort_by_key(|a| crate::plot::ALGORITHM_ORDER.iter().position(|o| o == a).unwrap_or(usize::MAX));
-    algos.dedup();
-    for algo in algos {
-        let color = algo_color(algo);
-        let mine: Vec<&&FrontierPoint> = shown.iter().filter(|p| p.algo == algo).collect();
+    let mut methods: Vec<&str> = shown.iter().map(|p| p.method.as_str()).collect();
+    methods.sort_by_key(|m| {
+        (crate::plot::ALGORITHM_ORDER.iter().position(|o| m.split(' ').next() == Some(o)), m.to_string())
+    });
+    methods.dedup();
+    for m in methods {
+        let color = algo_color(m);
+        let mine: Vec<&&FrontierPoint> = shown.iter().filter(|p| p.method == m).collect();
         let bars = mine.iter().flat_map(|p| {
             let (x, s) = (p.packets.mean, y_of(p));
             let (hx, hy) = (half(&p.packets), half(s));
@@ -160,22 +181,48 @@ fn draw_panel<DB: DrawingBackend>(
         chart
             .draw_series(mine.iter().map(|p| Circle::new((p.packets.mean, y_of(p).mean), 4, color.filled())))
             .p()?
-            .label(algo)
+            .label(m)
             .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
     }
-    // The front's points are named; the table names all.
+    // The front's points are named where a label fits clear of the markers and other labels (the
+    // table names every point).
+    let (xr, yr) = chart.plotting_area().get_pixel_range();
+    let font = (FONT, 11).into_font();
+    let mut taken: Vec<(i32, i32, i32, i32)> = xy
+        .iter()
+        .filter(|p| p.0 > 0.0 && p.1.is_finite())
+        .map(|p| chart.backend_coord(p))
+        .map(|(x, y)| (x - 6, y - 6, x + 6, y + 6))
+        .collect();
     for &i in front.iter().filter(|&&i| xy[i].0 > 0.0) {
         let p = &points[i];
         chart.draw_series(std::iter::once(Circle::new(xy[i], 7, BLACK.stroke_width(1)))).p()?;
-        let text = if p.setting.is_empty() { p.algo.clone() } else { p.setting.clone() };
-        chart.draw_series(std::iter::once(Text::new(text, (xy[i].0 * 1.06, xy[i].1), (FONT, 11).into_font()))).p()?;
+        let text = if p.setting.is_empty() { p.method.clone() } else { p.setting.clone() };
+        let (w, h) = chart.plotting_area().estimate_text_size(&text, &TextStyle::from(font.clone())).p()?;
+        let (w, h) = (w as i32, h as i32);
+        let (px, py) = chart.backend_coord(&xy[i]);
+        let spot = [(9, -h - 2), (9, 2), (-w - 9, -h - 2), (-w - 9, 2), (-w / 2, -h - 10), (-w / 2, 9)]
+            .into_iter()
+            .map(|(dx, dy)| (dx, dy, (px + dx, py + dy, px + dx + w, py + dy + h)))
+            .find(|(_, _, b)| {
+                b.0 >= xr.start
+                    && b.2 <= xr.end
+                    && b.1 >= yr.start
+                    && b.3 <= yr.end
+                    && !taken.iter().any(|t| b.0 < t.2 && t.0 < b.2 && b.1 < t.3 && t.1 < b.3)
+            });
+        if let Some((dx, dy, b)) = spot {
+            taken.push(b);
+            let label = EmptyElement::at(xy[i]) + Text::new(text, (dx, dy), font.clone());
+            chart.draw_series(std::iter::once(label)).p()?;
+        }
     }
     legend!(chart, SeriesLabelPosition::LowerRight);
     Ok(())
 }
 
 fn method(p: &FrontierPoint) -> String {
-    if p.setting.is_empty() { p.algo.clone() } else { format!("{} {}", p.algo, p.setting) }
+    if p.setting.is_empty() { p.method.clone() } else { format!("{} {}", p.method, p.setting) }
 }
 
 fn with_ci(s: &Stat, digits: usize) -> String {
@@ -209,7 +256,7 @@ pub fn table(scenario: &ScenarioKey, points: &[FrontierPoint]) -> String {
         let _ = writeln!(
             t,
             "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            p.algo,
+            p.method,
             if p.setting.is_empty() { "defaults" } else { &p.setting },
             p.runs,
             with_ci(&p.packets, 1),
@@ -256,7 +303,7 @@ mod tests {
         let pts = vec![
             point("iql", "", 0.0, 0.3, 0.8),
             point("s2es-q", "a=0.001 b=5000", 300.0, 0.5, 0.85),
-            point("es-aexp-sync-all", "until=2000 when=schedule", 200.0, 0.45, 0.86),
+            point("es-aexp-sync-all when=schedule", "until=2000", 200.0, 0.45, 0.86),
             point("es-aexp-sync-all", "", 2000.0, 0.6, 0.84),
         ];
         let fig = FrontierFigure {

@@ -18,8 +18,9 @@ pub const NAME: &str = "grid";
 /// The flags of `s2es experiment grid`.
 #[derive(clap::Args, Debug, Default)]
 pub struct GridArgs {
-    /// grid: algorithms, comma-separated (e.g. s2es-q,s2es-h).
-    #[arg(long = "algo", value_name = "A[,B…]", value_delimiter = ',')]
+    #[arg(long = "algo", value_name = "A[,B…]", value_delimiter = ',', help = format!(
+        "grid: algorithms, comma-separated. {}", crate::cli::algo_help()
+    ))]
     pub algos: Vec<String>,
     /// grid: scenarios as TANKSxMINES, comma-separated (e.g. 5x10,3x5), on the --size grid.
     #[arg(long = "scenario", value_name = "TxM[,…]", value_delimiter = ',')]

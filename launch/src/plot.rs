@@ -66,7 +66,7 @@ macro_rules! legend {
     };
 }
 
-pub(crate) use {legend, mesh};
+pub(crate) use legend;
 
 /// Register the bundled font with plotters (once per process).
 pub fn init_fonts() {

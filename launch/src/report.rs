@@ -431,7 +431,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
     // The communication–success frontier of every scenario with two methods or more.
     let mut frontier_md = String::new();
     let mut frontier_csv = String::from(
-        "algorithm,setting,size,agents,bombs,runs,packets_mean,packets_ci95,early_mean,early_ci95,converged_mean,converged_ci95,drop_mean,drop_ci95\n",
+        "method,setting,size,agents,bombs,runs,packets_mean,packets_ci95,early_mean,early_ci95,converged_mean,converged_ci95,drop_mean,drop_ci95\n",
     );
     for sc in scenarios.iter().filter(|sc| groups.keys().filter(|k| k.scenario == **sc).count() >= 2) {
         let points = crate::frontier::points(&groups, *sc);
@@ -450,7 +450,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
             let _ = writeln!(
                 frontier_csv,
                 "{},{},{},{},{},{},{}",
-                p.algo,
+                p.method,
                 p.setting,
                 sc.size,
                 sc.agents,
