@@ -10,42 +10,27 @@ fn text(o: &std::process::Output) -> (String, String) {
     (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 
-/// Run folders (holding summary.json) below `dir`, relative, sorted.
+/// Run folders (holding summary.json) at any depth below `dir`, relative, sorted.
 fn run_dirs(dir: &Path) -> Vec<String> {
-    let mut out = Vec::new();
-    for group in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-        for seed in std::fs::read_dir(group.path()).into_iter().flatten().flatten() {
-            if seed.path().join("summary.json").exists() {
-                out.push(seed.path().strip_prefix(dir).unwrap().display().to_string());
-            }
+    let mut todo = vec![dir.to_path_buf()];
+    let mut found = Vec::new();
+    while let Some(d) = todo.pop() {
+        if d.join("summary.json").is_file() {
+            found.push(d.strip_prefix(dir).unwrap().display().to_string());
+        } else {
+            todo.extend(std::fs::read_dir(&d).into_iter().flatten().flatten().map(|e| e.path()).filter(|p| p.is_dir()));
         }
     }
-    out.sort();
-    out
+    found.sort();
+    found
 }
 
+/// The test's grid: 2 scenarios x 2 values of b x 2 seeds of 30 episodes, in-process.
 fn grid(out: &Path, extra: &[&str]) -> std::process::Output {
+    let fixed = "experiment grid --algo s2es-q --scenario 2x3,3x2 --vary transfer.b=100,200.0 --runs 2 --episodes 30";
     let out = out.display().to_string();
-    let mut args = vec![
-        "experiment",
-        "grid",
-        "--algo",
-        "s2es-q",
-        "--scenario",
-        "2x3,3x2",
-        "--vary",
-        "transfer.b=100,200.0",
-        "--runs",
-        "2",
-        "--episodes",
-        "30",
-        "--transport",
-        "inproc",
-        "--jobs",
-        "2",
-        "--out",
-        &out,
-    ];
+    let mut args: Vec<&str> = fixed.split(' ').collect();
+    args.extend(["--transport", "inproc", "--jobs", "2", "--out", &out]);
     args.extend_from_slice(extra);
     s2es(&args)
 }

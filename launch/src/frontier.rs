@@ -285,10 +285,10 @@ mod tests {
         assert_eq!(pareto(&[(5.0, 0.1)]), vec![0]);
     }
 
-    fn point(algo: &str, setting: &str, packets: f64, early: f64, converged: f64) -> FrontierPoint {
+    fn point(method: &str, setting: &str, packets: f64, early: f64, converged: f64) -> FrontierPoint {
         let s = |m: f64| Stat { n: 5, mean: m, std: 0.01, ci95: 0.012 };
         FrontierPoint {
-            algo: algo.into(),
+            method: method.into(),
             setting: setting.into(),
             runs: 5,
             packets: s(packets),

@@ -384,8 +384,12 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
             .iter()
             .filter_map(|sc| {
                 let algos = algos_of(sc, only);
-                (algos.len() >= min_algos)
-                    .then(|| Panel { title: sc.title(), series: algos.iter().map(|a| series(sc, a, metric)).collect() })
+                let mut series: Vec<Series> = algos.iter().map(|a| series(sc, a, metric)).collect();
+                // Settings of one algorithm would share its colour: with any, colours go by position.
+                if algos.iter().any(|a| a.contains(' ')) {
+                    series.iter_mut().enumerate().for_each(|(i, s)| s.color = crate::plot::palette(i));
+                }
+                (algos.len() >= min_algos).then(|| Panel { title: sc.title(), series })
             })
             .collect()
     };
