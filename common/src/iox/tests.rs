@@ -3,7 +3,7 @@
 //! that role. After every test nothing of its namespace may remain in `/dev/shm` or the iceoryx2 root.
 
 use super::*;
-use crate::messages::{AugmentedExperience, NO_ACTION, OBS_LEN, Phase};
+use crate::messages::{AugmentedExperience, EVERY_SENDER, NO_ACTION, OBS_LEN, Phase};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
 
@@ -101,12 +101,20 @@ impl Procs {
             .args(["--exact", CHILD_TEST, "--nocapture", "--test-threads=1", "-q"])
             .env(CHILD_ENV, spec)
             .stdin(Stdio::null())
-            .stdout(Stdio::null())
+            .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
             .expect("spawn a child");
         self.children.push(child);
         self.children.len() - 1
+    }
+
+    /// Whether child `k` prints `line` (among the test harness's own lines) before it exits; a child
+    /// exits within its timeout.
+    fn prints(&mut self, k: usize, line: &str) -> bool {
+        use std::io::BufRead;
+        let Some(out) = self.children[k].stdout.take() else { return false };
+        std::io::BufReader::new(out).lines().map_while(Result::ok).any(|l| l == line)
     }
 
     fn kill(&mut self, k: usize) {
@@ -163,7 +171,8 @@ fn child_process() {
     let id: usize = f[3].parse().unwrap();
     let extra: u64 = f[6].parse().unwrap();
     let result = match f[0] {
-        "agent" => echo_agent(&cfg, id, extra),
+        "agent" => echo_agent(&cfg, id, extra, 0),
+        "liar" => echo_agent(&cfg, id, 0, extra),
         "world" => world_forever(&cfg),
         other => Err(TransportError::Handler(format!("unknown child role {other}"))),
     };
@@ -201,7 +210,9 @@ fn experience(id: usize, msg: &WorldMsg) -> Knowledge {
 /// Answer every world message; publish one experience per Outcome; on Learn drain and check that
 /// exactly the N − 1 peers' experiences of this step arrived (their count goes back in `packets`).
 /// After `hang_after` messages (0: never) it stops answering.
-fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), TransportError> {
+/// An agent that answers every round; it hangs at message `hang_after`, or answers message `lie_at`
+/// in its neighbour's name over its own reply service (both: 0 = never).
+fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64) -> Result<(), TransportError> {
     let mut agent = IoxAgent::create(cfg, id)?;
     let n = cfg.agents;
     let mut inbox = Vec::new();
@@ -230,7 +241,7 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
             }
             Some(Phase::Learn) => {
                 inbox.clear();
-                agent.drain(KnowledgeKind::Augmented, &mut inbox)?;
+                agent.drain(KnowledgeKind::Augmented, msg.senders, &mut inbox)?;
                 let expected = msg.knowledge as usize - 1;
                 let mut senders: Vec<usize> = inbox.iter().map(Knowledge::sender).collect();
                 senders.sort_unstable();
@@ -255,6 +266,12 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64) -> Result<(), Transpo
             }
             None => unreachable!("recv checks the phase"),
         }
+        if seen == lie_at {
+            // Past the link's own check, straight onto this agent's reply service.
+            reply.agent = ((id + 1) % n) as u32;
+            agent.link.reply.send_copy(reply).map_err(|e| mw(format!("{e:?}")))?;
+            continue;
+        }
         agent.reply(&reply)?;
     }
 }
@@ -266,6 +283,9 @@ fn world_forever(cfg: &IoxConfig) -> Result<(), TransportError> {
     for step in 0.. {
         let msgs = vec![WorldMsg::new(Phase::Start, 0, step); cfg.agents];
         world.round(&msgs, &mut replies)?;
+        if step == 0 {
+            println!("first round done");
+        }
     }
     Ok(())
 }
@@ -298,7 +318,12 @@ fn drive(world: &mut IoxWorld, n: usize, steps: u32, episode: u32) -> Result<(),
         assert_eq!(sends as usize, n);
         published += sends as u64;
         msgs.clear();
-        msgs.extend((0..n).map(|_| WorldMsg { knowledge: sends, ..WorldMsg::new(Phase::Learn, episode, step) }));
+        let senders = replies.iter().filter(|r| r.communications > 0).fold(0u64, |m, r| m | 1 << r.agent);
+        msgs.extend((0..n).map(|_| WorldMsg {
+            knowledge: sends,
+            senders,
+            ..WorldMsg::new(Phase::Learn, episode, step)
+        }));
         world.round(&msgs, &mut replies)?;
         check_replies(&replies, n, Phase::Learn, episode, step);
         assert!(replies.iter().all(|r| r.packets as usize == n - 1 && r.action == NO_ACTION));
@@ -407,6 +432,29 @@ unsafe extern "C" {
 }
 
 #[test]
+fn a_reply_in_another_agents_name_is_refused_naming_its_sender() {
+    let _g = serial();
+    let ns = test_ns("liar");
+    let cfg = config(&ns, 2, WaitMode::Yield);
+    let mut procs = Procs::new(&ns);
+    procs.spawn("agent", &cfg, 0, 0);
+    procs.spawn("liar", &cfg, 1, 3);
+    {
+        let mut world = IoxWorld::create(&cfg).expect("world");
+        let mut replies = Vec::new();
+        let mut round = |step| world.round(&vec![WorldMsg::new(Phase::Start, 0, step); 2], &mut replies);
+        round(0).expect("round 1");
+        round(1).expect("round 2");
+        let err = round(2).expect_err("agent_1 answers round 3 as agent_0");
+        assert_eq!(err.to_string(), "world rejected a reply from agent_1: agent is 0 on agent_1's own service");
+    }
+    procs.wait(0, Duration::from_secs(10));
+    procs.wait(1, Duration::from_secs(10));
+    drop(procs);
+    assert_clean(&ns);
+}
+
+#[test]
 fn killed_agent_is_reported_dead_by_name() {
     let _g = serial();
     let (err, took, mut procs, cfg) = stalled_agent("kill", true);
@@ -496,18 +544,9 @@ fn cleanup_after_every_process_was_killed() {
     procs.spawn("world", &cfg, 0, 0);
     procs.spawn("agent", &cfg, 0, 0);
     procs.spawn("agent", &cfg, 1, 0);
-    // Wait until all three nodes are up and the world is past its barrier (both agents have a message).
-    let icfg = cfg.iceoryx().unwrap();
-    let started = Instant::now();
-    loop {
-        let alive = node_states(&icfg).map(|(s, _)| s.values().filter(|l| **l == Liveness::Alive).count());
-        if alive == Some(3) {
-            break;
-        }
-        assert!(started.elapsed() < Duration::from_secs(10), "the run never came up");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    std::thread::sleep(Duration::from_millis(100));
+    // Kill only once every process is past its creation (a node killed while it creates its ports
+    // may leave what no cleanup can attribute): the world's first round needs both agents.
+    assert!(procs.prints(0, "first round done"), "the run never came up");
     for k in 0..3 {
         procs.kill(k);
     }
@@ -580,20 +619,26 @@ fn knowledge_bus_in_one_process() {
         assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
         assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
         let mut got = Vec::new();
-        a0.drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert!(got.is_empty(), "own publications are skipped");
-        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
+        // Only announced senders are read: agent 0's messages wait while the world names nobody.
+        a1.drain(KnowledgeKind::Augmented, 0b10, &mut got).unwrap();
+        assert!(got.is_empty(), "agent_0 was not announced");
+        // A drain takes at most one message per peer (a peer sends one a phase): the second waits.
+        a1.drain(KnowledgeKind::Augmented, 0b01, &mut got).unwrap();
+        assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0]);
+        a1.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0, 0]);
         got.clear();
-        a1.drain(KnowledgeKind::Augmented, &mut got).unwrap();
-        assert!(got.is_empty(), "a drain empties the queue");
-        // A publication in someone else's name is for its receivers to refuse: agent 0 is told it
-        // received its own experience from a peer.
+        a1.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        assert!(got.is_empty(), "the queue is empty");
+        // A publication in someone else's name is for its receivers to refuse: it came over agent 1's
+        // own service, so agent 0 names agent 1.
         a1.publish(&experience(0, &msg)).unwrap();
-        let err = a0.drain(KnowledgeKind::Augmented, &mut got).expect_err("a peer spoke for agent_0");
+        let err = a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).expect_err("a peer spoke for agent_0");
         assert!(
             err.to_string()
-                .contains("agent_0 rejected augmented experience from agent_0: sender is agent_0, the receiver itself"),
+                .contains("agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"),
             "{err}"
         );
         // More than knowledge_per_phase in one phase cannot be queued: an error after the timeout.
