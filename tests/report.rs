@@ -2,6 +2,7 @@
 //! figure comes out as a real PNG and SVG.
 
 mod support;
+use s2es_common::csvfile::CsvWriter;
 use s2es_common::records::EpisodeRow;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -19,7 +20,7 @@ fn fake_run(
     comms: impl Fn(u32) -> u64,
 ) {
     std::fs::create_dir_all(dir).unwrap();
-    let mut csv = format!("{}\n", EpisodeRow::HEADER);
+    let mut csv = CsvWriter::<EpisodeRow>::create(&dir.join("episodes.csv")).unwrap();
     let (mut packets, mut sum_comms) = (0u64, 0u64);
     let rates: Vec<f64> = (0..episodes).map(&rate).collect();
     for e in 0..episodes {
@@ -36,9 +37,9 @@ fn fake_run(
             elapsed_ms: e as f64 * 10.0,
             ..Default::default()
         };
-        csv.push_str(&format!("{}\n", row.csv()));
+        csv.row(&row).unwrap();
     }
-    std::fs::write(dir.join("episodes.csv"), csv).unwrap();
+    drop(csv);
     let last: Vec<f64> = rates.iter().rev().take(1000).copied().collect();
     let s = serde_json::json!({
         "status": "complete", "algo": algo, "agents": agents, "bombs": bombs, "size": size, "seed": seed,

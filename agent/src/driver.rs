@@ -9,9 +9,10 @@
 use crate::checkpoint::{checkpoint_dir, encode_network};
 use crate::learner::{Decision, Experience, Learner, Target};
 use s2es_common::config::{EtlConfig, Shared};
+use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
 use s2es_common::profile::{Activity, Profile};
-use s2es_common::records::{CsvWriter, RecordError, TrafficRow};
+use s2es_common::records::{RecordError, TrafficRow};
 use s2es_common::transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
 use s2es_common::{
     AgentMsg, Answer, AugmentedExperience, Config, EndKind, Inquiry, Knowledge, KnowledgeKind, Observation,
@@ -97,7 +98,7 @@ pub struct AgentDriver {
     inbox: Vec<Knowledge>,
     sorted: Vec<Experience>,
     row: TrafficRow,
-    log: CsvWriter,
+    log: CsvWriter<TrafficRow>,
     /// This tank's checkpoint folder and the episodes after which it saves its network.
     checkpoints: (PathBuf, Vec<u32>),
     pub profile: Profile,
@@ -106,7 +107,7 @@ pub struct AgentDriver {
 impl AgentDriver {
     /// Tank `me`, writing `traffic/agent_<me>.csv` under `run_dir`.
     pub fn new(cfg: &Config, me: usize, run_dir: &Path) -> Result<AgentDriver, AgentError> {
-        let log = CsvWriter::create(&run_dir.join(files::traffic(me)), &TrafficRow::header())?;
+        let log = CsvWriter::create(&run_dir.join(files::traffic(me)))?;
         let learner = Learner::new(cfg, me);
         Ok(AgentDriver {
             me,
@@ -162,7 +163,7 @@ impl AgentDriver {
         if close {
             let t = self.profile.start();
             self.save_checkpoint(self.row.episode + 1)?;
-            self.log.row(&self.row.csv())?;
+            self.log.row(&self.row)?;
             self.row = TrafficRow::default();
             self.profile.stop(Activity::Records, t);
         }

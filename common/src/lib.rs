@@ -4,6 +4,7 @@
 pub mod bounded;
 pub mod checks;
 pub mod config;
+pub mod csvfile;
 pub mod files;
 pub mod iox;
 pub mod logging;

@@ -1,14 +1,14 @@
-//! What a run leaves behind: episode rows, per-agent traffic rows, the summary, and a CSV writer that
-//! flushes often enough that a killed run keeps nearly everything it wrote.
+//! What a run leaves behind: episode rows, per-agent traffic rows (both written as CSV, see
+//! `csvfile.rs`) and the summary.
 
 use crate::config::Config;
+use crate::csvfile::{self, CsvRow};
 use crate::files;
 use crate::messages::KnowledgeKind;
 use serde::{Deserialize, Serialize};
-use std::fs::File;
+use std::fmt::Display;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 /// Why a record could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -17,53 +17,6 @@ pub struct RecordError {
     pub path: PathBuf,
     #[source]
     pub source: io::Error,
-}
-
-/// A CSV file written row by row, flushed at most every half second and on `finish`. Rows are
-/// collected whole and written at row boundaries, so a killed writer never leaves half a row.
-pub struct CsvWriter {
-    path: PathBuf,
-    file: File,
-    pending: String,
-    last_flush: Instant,
-}
-
-impl CsvWriter {
-    /// Create (truncate) the file and write the header.
-    pub fn create(path: &Path, header: &str) -> Result<CsvWriter, RecordError> {
-        let wrap = |source| RecordError { path: path.to_path_buf(), source };
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(wrap)?;
-        }
-        let file = File::create(path).map_err(wrap)?;
-        let mut w = CsvWriter { path: path.to_path_buf(), file, pending: String::new(), last_flush: Instant::now() };
-        w.row(header)?;
-        w.flush()?;
-        Ok(w)
-    }
-
-    pub fn row(&mut self, line: &str) -> Result<(), RecordError> {
-        self.pending.push_str(line);
-        self.pending.push('\n');
-        if self.pending.len() > 1 << 16 || self.last_flush.elapsed() > Duration::from_millis(500) {
-            self.flush()?;
-        }
-        Ok(())
-    }
-
-    pub fn flush(&mut self) -> Result<(), RecordError> {
-        self.last_flush = Instant::now();
-        let result = self.file.write_all(self.pending.as_bytes());
-        self.pending.clear();
-        result.map_err(|source| RecordError { path: self.path.clone(), source })
-    }
-}
-
-impl Drop for CsvWriter {
-    /// A driver that fails still leaves every row it produced on disk.
-    fn drop(&mut self) {
-        let _ = self.flush();
-    }
 }
 
 /// One row of `episodes.csv`, written by the world.
@@ -88,45 +41,67 @@ pub struct EpisodeRow {
 }
 
 impl EpisodeRow {
-    pub const HEADER: &'static str =
-        "episode,successes,success_rate,mines,collisions,timeouts,steps,packets,communications,coordination,elapsed_ms";
+    pub const COLUMNS: [&'static str; 11] = [
+        "episode",
+        "successes",
+        "success_rate",
+        "mines",
+        "collisions",
+        "timeouts",
+        "steps",
+        "packets",
+        "communications",
+        "coordination",
+        "elapsed_ms",
+    ];
 
-    /// Read a row back (`None` for the header or a malformed line).
-    pub fn parse(line: &str) -> Option<EpisodeRow> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != Self::HEADER.split(',').count() {
+    /// A row read back (`None` for the header or a malformed row).
+    pub fn from_record(r: &csv::ByteRecord) -> Option<EpisodeRow> {
+        if r.len() != Self::COLUMNS.len() {
             return None;
         }
+        fn num<T: std::str::FromStr>(r: &csv::ByteRecord, i: usize) -> Option<T> {
+            std::str::from_utf8(r.get(i)?).ok()?.trim().parse().ok()
+        }
         Some(EpisodeRow {
-            episode: f[0].parse().ok()?,
-            successes: f[1].parse().ok()?,
-            success_rate: f[2].parse().ok()?,
-            mines: f[3].parse().ok()?,
-            collisions: f[4].parse().ok()?,
-            timeouts: f[5].parse().ok()?,
-            steps: f[6].parse().ok()?,
-            packets: f[7].parse().ok()?,
-            communications: f[8].parse().ok()?,
-            coordination: f[9].parse().ok()?,
-            elapsed_ms: f[10].parse().ok()?,
+            episode: num(r, 0)?,
+            successes: num(r, 1)?,
+            success_rate: num(r, 2)?,
+            mines: num(r, 3)?,
+            collisions: num(r, 4)?,
+            timeouts: num(r, 5)?,
+            steps: num(r, 6)?,
+            packets: num(r, 7)?,
+            communications: num(r, 8)?,
+            coordination: num(r, 9)?,
+            elapsed_ms: num(r, 10)?,
         })
     }
 
-    pub fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{:.3}",
-            self.episode,
-            self.successes,
-            self.success_rate,
-            self.mines,
-            self.collisions,
-            self.timeouts,
-            self.steps,
-            self.packets,
-            self.communications,
-            self.coordination,
-            self.elapsed_ms
-        )
+    /// Every well-formed row of an `episodes.csv` (or of a piece of one ending at a row's end); the
+    /// header and malformed rows are passed over.
+    pub fn read_all(bytes: &[u8]) -> Vec<EpisodeRow> {
+        csvfile::reader(bytes).byte_records().filter_map(|r| EpisodeRow::from_record(&r.ok()?)).collect()
+    }
+}
+
+impl CsvRow for EpisodeRow {
+    fn columns() -> Vec<String> {
+        Self::COLUMNS.iter().map(|c| c.to_string()).collect()
+    }
+
+    fn each_field(&self, put: &mut dyn FnMut(&dyn Display)) {
+        for v in [self.episode, self.successes] {
+            put(&v);
+        }
+        put(&self.success_rate);
+        for v in [self.mines, self.collisions, self.timeouts, self.steps] {
+            put(&v);
+        }
+        for v in [self.packets, self.communications, self.coordination] {
+            put(&v);
+        }
+        put(&format_args!("{:.3}", self.elapsed_ms));
     }
 }
 
@@ -175,30 +150,34 @@ impl TrafficRow {
     pub fn kind_mut(&mut self, kind: KnowledgeKind) -> &mut KindCounts {
         &mut self.kinds[kind_index(kind)]
     }
-    pub fn header() -> String {
-        let mut h = String::from("episode,coord_received,coord_bytes_received,coord_sent,coord_bytes_sent");
+}
+
+impl CsvRow for TrafficRow {
+    fn columns() -> Vec<String> {
+        let mut h: Vec<String> =
+            ["episode", "coord_received", "coord_bytes_received", "coord_sent", "coord_bytes_sent"]
+                .map(String::from)
+                .into();
         for (_, name) in KINDS {
             for col in ["sent", "packets", "deliveries", "bytes_sent", "received", "bytes_received"] {
-                h.push_str(&format!(",{name}_{col}"));
+                h.push(format!("{name}_{col}"));
             }
         }
-        h.push_str(",forward_passes_for_others");
+        h.push("forward_passes_for_others".into());
         h
     }
 
-    pub fn csv(&self) -> String {
-        let mut s = format!(
-            "{},{},{},{},{}",
-            self.episode, self.coord_received, self.coord_bytes_received, self.coord_sent, self.coord_bytes_sent
-        );
-        for k in &self.kinds {
-            s.push_str(&format!(
-                ",{},{},{},{},{},{}",
-                k.sent, k.packets, k.deliveries, k.bytes_sent, k.received, k.bytes_received
-            ));
+    fn each_field(&self, put: &mut dyn FnMut(&dyn Display)) {
+        put(&self.episode);
+        for v in [self.coord_received, self.coord_bytes_received, self.coord_sent, self.coord_bytes_sent] {
+            put(&v);
         }
-        s.push_str(&format!(",{}", self.forward_passes_for_others));
-        s
+        for k in &self.kinds {
+            for v in [k.sent, k.packets, k.deliveries, k.bytes_sent, k.received, k.bytes_received] {
+                put(&v);
+            }
+        }
+        put(&self.forward_passes_for_others);
     }
 }
 
@@ -349,26 +328,83 @@ pub fn first_last_mean(rates: &[f64], k: usize) -> (f64, f64) {
 mod tests {
     use super::*;
 
+    fn written<R: CsvRow>(rows: &[R]) -> String {
+        let path = std::env::temp_dir().join(format!("s2es-records-{}-{}.csv", std::process::id(), rows.len()));
+        let mut w = crate::csvfile::CsvWriter::<R>::create(&path).unwrap();
+        for r in rows {
+            w.row(r).unwrap();
+        }
+        drop(w);
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        text
+    }
+
+    /// The bytes the records have always had: integers plain, rates as Rust prints an f64 (shortest
+    /// round trip: `1`, not `1.0`), `elapsed_ms` with three decimals, `\n` line ends, no quotes.
     #[test]
-    fn episode_rows_read_back() {
-        let row = EpisodeRow {
-            episode: 3,
-            successes: 2,
-            success_rate: 2.0 / 3.0,
-            steps: 9,
-            packets: 5,
-            elapsed_ms: 1.5,
-            ..Default::default()
-        };
-        assert_eq!(EpisodeRow::parse(&row.csv()), Some(row));
-        assert_eq!(EpisodeRow::parse(EpisodeRow::HEADER), None);
+    fn episode_rows_keep_their_bytes_and_read_back() {
+        let rows = [
+            EpisodeRow { episode: 0, success_rate: 0.0, elapsed_ms: 0.0, ..Default::default() },
+            EpisodeRow {
+                episode: 3,
+                successes: 2,
+                success_rate: 2.0 / 3.0,
+                mines: 1,
+                collisions: 4,
+                timeouts: 5,
+                steps: 9,
+                packets: u64::MAX,
+                communications: 7,
+                coordination: 8,
+                elapsed_ms: 1.5,
+            },
+            EpisodeRow { episode: 4, successes: 3, success_rate: 1.0, elapsed_ms: 12345.6789, ..Default::default() },
+        ];
+        let text = written(&rows);
+        assert_eq!(
+            text,
+            "episode,successes,success_rate,mines,collisions,timeouts,steps,packets,communications,coordination,elapsed_ms\n\
+             0,0,0,0,0,0,0,0,0,0,0.000\n\
+             3,2,0.6666666666666666,1,4,5,9,18446744073709551615,7,8,1.500\n\
+             4,3,1,0,0,0,0,0,0,0,12345.679\n"
+        );
+        let back = EpisodeRow::read_all(text.as_bytes());
+        assert_eq!(back.len(), 3);
+        assert_eq!(back[1], rows[1]);
+        assert_eq!(back[2].elapsed_ms, 12345.679, "three decimals kept");
+        // A cut last row and a damaged one are passed over; the rest still read.
+        let damaged = format!("{text}9,1,\"0.5\n5,1,x,0,0,0,0,0,0,0,1.0\n6,1,0.5,0,0,0,0,0,0,0,1.0\n7,1,0.5");
+        let read: Vec<u32> = EpisodeRow::read_all(damaged.as_bytes()).iter().map(|r| r.episode).collect();
+        assert_eq!(read, vec![0, 3, 4, 6]);
     }
 
     #[test]
-    fn traffic_header_matches_row_width() {
-        let row = TrafficRow::default();
-        assert_eq!(TrafficRow::header().split(',').count(), row.csv().split(',').count());
-        assert_eq!(EpisodeRow::HEADER.split(',').count(), EpisodeRow::default().csv().split(',').count());
+    fn traffic_rows_keep_their_bytes() {
+        let mut row = TrafficRow {
+            episode: 2,
+            coord_received: 1,
+            coord_sent: 3,
+            forward_passes_for_others: 9,
+            ..Default::default()
+        };
+        row.kind_mut(KnowledgeKind::Answer).packets = 11;
+        let text = written(&[row]);
+        let (header, line) = text.trim_end().split_once('\n').unwrap();
+        assert!(
+            header
+                .starts_with("episode,coord_received,coord_bytes_received,coord_sent,coord_bytes_sent,augmented_sent,")
+        );
+        assert!(header.ends_with(",episode_received,episode_bytes_received,forward_passes_for_others"));
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields.len(), header.split(',').count());
+        assert_eq!(fields.len(), 5 + 6 * KINDS.len() + 1);
+        let answer_packets = 5 + 6 * kind_index(KnowledgeKind::Answer) + 1;
+        assert_eq!(
+            (fields[0], fields[1], fields[3], fields[answer_packets], fields[fields.len() - 1]),
+            ("2", "1", "3", "11", "9")
+        );
+        assert_eq!(fields.iter().filter(|f| **f == "0").count(), fields.len() - 5);
     }
 
     #[test]

@@ -8,7 +8,7 @@ use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{TransportKind, WaitMode};
 use s2es_common::files;
-use s2es_common::records::Summary;
+use s2es_common::records::{EpisodeRow, Summary};
 use std::collections::BTreeMap;
 use std::path::Path;
 use toml::Value;
@@ -58,10 +58,10 @@ fn timed_run(cfg: &Config, dir: &Path) -> Result<Summary, String> {
     crate::runner::run(cfg, &run, false).map_err(|e| e.to_string())
 }
 
-/// `episodes.csv` without its timing column, to check both runs did the same work.
-fn episodes_without_timing(dir: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join(files::EPISODES)).unwrap_or_default();
-    text.lines().map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string()).collect()
+/// The rows of `episodes.csv` without their timing column, to check both runs did the same work.
+fn episodes_without_timing(dir: &Path) -> Vec<EpisodeRow> {
+    let bytes = std::fs::read(dir.join(files::EPISODES)).unwrap_or_default();
+    EpisodeRow::read_all(&bytes).into_iter().map(|r| EpisodeRow { elapsed_ms: 0.0, ..r }).collect()
 }
 
 /// Run the plan and print its tables; returns an error line if any run failed.

@@ -168,9 +168,9 @@ pub fn find_runs(root: &Path) -> Result<(Vec<RunRecord>, Vec<(PathBuf, String)>)
             continue;
         }
         let path = dir.join(files::EPISODES);
-        let text = std::fs::read_to_string(&path)
+        let bytes = std::fs::read(&path)
             .map_err(|e| ReportError::Read { path: path.display().to_string(), reason: e.to_string() })?;
-        let episodes: Vec<EpisodeRow> = text.lines().skip(1).filter_map(EpisodeRow::parse).collect();
+        let episodes = EpisodeRow::read_all(&bytes);
         // A summary that says complete over records that are not (cut, damaged) is left out, loudly.
         if episodes.len() != summary.episodes_done as usize || summary.episodes_done != summary.episodes_planned {
             let why = format!(

@@ -33,10 +33,8 @@ impl EpisodeTail {
         };
         self.offset += n as u64;
         let Some(end) = self.partial.iter().rposition(|&b| b == b'\n') else { return };
-        for line in self.partial[..end].split(|&b| b == b'\n') {
-            if let Some(row) = std::str::from_utf8(line).ok().and_then(|l| EpisodeRow::parse(l.trim_end())) {
-                each(&row);
-            }
+        for row in EpisodeRow::read_all(&self.partial[..=end]) {
+            each(&row);
         }
         self.partial.drain(..=end);
     }
@@ -56,13 +54,12 @@ mod tests {
         let mut seen = Vec::new();
         tail.read(&mut |r| seen.push(r.episode));
         assert!(seen.is_empty(), "no file yet: no rows");
-        let rows: Vec<String> = (0..3)
-            .map(|e| EpisodeRow { episode: e, successes: 1, success_rate: 0.5, steps: 7, ..Default::default() }.csv())
-            .collect();
-        let text = format!("{}\n{}\n{}\n{}\n", EpisodeRow::HEADER, rows[0], rows[1], rows[2]);
+        let header = EpisodeRow::COLUMNS.join(",");
+        let rows: Vec<String> = (0..3).map(|e| format!("{e},1,0.5,0,0,0,7,0,0,0,1.000")).collect();
+        let text = format!("{header}\n{}\n{}\n{}\n", rows[0], rows[1], rows[2]);
         let mut f = File::create(&path).unwrap();
         // Cut in the header, then 3 bytes into row 1, then right after its end, then at the end.
-        let cuts = [10, EpisodeRow::HEADER.len() + rows[0].len() + 5, text.len() - rows[2].len() - 1, text.len()];
+        let cuts = [10, header.len() + rows[0].len() + 5, text.len() - rows[2].len() - 1, text.len()];
         let mut at = 0;
         let mut after = Vec::new();
         for cut in cuts {

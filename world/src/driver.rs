@@ -4,9 +4,10 @@
 use crate::minefield::{self, Params, Sensing, State, StepResult};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
 use s2es_common::profile::{Activity, Profile};
-use s2es_common::records::{CsvWriter, EpisodeRow, RecordError, RunTotals};
+use s2es_common::records::{EpisodeRow, RecordError, RunTotals};
 use s2es_common::transport::{TransportError, WorldLink};
 use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, WorldMsg, is_valid};
 use std::path::Path;
@@ -97,7 +98,7 @@ impl WorldDriver {
         run_dir: &Path,
         progress: &mut dyn FnMut(&EpisodeRow) -> bool,
     ) -> Result<(), WorldError> {
-        let mut out = CsvWriter::create(&run_dir.join(files::EPISODES), EpisodeRow::HEADER)?;
+        let mut out = CsvWriter::<EpisodeRow>::create(&run_dir.join(files::EPISODES))?;
         self.hello(link)?;
         self.probe(link)?;
         let started = Instant::now();
@@ -105,7 +106,7 @@ impl WorldDriver {
             let mut row = self.episode(link, episode)?;
             row.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
             let t = self.profile.start();
-            out.row(&row.csv())?;
+            out.row(&row)?;
             self.profile.stop(Activity::Records, t);
             self.totals.add(&row);
             if self.profile.is_on() {
