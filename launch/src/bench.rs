@@ -123,13 +123,17 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         plan.algo, plan.size, plan.size, plan.bombs, plan.episodes, plan.seed
     );
     println!("{HEADER}");
+    // Every timed run (in-process and per wait mode) is a step of the bar; rows print above it.
+    let bar = crate::progress::bar((plan.agents.len() * (1 + plan.waits.len()) * repeat as usize) as u64, true);
     let mut splits = Vec::new();
     for &n in &plan.agents {
         let inproc_dir = scratch.join(format!("a{n}_inproc"));
         let mut base_us = Vec::new();
         let mut base = None;
         for _ in 0..repeat {
+            bar.set_message(format!("runs: N={n} in-process"));
             let b = timed_run(&config(plan, n, TransportKind::Inproc, WaitMode::Yield)?, &inproc_dir)?;
+            bar.inc(1);
             base_us.push(stepping_us(&b));
             base = Some(b);
         }
@@ -143,7 +147,9 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
             let mut runs = Vec::new();
             for _ in 0..repeat {
                 floor.push(crate::barrier::round_us(n, w, plan.probe_rounds.max(100))?);
+                bar.set_message(format!("runs: N={n} processes, {w:?}"));
                 let s = timed_run(&config(plan, n, TransportKind::Processes, w)?, &dir)?;
+                bar.inc(1);
                 if episodes_without_timing(&dir) != expected {
                     return Err(format!("N={n} {w:?}: the processes wrote other records than the in-process run"));
                 }
@@ -160,7 +166,8 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
                 let p = median(&mut probe);
                 (cell(p, repeat), format!("{:.2}", p.0 / floor.0))
             };
-            println!(
+            // Printed whatever the bar does (a hidden bar's println prints nothing).
+            let row = format!(
                 "| {n} | {w:?} | {} | {rounds:.2} | {} | {} | {:.2} | {budget:.1} | {:.2} | {round} | {} | {against} |",
                 base.steps,
                 cell(base_us, repeat),
@@ -169,6 +176,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
                 wall.0,
                 cell(floor, repeat),
             );
+            bar.suspend(|| println!("{row}"));
             // The split of the run closest to the median.
             runs.sort_by(|a, b| (a.0 - us.0).abs().total_cmp(&(b.0 - us.0).abs()));
             if let Some((_, s)) = runs.into_iter().next() {
@@ -176,6 +184,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
             }
         }
     }
+    bar.finish_and_clear();
     println!(
         "ratio: processes / in-process on the world's clock (episodes only); budget: 1.5 × rounds/step × barrier \
          round + 2 × in-process µs/step; with start-up: the launcher's wall times, spawning and teardown included; \

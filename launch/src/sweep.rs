@@ -12,7 +12,6 @@ use s2es_common::files;
 use s2es_common::records::{RunStatus, Summary};
 use s2es_common::signals;
 use std::collections::BTreeSet;
-use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -178,7 +177,9 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
         opts.out.display()
     );
     signals::catch_termination();
-    let mut bar = Bar::new(pending.iter().map(RunSpec::cost).sum());
+    // Progress in tank-episodes, the runs' cost, so a long run moves the bar as much as it takes.
+    let bar = crate::progress::bar(pending.iter().map(RunSpec::cost).sum::<f64>() as u64, true);
+    let mut done_cost = 0.0;
     let mut queue = pending.into_iter();
     let mut running: Vec<Job> = Vec::new();
     let mut stop_sent = false;
@@ -189,9 +190,8 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
             match start(&exe, &run, opts) {
                 Ok(job) => running.push(job),
                 Err(e) => {
-                    bar.clear();
-                    eprintln!("FAILED {run}: {e}");
-                    bar.finished(run.cost());
+                    bar.suspend(|| eprintln!("FAILED {run}: {e}"));
+                    done_cost += run.cost();
                     outcome.failed.push((run, e));
                 }
             }
@@ -213,7 +213,7 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                 Ok(Some(status)) => {
                     let job = running.swap_remove(i);
                     let summary = Summary::read(&job.dir);
-                    bar.finished(job.run.cost());
+                    done_cost += job.run.cost();
                     match summary {
                         Some(s) if s.status == RunStatus::Complete && status.success() => outcome.done += 1,
                         s => {
@@ -224,9 +224,8 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                                         .map(|l| l.trim_start_matches("error: ").to_string())
                                 })
                                 .unwrap_or_else(|| format!("s2es run ended with {status}"));
-                            bar.clear();
                             if !stopping {
-                                eprintln!("FAILED {}: {why}", job.run);
+                                bar.suspend(|| eprintln!("FAILED {}: {why}", job.run));
                             }
                             outcome.failed.push((job.run, why));
                         }
@@ -244,9 +243,16 @@ pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepE
                 j.run.cost() * (j.episodes as f64 / j.run.episodes.max(1) as f64).min(1.0)
             })
             .sum();
-        bar.draw(partial, &outcome, running.len());
+        bar.set_position((done_cost + partial) as u64);
+        bar.set_message(format!(
+            "tank-episodes; runs: {} done, {} running, {} failed, {} skipped;",
+            outcome.done,
+            running.len(),
+            outcome.failed.len(),
+            outcome.skipped
+        ));
     }
-    bar.clear();
+    bar.finish_and_clear();
     outcome.not_started = queue.count();
     outcome.interrupted = signals::stop_requested();
     if outcome.interrupted {
@@ -280,70 +286,6 @@ fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> Result<Job, String> 
     cmd.arg("--out").arg(&dir).arg("--force");
     let child = child::spawn_logged(&mut cmd, "s2es run", &logs.join(SWEEP_STDERR)).map_err(|e| e.to_string())?;
     Ok(Job { run: run.clone(), tail: EpisodeTail::new(dir.join(files::EPISODES)), dir, child, episodes: 0 })
-}
-
-/// The overall progress line: runs done, running, failed, elapsed and ETA, on a terminal only.
-struct Bar {
-    total_cost: f64,
-    done_cost: f64,
-    started: Instant,
-    last_draw: Instant,
-    on_terminal: bool,
-    drawn: bool,
-}
-
-impl Bar {
-    fn new(total_cost: f64) -> Bar {
-        let now = Instant::now();
-        Bar {
-            total_cost,
-            done_cost: 0.0,
-            started: now,
-            last_draw: now - Duration::from_secs(1),
-            on_terminal: std::io::stderr().is_terminal(),
-            drawn: false,
-        }
-    }
-
-    fn finished(&mut self, cost: f64) {
-        self.done_cost += cost;
-    }
-
-    fn draw(&mut self, partial: f64, o: &SweepOutcome, running: usize) {
-        if !self.on_terminal || self.last_draw.elapsed() < Duration::from_millis(500) {
-            return;
-        }
-        self.last_draw = Instant::now();
-        let frac = if self.total_cost > 0.0 { ((self.done_cost + partial) / self.total_cost).min(1.0) } else { 1.0 };
-        let secs = self.started.elapsed().as_secs_f64();
-        let eta = if frac > 0.0 { format_secs(secs / frac - secs) } else { "?".to_string() };
-        let width = 24;
-        let filled = (frac * width as f64).round() as usize;
-        eprint!(
-            "\r[{}{}] {:>3.0}%  {} done, {} running, {} failed, {} skipped  elapsed {}  ETA {}   ",
-            "#".repeat(filled),
-            ".".repeat(width - filled),
-            frac * 100.0,
-            o.done,
-            running,
-            o.failed.len(),
-            o.skipped,
-            format_secs(secs),
-            eta
-        );
-        let _ = std::io::stderr().flush();
-        self.drawn = true;
-    }
-
-    /// Clear the line before another message is printed.
-    fn clear(&mut self) {
-        if self.drawn {
-            eprint!("\r\x1b[2K");
-            let _ = std::io::stderr().flush();
-            self.drawn = false;
-            self.last_draw = Instant::now() - Duration::from_secs(1);
-        }
-    }
 }
 
 /// `1h02m`, `3m05s`, `12s`.
