@@ -8,7 +8,7 @@ use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{TransportKind, WaitMode};
 use s2es_common::files;
-use s2es_common::records::Summary;
+use s2es_common::records::{EpisodeRow, Summary};
 use std::collections::BTreeMap;
 use std::path::Path;
 use toml::Value;
@@ -68,10 +68,10 @@ fn timed_run(cfg: &Config, dir: &Path) -> Result<Summary, String> {
     crate::runner::run(cfg, &run, false).map_err(|e| e.to_string())
 }
 
-/// `episodes.csv` without its timing column, to check both runs did the same work.
-fn episodes_without_timing(dir: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join(files::EPISODES)).unwrap_or_default();
-    text.lines().map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string()).collect()
+/// The rows of `episodes.csv` without their timing column, to check both runs did the same work.
+fn episodes_without_timing(dir: &Path) -> Vec<EpisodeRow> {
+    let bytes = std::fs::read(dir.join(files::EPISODES)).unwrap_or_default();
+    EpisodeRow::read_all(&bytes).into_iter().map(|r| EpisodeRow { elapsed_ms: 0.0, ..r }).collect()
 }
 
 /// Run the plan and print its tables; returns an error line if any run failed.
@@ -133,13 +133,17 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         plan.algo, plan.size, plan.size, plan.bombs, plan.episodes, plan.seed
     );
     println!("{HEADER}");
+    // Every timed run (in-process and per wait mode) is a step of the bar; rows print above it.
+    let bar = crate::progress::bar((plan.agents.len() * (1 + plan.waits.len()) * repeat as usize) as u64, true);
     let mut splits = Vec::new();
     for &n in &plan.agents {
         let inproc_dir = scratch.join(format!("a{n}_inproc"));
         let mut base_us = Vec::new();
         let mut base = None;
         for _ in 0..repeat {
+            bar.set_message(format!("runs: N={n} in-process"));
             let b = timed_run(&config(plan, n, TransportKind::Inproc, WaitMode::Yield)?, &inproc_dir)?;
+            bar.inc(1);
             base_us.push(stepping_us(&b));
             base = Some(b);
         }
@@ -156,7 +160,9 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
             let mut runs = Vec::new();
             for _ in 0..repeat {
                 floor.push(crate::barrier::round_us(n, w, plan.probe_rounds.max(100))?);
+                bar.set_message(format!("runs: N={n} {label}"));
                 let s = timed_run(&config(plan, n, kind, w)?, &dir)?;
+                bar.inc(1);
                 if episodes_without_timing(&dir) != expected {
                     return Err(format!("N={n} {label}: the processes wrote other records than the in-process run"));
                 }
@@ -173,7 +179,8 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
                 let p = median(&mut probe);
                 (cell(p, repeat), format!("{:.2}", p.0 / floor.0))
             };
-            println!(
+            // Printed whatever the bar does (a hidden bar's println prints nothing).
+            let row = format!(
                 "| {n} | {label} | {} | {rounds:.2} | {} | {} | {:.2} | {budget:.1} | {:.2} | {round} | {} | {against} |",
                 base.steps,
                 cell(base_us, repeat),
@@ -182,6 +189,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
                 wall.0,
                 cell(floor, repeat),
             );
+            bar.suspend(|| println!("{row}"));
             // The split of the run closest to the median.
             runs.sort_by(|a, b| (a.0 - us.0).abs().total_cmp(&(b.0 - us.0).abs()));
             if let Some((_, s)) = runs.into_iter().next() {
@@ -189,6 +197,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
             }
         }
     }
+    bar.finish_and_clear();
     println!(
         "ratio: processes / in-process on the world's clock (episodes only); budget: 1.5 × rounds/step × barrier \
          round + 2 × in-process µs/step; with start-up: the launcher's wall times, spawning and teardown included; \
