@@ -120,12 +120,37 @@ fn main() {
         }
         t.elapsed()
     });
+    // Coordination slots: one blackboard entry per agent, a write by the world, a poll and a read by
+    // the agent (what a round costs per agent in place of a sample's loan, send, receive and release).
+    let board = node
+        .service_builder(&"bench/board".try_into().unwrap())
+        .blackboard_creator::<u64>()
+        .add::<WorldMsg>(0, msg)
+        .create()
+        .unwrap();
+    let writer = board.writer_builder().create().unwrap();
+    let reader = board.reader_builder().create().unwrap();
+    let slot_w = writer.entry::<WorldMsg>(&0).unwrap();
+    let slot_r = reader.entry::<WorldMsg>(&0).unwrap();
+    let mut last = slot_r.get();
+    let board_write_read = ns_per(1_000_000, || {
+        slot_w.update_with_copy(msg);
+        if !slot_r.is_up_to_date(&last) {
+            last = slot_r.get();
+        }
+        black_box(&last);
+    });
+    let board_poll = ns_per(1_000_000, || {
+        black_box(slot_r.is_up_to_date(&last));
+    });
     println!("iceoryx2 0.10, one process, ns per operation:");
     println!("| operation | ns |\n|---|---|");
     println!("| send_copy + receive of one WorldMsg (1 → 1) | {send_recv:.0} |");
     println!("| receive on an empty subscriber | {empty:.0} |");
     println!("| has_samples on an empty subscriber | {has:.0} |");
     println!("| loan + write + send + receive of {n} WorldMsg as one slice | {slice_send_recv:.0} |");
+    println!("| blackboard slot: write + poll + read of one WorldMsg | {board_write_read:.0} |");
+    println!("| blackboard slot: poll with nothing new | {board_poll:.0} |");
     println!("| drain (after {n} sends) of one subscriber with {n} publishers | {shared_drain:.0} |");
     println!("| drain (after {n} sends) of {n} one-publisher subscribers | {per_sender_drain:.0} |");
     let per_sender_empty = ns_per(200_000, || {
@@ -137,6 +162,7 @@ fn main() {
     println!("| empty drain of {n} one-publisher subscribers | {per_sender_empty:.0} |");
     drop((pubs, msub, many, singles));
     // iceoryx2 keeps one node counter per prefix in /dev/shm by design: leave nothing behind.
+    drop((slot_w, slot_r, writer, reader, board));
     drop((spub, ssub, slice, publ, sub, one, node));
     for e in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {
         if e.file_name().as_encoded_bytes().starts_with(prefix.as_bytes()) {

@@ -5,18 +5,19 @@
 //!
 //! | service | payload | publishers → subscribers | buffer per connection |
 //! |---|---|---|---|
-//! | `coord/world` (pub-sub + event) | slice of N [`WorldMsg`], agent i's at index i | world → every agent (1 → N) | 2 |
-//! | `coord/replies/agent_<i>` (pub-sub) | [`AgentMsg`] | agent i → world (1 → 1) | 2 |
+//! | `coord/world` (blackboard + event) | N slots of [`WorldMsg`], agent i's at key i | world → every agent (1 → N) | one slot |
+//! | `coord/replies/agent_<i>` (blackboard) | one slot of [`AgentMsg`] | agent i → world (1 → 1) | one slot |
 //! | `coord/replies` (event) | — | every agent → world (N → 1) | — |
 //! | `knowledge/augmented/agent_<j>` (pub-sub) | [`AugmentedExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
 //! | `knowledge/regular/agent_<j>` (pub-sub) | [`RegularExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
 //!
-//! The other knowledge services are in [`knowledge`].
+//! The other knowledge services are in [`knowledge`]. Coordination uses blackboard slots, not queues
+//! ([`slots`] says why); every slot value carries the round's sequence number.
 //!
-//! Every service has exact `max_publishers`/`max_subscribers` (event: `max_notifiers`/`max_listeners`),
-//! `max_nodes` = the nodes that open it + 2, no safe overflow, history 0, and publishers with
-//! `RetryUntilDelivered` whose retry gives up after the timeout (a full queue of a dead receiver is an
-//! error, never a hang). Nodes are `world` and `agent_<i>`. The event service beside each coordination
+//! Every service has exact `max_publishers`/`max_subscribers` (event: `max_notifiers`/`max_listeners`,
+//! blackboard: `max_readers` and its one writer), `max_nodes` = the nodes that open it + 2, no safe
+//! overflow, history 0, and publishers with `RetryUntilDelivered` whose retry gives up after the
+//! timeout (a full queue of a dead receiver is an error, never a hang). Nodes are `world` and `agent_<i>`. The event service beside each coordination
 //! topic is only notified in the `event` and `hybrid` wait modes; the knowledge services have none:
 //! a knowledge queue is drained at the phase barrier, never waited on.
 //!
@@ -78,17 +79,19 @@ use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
 use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe as ps_factory};
 
-use crate::checks::Limits;
+use crate::checks::{Limits, Rejection};
 use crate::config::WaitMode;
 use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, WorldMsg};
 use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink, accept_reply, check_world_msg};
 
 mod knowledge;
+mod slots;
 #[cfg(test)]
 mod tests;
 
 use knowledge::{AgentKnowledge, Counted};
 pub use knowledge::{KnowledgeServices, agent_service};
+use slots::{Inbox, Outbox, Place};
 
 type Ipc = ipc::Service;
 type PubSub<T> = ps_factory::PortFactory<Ipc, T, ()>;
@@ -110,8 +113,6 @@ pub fn reply_service(i: usize) -> String {
 
 /// The service attribute that carries [`PROTOCOL_VERSION`].
 pub const PROTOCOL_ATTRIBUTE: &str = "s2es.protocol";
-/// Messages one coordination connection can hold (lockstep keeps at most one in flight).
-pub const COORD_BUFFER: usize = 2;
 /// Nodes beyond those that use a service (a monitor or CLI).
 pub const NODE_MARGIN: usize = 2;
 /// Longest namespace: it appears twice in the path of every event socket
@@ -126,6 +127,11 @@ pub const DEFAULT_KNOWLEDGE_PER_PHASE: usize = 4;
 const EVENT_SLICE: Duration = Duration::from_millis(2);
 /// How long `hybrid` yield-polls before it falls back to timed event waits.
 const HYBRID_SPIN: Duration = Duration::from_micros(50);
+/// Polls of the slots between two looks at the clock and the peers' liveness (and, in the world, at
+/// every slot it waits on): a look costs clock reads and slot reads, a poll one load per slot.
+const POLLS_PER_LOOK: u32 = 64;
+/// The same in `hybrid`, which must read the clock to stop polling after [`HYBRID_SPIN`].
+const HYBRID_POLLS: u32 = 8;
 /// How often a waiting side checks whether its peers are still alive while nothing arrives.
 const LIVENESS_EVERY: Duration = Duration::from_millis(100);
 /// An agent waits this many timeouts for its next world message: the world itself may have waited a
@@ -564,23 +570,33 @@ fn listener(service: &Events, name: &str) -> Result<Listener<Ipc>, TransportErro
     service.listener_builder().create().map_err(|e| mw(format!("cannot create a listener on {name}: {e:?}")))
 }
 
+/// The event services beside the slots (buffer unused).
 fn coord_size(n: usize) -> Size {
-    Size { senders: 1, receivers: n, nodes: n + 1 + NODE_MARGIN, buffer: COORD_BUFFER }
-}
-
-fn open_coord(node: &Node<Ipc>, n: usize, version: u32) -> Result<PubSub<[WorldMsg]>, TransportError> {
-    open_pubsub_of!([WorldMsg], node, COORD_SERVICE, coord_size(n), version)
+    Size { senders: 1, receivers: n, nodes: n + 1 + NODE_MARGIN, buffer: 0 }
 }
 
 fn replies_size(n: usize) -> Size {
-    Size { senders: n, receivers: 1, nodes: n + 1 + NODE_MARGIN, buffer: COORD_BUFFER }
+    Size { senders: n, receivers: 1, nodes: n + 1 + NODE_MARGIN, buffer: 0 }
 }
 
-/// One agent's reply service: the agent and the world.
-fn reply_size() -> Size {
-    Size { senders: 1, receivers: 1, nodes: 2 + NODE_MARGIN, buffer: COORD_BUFFER }
+/// The world's slots: one per agent, each read by its agent.
+fn coord_place(cfg: &IoxConfig, version: u32) -> Place<'static> {
+    Place { name: COORD_SERVICE, keys: cfg.agents, readers: cfg.agents, version, timeout: cfg.timeout }
 }
 
+/// Agent i's reply slot, read by the world.
+fn reply_place<'a>(name: &'a str, cfg: &IoxConfig, version: u32) -> Place<'a> {
+    Place { name, keys: 1, readers: 1, version, timeout: cfg.timeout }
+}
+
+/// What a slot holds before its first write (its round, 0, marks it empty).
+fn no_world_msg() -> WorldMsg {
+    WorldMsg::new(crate::messages::Phase::Probe, 0, 0)
+}
+
+fn no_reply() -> AgentMsg {
+    AgentMsg::reply_to(0, &no_world_msg())
+}
 /// The world opens the knowledge services too (to count their ports), hence N + 1 nodes.
 fn knowledge_size(n: usize, per_phase: usize) -> Size {
     Size { senders: n, receivers: n, nodes: n + 1 + NODE_MARGIN, buffer: per_phase }
@@ -590,24 +606,38 @@ fn notifies(mode: WaitMode) -> bool {
     matches!(mode, WaitMode::Event | WaitMode::Hybrid)
 }
 
-/// One pause of a polling loop that needs no event: true if `mode` paused, false if it wants an event
-/// wait now. Shared with the bench's plain barrier, so the floor waits exactly as the transport does.
-pub fn poll_pause(mode: WaitMode, quiet_since: Instant) -> bool {
+/// How `mode` pauses between two polls of a polling wait, or None if it wants an event wait now.
+/// Shared with the bench's plain barrier, so the floor waits exactly as the transport does.
+pub fn poll_pause(mode: WaitMode, quiet_since: Instant) -> Option<fn()> {
     match mode {
-        WaitMode::Spin => std::hint::spin_loop(),
-        WaitMode::Yield => std::thread::yield_now(),
-        WaitMode::Hybrid if quiet_since.elapsed() < HYBRID_SPIN => std::thread::yield_now(),
-        WaitMode::Event | WaitMode::Hybrid => return false,
+        WaitMode::Spin => Some(std::hint::spin_loop),
+        WaitMode::Yield => Some(std::thread::yield_now),
+        WaitMode::Hybrid if quiet_since.elapsed() < HYBRID_SPIN => Some(std::thread::yield_now),
+        WaitMode::Event | WaitMode::Hybrid => None,
     }
-    true
 }
 
-/// One pause of a polling loop; `quiet_since` is when the last progress (or the wait) started.
-fn pause(mode: WaitMode, listener: &Listener<Ipc>, quiet_since: Instant) -> Result<(), TransportError> {
-    if !poll_pause(mode, quiet_since) {
-        listener.timed_wait(|_| {}, EVENT_SLICE).map_err(|e| mw(format!("event wait failed: {e:?}")))?;
+/// Wait until one of the slots `want` selects was written, as `mode` waits: poll them (a bounded number
+/// of polls) or wait once for an event. True if a polled slot moved: then only moved slots are worth a
+/// read; otherwise the caller reads every slot it waits on. The caller checks its clock and its peers
+/// after each call; `quiet_since` is when the last progress (or the wait) started.
+fn pause<T: ZeroCopySend + Copy + Debug + 'static>(
+    mode: WaitMode,
+    listener: &Listener<Ipc>,
+    quiet_since: Instant,
+    inboxes: &[Inbox<T>],
+    want: impl Fn(usize) -> bool,
+) -> Result<bool, TransportError> {
+    match poll_pause(mode, quiet_since) {
+        // Hybrid reads the clock between looks to know when to stop polling: fewer polls per look.
+        Some(p) => {
+            Ok(slots::wait_any(inboxes, want, if mode == WaitMode::Hybrid { HYBRID_POLLS } else { POLLS_PER_LOOK }, p))
+        }
+        None => {
+            listener.timed_wait(|_| {}, EVENT_SLICE).map_err(|e| mw(format!("event wait failed: {e:?}")))?;
+            Ok(false)
+        }
     }
-    Ok(())
 }
 
 /// What `Node::list` says about a named node.
@@ -672,18 +702,19 @@ fn millis(d: Duration) -> u64 {
 // The world.
 
 struct CoordOut {
-    publisher: Pub<[WorldMsg]>,
+    outbox: Outbox<WorldMsg>,
     notifier: Notifier<Ipc>,
-    service: PubSub<[WorldMsg]>,
     events: Events,
 }
 
-/// The world's end: the `coord/world` publisher and a subscriber on every agent's reply service.
+/// The world's end: the writer of the `coord/world` slots and a reader of every agent's reply slot.
 pub struct IoxWorld {
     cfg: IoxConfig,
     coord: CoordOut,
-    /// Agent i's reply subscriber (and its service) at index i.
-    replies: Vec<(Sub<AgentMsg>, PubSub<AgentMsg>)>,
+    /// The round under way, from 1: every slot value of the round carries it.
+    seq: u64,
+    /// Agent i's reply slot at index i.
+    replies: Vec<Inbox<AgentMsg>>,
     replies_listener: Listener<Ipc>,
     replies_events: Events,
     knowledge: Vec<Counted>,
@@ -704,22 +735,13 @@ impl IoxWorld {
         let icfg = cfg.iceoryx()?;
         let n = cfg.agents;
         let node = create_node(&icfg, WORLD_NODE)?;
-        let service = open_coord(&node, n, version)?;
+        let outbox = Outbox::open(&node, coord_place(cfg, version), no_world_msg())?;
         let events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
-        let publisher = service
-            .publisher_builder()
-            .initial_max_slice_len(n)
-            .max_loaned_samples(1)
-            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(retry_for(cfg.timeout))
-            .create()
-            .map_err(|e| mw(format!("cannot create a publisher on {COORD_SERVICE}: {e:?}")))?;
-        let coord = CoordOut { publisher, notifier: notifier(&events, COORD_SERVICE)?, service, events };
+        let coord = CoordOut { outbox, notifier: notifier(&events, COORD_SERVICE)?, events };
         let mut replies = Vec::with_capacity(n);
         for i in 0..n {
             let name = reply_service(i);
-            let service = open_pubsub::<AgentMsg>(&node, &name, reply_size(), version)?;
-            replies.push((subscriber(&service, &name, COORD_BUFFER)?, service));
+            replies.push(Inbox::open(&node, reply_place(&name, cfg, version), 0, no_reply())?);
         }
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let world = IoxWorld {
@@ -727,6 +749,7 @@ impl IoxWorld {
             knowledge: knowledge::open_counted(&node, cfg.services, n, cfg.knowledge_per_phase, version)?,
             cfg: cfg.clone(),
             coord,
+            seq: 0,
             replies,
             replies_events,
             slots: vec![None; n],
@@ -745,10 +768,10 @@ impl IoxWorld {
             have += got.min(want);
             ready &= got == want;
         };
-        count(self.coord.service.dynamic_config().number_of_subscribers(), n);
+        count(self.coord.outbox.readers(), n);
         count(self.coord.events.dynamic_config().number_of_listeners(), n);
-        for (_, service) in &self.replies {
-            count(service.dynamic_config().number_of_publishers(), 1);
+        for inbox in &self.replies {
+            count(inbox.writers(), 1);
         }
         count(self.replies_events.dynamic_config().number_of_notifiers(), n);
         for k in &self.knowledge {
@@ -793,19 +816,13 @@ impl IoxWorld {
                 *connected.entry(name.clone()).or_default() += 1;
             }
         };
-        self.coord.service.dynamic_config().list_subscribers(|d| {
-            note(&d.node_id);
-            CallbackProgression::Continue
-        });
+        self.coord.outbox.reader_nodes(&mut note);
         self.coord.events.dynamic_config().list_listeners(|d| {
             note(&d.node_id);
             CallbackProgression::Continue
         });
-        for (_, service) in &self.replies {
-            service.dynamic_config().list_publishers(|d| {
-                note(&d.node_id);
-                CallbackProgression::Continue
-            });
+        for inbox in &self.replies {
+            inbox.writer_nodes(&mut note);
         }
         self.replies_events.dynamic_config().list_notifiers(|d| {
             note(&d.node_id);
@@ -826,21 +843,27 @@ impl IoxWorld {
         TransportError::Timeout { who, waited_ms: millis(waited) }
     }
 
-    /// Read the replies of the agents that have not answered; how many came. A second reply of an
-    /// agent would wait, and be refused next round as an answer to another message.
-    fn collect(&mut self, msgs: &[WorldMsg]) -> Result<usize, TransportError> {
+    /// Read the replies of the agents that have not answered (with `moved_only`, only the slots
+    /// written since their last read); how many came. A slot carrying another round is refused.
+    fn collect(&mut self, msgs: &[WorldMsg], moved_only: bool) -> Result<usize, TransportError> {
         let mut got = 0;
         for i in 0..self.cfg.agents {
-            if self.slots[i].is_some() {
+            if self.slots[i].is_some() || (moved_only && !self.replies[i].moved()) {
                 continue;
             }
-            let Some(sample) =
-                self.replies[i].0.receive().map_err(|e| mw(format!("receive on {}: {e:?}", reply_service(i))))?
-            else {
-                continue;
+            let r = match self.replies[i].take(self.seq) {
+                Ok(Some(r)) => r,
+                Ok(None) => continue,
+                Err(seq) => {
+                    let why = format!("is {seq} in round {}", self.seq);
+                    return Err(TransportError::Rejected {
+                        receiver: WORLD_NODE.into(),
+                        sender: agent_name(i),
+                        kind: "a reply",
+                        reason: Rejection { field: "seq".into(), why },
+                    });
+                }
             };
-            let r = *sample;
-            drop(sample);
             accept_reply(&self.cfg.checks(), i, msgs, &mut self.slots, &r)?;
             got += 1;
         }
@@ -867,23 +890,13 @@ impl IoxWorld {
         self.slots.iter().enumerate().filter(|(_, s)| s.is_none()).map(|(i, _)| i)
     }
 
-    /// One sample with every agent's message of the round, to every agent.
-    fn deliver(&self, msgs: &[WorldMsg]) -> Result<(), TransportError> {
+    /// Start the next round: every agent's message into its slot. A dead agent never reads it; the
+    /// wait for its reply finds it dead.
+    fn deliver(&mut self, msgs: &[WorldMsg]) -> Result<(), TransportError> {
+        self.seq += 1;
         let c = &self.coord;
-        let n = self.cfg.agents;
-        // A send that fails (a full queue of a dead agent, after the timeout) reached nobody.
-        let reached = c
-            .publisher
-            .loan_slice_uninit(msgs.len())
-            .ok()
-            .and_then(|s| s.write_from_slice(msgs).send().ok())
-            .unwrap_or_default();
-        if reached != n {
-            return Err(self.dead_among(0..n).unwrap_or_else(|| TransportError::Undelivered {
-                what: "the world's message of the round".into(),
-                reached,
-                expected: n,
-            }));
+        for (i, m) in msgs.iter().enumerate() {
+            c.outbox.write(i, self.seq, *m);
         }
         if notifies(self.cfg.wait) {
             c.notifier.notify().map_err(|e| mw(format!("notify the agents: {e:?}")))?;
@@ -905,8 +918,10 @@ impl WorldLink for IoxWorld {
         let mut last_progress = Instant::now();
         let mut last_check = last_progress;
         let mut warned = last_progress - self.cfg.timeout;
+        // No agent can have answered a message just written: the first look is at moved slots only.
+        let mut moved_only = true;
         loop {
-            let new = self.collect(msgs)?;
+            let new = self.collect(msgs, moved_only)?;
             if new > 0 {
                 got += new;
                 last_progress = Instant::now();
@@ -935,7 +950,9 @@ impl WorldLink for IoxWorld {
                 }
                 last_check = Instant::now();
             }
-            pause(self.cfg.wait, &self.replies_listener, last_progress)?;
+            let slots = &self.slots;
+            moved_only =
+                pause(self.cfg.wait, &self.replies_listener, last_progress, &self.replies, |i| slots[i].is_none())?;
         }
         // `got == n` replies, each read from an empty slot's service: every slot is filled.
         replies.extend(self.slots.iter().flatten());
@@ -954,13 +971,15 @@ pub struct IoxLink {
     stall: Option<Duration>,
     limits: Limits,
     icfg: IceConfig,
-    sub: Sub<[WorldMsg]>,
+    /// This agent's slot of `coord/world`.
+    inbox: Inbox<WorldMsg>,
     listener: Listener<Ipc>,
-    reply: Pub<AgentMsg>,
+    /// This agent's reply slot.
+    outbox: Outbox<AgentMsg>,
     reply_notifier: Notifier<Ipc>,
-    coord: PubSub<[WorldMsg]>,
+    /// The round of the last world message; its reply carries it.
+    seq: u64,
     _coord_events: Events,
-    _replies: PubSub<AgentMsg>,
     _replies_events: Events,
     /// The world was seen connected; afterwards, a world that is no longer listed is dead.
     world_seen: bool,
@@ -995,10 +1014,9 @@ impl IoxAgent {
             return Err(mw(format!("agent id {id} is out of range for {n} agents")));
         }
         let node = create_node(&icfg, &agent_name(id))?;
-        let coord = open_coord(&node, n, version)?;
         let coord_events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
-        let replies = open_pubsub::<AgentMsg>(&node, &reply_service(id), reply_size(), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
+        let reply_name = reply_service(id);
         let link = IoxLink {
             id,
             wait: cfg.wait,
@@ -1006,17 +1024,12 @@ impl IoxAgent {
             stall: cfg.stall,
             limits: cfg.checks(),
             icfg: icfg.clone(),
-            sub: coord
-                .subscriber_builder()
-                .buffer_size(COORD_BUFFER)
-                .create()
-                .map_err(|e| mw(format!("cannot create a subscriber on {COORD_SERVICE}: {e:?}")))?,
+            inbox: Inbox::open(&node, coord_place(cfg, version), id, no_world_msg())?,
             listener: listener(&coord_events, COORD_SERVICE)?,
-            reply: publisher(&replies, &reply_service(id), cfg.timeout)?,
+            outbox: Outbox::open(&node, reply_place(&reply_name, cfg, version), no_reply())?,
             reply_notifier: notifier(&replies_events, REPLIES_SERVICE)?,
-            coord,
+            seq: 0,
             _coord_events: coord_events,
-            _replies: replies,
             _replies_events: replies_events,
             world_seen: false,
         };
@@ -1058,7 +1071,7 @@ impl KnowledgeBus for IoxAgent {
 impl IoxLink {
     /// The world as the liveness check sees it: dead (or gone after it was seen), or not.
     fn world_dead(&mut self) -> bool {
-        if self.coord.dynamic_config().number_of_publishers() > 0 {
+        if self.inbox.writers() > 0 {
             self.world_seen = true;
         }
         match node_states(&self.icfg) {
@@ -1086,17 +1099,22 @@ impl AgentLink for IoxLink {
         let mut last_check = start;
         let mut warned = start;
         loop {
-            if let Some(sample) = self.sub.receive().map_err(|e| mw(format!("receive on {COORD_SERVICE}: {e:?}")))? {
-                // This agent's slot only, copied out so the sample goes back at once.
-                let slots = sample.len();
-                let mine = sample.get(self.id).copied().filter(|_| slots == self.limits.agents);
-                drop(sample);
-                self.world_seen = true;
-                let msg = mine.ok_or_else(|| {
-                    TransportError::Protocol(format!("a world message of {slots} slots for {}", agent_name(self.id)))
-                })?;
-                check_world_msg(&self.limits, self.id, &msg)?;
-                return Ok(msg);
+            match self.inbox.take(self.seq + 1) {
+                Ok(Some(msg)) => {
+                    self.seq += 1;
+                    self.world_seen = true;
+                    check_world_msg(&self.limits, self.id, &msg)?;
+                    return Ok(msg);
+                }
+                Ok(None) => {}
+                Err(seq) => {
+                    return Err(TransportError::Rejected {
+                        receiver: agent_name(self.id),
+                        sender: WORLD_NODE.into(),
+                        kind: "a world message",
+                        reason: Rejection { field: "seq".into(), why: format!("is {seq}, expected {}", self.seq + 1) },
+                    });
+                }
             }
             if crate::signals::stop_requested() {
                 return Err(TransportError::Stopped);
@@ -1119,17 +1137,17 @@ impl AgentLink for IoxLink {
                 }
                 last_check = Instant::now();
             }
-            pause(self.wait, &self.listener, start)?;
+            pause(self.wait, &self.listener, start, std::slice::from_ref(&self.inbox), |_| true)?;
         }
     }
 
-    /// Stay until the world has left (its coordination publisher is gone), it is dead, or the timeout
-    /// passed: a sample lives in its publisher's shared memory, and a reply the world has not read yet
-    /// can vanish with its sender's process (seen after Stop, the one reply a tank leaves after).
+    /// Stay until the world has left (its writer of the coordination slots is gone), it is dead, or the
+    /// timeout passed: the world reads the Stop reply after the tank sent it, and a tank that is
+    /// still there when the world reads it keeps every port that the world's read involves.
     fn farewell(&mut self) {
         let start = Instant::now();
         let mut last_check = start;
-        while self.coord.dynamic_config().number_of_publishers() > 0 && start.elapsed() < self.timeout {
+        while self.inbox.writers() > 0 && start.elapsed() < self.timeout {
             if last_check.elapsed() >= LIVENESS_EVERY {
                 if self.world_dead() {
                     return;
@@ -1147,14 +1165,8 @@ impl AgentLink for IoxLink {
                 self.id, msg.agent
             )));
         }
-        let reached = self.reply.send_copy(*msg).unwrap_or(0);
-        if reached != 1 {
-            return Err(if self.world_dead() {
-                TransportError::PeerDead { who: WORLD_NODE.into() }
-            } else {
-                TransportError::Undelivered { what: format!("{}'s reply", agent_name(self.id)), reached, expected: 1 }
-            });
-        }
+        // A dead world never reads it; the wait for its next message finds it dead.
+        self.outbox.write(0, self.seq, *msg);
         if notifies(self.wait) {
             self.reply_notifier.notify().map_err(|e| mw(format!("notify the world: {e:?}")))?;
         }

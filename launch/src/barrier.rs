@@ -23,8 +23,8 @@ struct Shared {
 /// One pause of a polling loop, as the transport pauses; event waits are stood in for by futex waits
 /// on the counter.
 fn pause(mode: WaitMode, word: &AtomicU32, seen: u32, since: Instant) {
-    if poll_pause(mode, since) {
-        return;
+    if let Some(pause) = poll_pause(mode, since) {
+        return pause();
     }
     let slice = libc::timespec { tv_sec: 0, tv_nsec: 2_000_000 };
     // SAFETY: a futex wait on a live, aligned u32 of a shared mapping, with a timeout.

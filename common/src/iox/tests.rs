@@ -171,8 +171,9 @@ fn child_process() {
     let id: usize = f[3].parse().unwrap();
     let extra: u64 = f[6].parse().unwrap();
     let result = match f[0] {
-        "agent" => echo_agent(&cfg, id, extra, 0),
-        "liar" => echo_agent(&cfg, id, 0, extra),
+        "agent" => echo_agent(&cfg, id, extra, 0, Lie::Name),
+        "liar" => echo_agent(&cfg, id, 0, extra, Lie::Name),
+        "skipper" => echo_agent(&cfg, id, 0, extra, Lie::Round),
         "world" => world_forever(&cfg),
         other => Err(TransportError::Handler(format!("unknown child role {other}"))),
     };
@@ -210,9 +211,18 @@ fn experience(id: usize, msg: &WorldMsg) -> Knowledge {
 /// Answer every world message; publish one experience per Outcome; on Learn drain and check that
 /// exactly the N − 1 peers' experiences of this step arrived (their count goes back in `packets`).
 /// After `hang_after` messages (0: never) it stops answering.
-/// An agent that answers every round; it hangs at message `hang_after`, or answers message `lie_at`
-/// in its neighbour's name over its own reply service (both: 0 = never).
-fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64) -> Result<(), TransportError> {
+/// How an agent lies at its message `lie_at`, past its link's own checks, straight into its reply slot.
+#[derive(Clone, Copy)]
+enum Lie {
+    /// It answers in its neighbour's name.
+    Name,
+    /// It stamps the answer with a round five ahead.
+    Round,
+}
+
+/// An agent that answers every round; it hangs at message `hang_after`, or lies at message `lie_at`
+/// (both: 0 = never).
+fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64, lie: Lie) -> Result<(), TransportError> {
     let mut agent = IoxAgent::create(cfg, id)?;
     let n = cfg.agents;
     let mut inbox = Vec::new();
@@ -268,9 +278,14 @@ fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64) -> Resul
             None => unreachable!("recv checks the phase"),
         }
         if seen == lie_at {
-            // Past the link's own check, straight onto this agent's reply service.
-            reply.agent = ((id + 1) % n) as u32;
-            agent.link.reply.send_copy(reply).map_err(|e| mw(format!("{e:?}")))?;
+            let seq = agent.link.seq;
+            match lie {
+                Lie::Name => {
+                    reply.agent = ((id + 1) % n) as u32;
+                    agent.link.outbox.write(0, seq, reply);
+                }
+                Lie::Round => agent.link.outbox.write(0, seq + 5, reply),
+            }
             continue;
         }
         agent.reply(&reply)?;
@@ -432,27 +447,37 @@ unsafe extern "C" {
     fn libc_kill(pid: i32, sig: i32) -> i32;
 }
 
-#[test]
-fn a_reply_in_another_agents_name_is_refused_naming_its_sender() {
+/// Agent 1 (`role`) lies at its third message; the world's third round must fail with `expected`.
+fn lying_reply_is_refused(role: &str, expected: &str) {
     let _g = serial();
-    let ns = test_ns("liar");
+    let ns = test_ns(&role[..role.len().min(6)]);
     let cfg = config(&ns, 2, WaitMode::Yield);
     let mut procs = Procs::new(&ns);
     procs.spawn("agent", &cfg, 0, 0);
-    procs.spawn("liar", &cfg, 1, 3);
+    procs.spawn(role, &cfg, 1, 3);
     {
         let mut world = IoxWorld::create(&cfg).expect("world");
         let mut replies = Vec::new();
         let mut round = |step| world.round(&vec![WorldMsg::new(Phase::Start, 0, step); 2], &mut replies);
         round(0).expect("round 1");
         round(1).expect("round 2");
-        let err = round(2).expect_err("agent_1 answers round 3 as agent_0");
-        assert_eq!(err.to_string(), "world rejected a reply from agent_1: agent is 0 on agent_1's own service");
+        let err = round(2).expect_err("agent_1 lies in round 3");
+        assert_eq!(err.to_string(), expected);
     }
     procs.wait(0, Duration::from_secs(10));
     procs.wait(1, Duration::from_secs(10));
     drop(procs);
     assert_clean(&ns);
+}
+
+#[test]
+fn a_reply_in_another_agents_name_is_refused_naming_its_sender() {
+    lying_reply_is_refused("liar", "world rejected a reply from agent_1: agent is 0 on agent_1's own service");
+}
+
+#[test]
+fn a_reply_stamped_with_another_round_is_refused_naming_its_sender() {
+    lying_reply_is_refused("skipper", "world rejected a reply from agent_1: seq is 8 in round 3");
 }
 
 #[test]
@@ -472,7 +497,7 @@ fn agents_stay_until_the_world_has_read_their_stop_replies() {
         for k in 0..2 {
             assert!(procs.children[k].try_wait().expect("try_wait").is_none(), "agent_{k} left before the world");
         }
-        assert_eq!(world.collect(&stop).expect("replies"), 2);
+        assert_eq!(world.collect(&stop, false).expect("replies"), 2);
     }
     assert_eq!(procs.wait(0, Duration::from_secs(10)), Some(EXIT_STOPPED));
     assert_eq!(procs.wait(1, Duration::from_secs(10)), Some(EXIT_STOPPED));
