@@ -82,7 +82,9 @@ use iceoryx2::service::port_factory::{event as event_factory, publish_subscribe 
 use crate::checks::{Limits, Rejection};
 use crate::config::WaitMode;
 use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, WorldMsg};
-use crate::transport::{AgentLink, KnowledgeBus, TransportError, WorldLink, accept_reply, check_world_msg};
+use crate::transport::{
+    AgentLink, KnowledgeBus, ReplyWait, TransportError, WorldLink, accept_reply, check_world_msg, millis, patient,
+};
 
 mod knowledge;
 mod slots;
@@ -689,15 +691,6 @@ fn is_dead(states: &HashMap<String, Liveness>, name: &str, known: bool) -> bool 
     known && !matches!(states.get(name), Some(Liveness::Alive | Liveness::Unknown))
 }
 
-/// Whether a live peer silent for `quiet` is still waited for.
-fn patient(stall: Option<Duration>, quiet: Duration) -> bool {
-    stall.is_none_or(|s| quiet < s)
-}
-
-fn millis(d: Duration) -> u64 {
-    d.as_millis().min(u64::MAX as u128) as u64
-}
-
 // ---------------------------------------------------------------------------------------------------
 // The world.
 
@@ -915,44 +908,29 @@ impl WorldLink for IoxWorld {
         self.slots.iter_mut().for_each(|s| *s = None);
         self.deliver(msgs)?;
         let mut got = 0;
-        let mut last_progress = Instant::now();
-        let mut last_check = last_progress;
-        let mut warned = last_progress - self.cfg.timeout;
+        let mut wait = ReplyWait::new(self.cfg.timeout, self.cfg.stall, LIVENESS_EVERY);
         // No agent can have answered a message just written: the first look is at moved slots only.
         let mut moved_only = true;
         loop {
             let new = self.collect(msgs, moved_only)?;
             if new > 0 {
                 got += new;
-                last_progress = Instant::now();
+                wait.progress();
             }
             if got == n {
                 break;
             }
-            let quiet = last_progress.elapsed();
-            // A stall bound shorter than the timeout counts on its own.
-            let due = quiet >= self.cfg.timeout || !patient(self.cfg.stall, quiet);
-            if due || last_check.elapsed() >= LIVENESS_EVERY {
+            if let Some(due) = wait.look() {
                 if let Some(dead) = self.dead_among(self.missing()) {
                     return Err(dead);
                 }
                 if due {
-                    let first = self.missing().next().unwrap_or(0);
-                    let waited_ms = millis(quiet);
-                    if !patient(self.cfg.stall, quiet) || (quiet >= self.cfg.timeout && !self.all_alive(self.missing()))
-                    {
-                        return Err(TransportError::Timeout { who: agent_name(first), waited_ms });
-                    }
-                    if warned.elapsed() >= self.cfg.timeout {
-                        tracing::warn!("{} silent for {waited_ms} ms but alive; still waiting", agent_name(first));
-                        warned = Instant::now();
-                    }
+                    wait.overdue(self.missing().next().unwrap_or(0), || self.all_alive(self.missing()))?;
                 }
-                last_check = Instant::now();
             }
             let slots = &self.slots;
             moved_only =
-                pause(self.cfg.wait, &self.replies_listener, last_progress, &self.replies, |i| slots[i].is_none())?;
+                pause(self.cfg.wait, &self.replies_listener, wait.since(), &self.replies, |i| slots[i].is_none())?;
         }
         // `got == n` replies, each read from an empty slot's service: every slot is filled.
         replies.extend(self.slots.iter().flatten());

@@ -4,6 +4,8 @@
 //! every agent's answer back. Knowledge (agent → agents) is a bus each agent publishes to and drains.
 //! A driver sees only these traits, so the in-process runner and the processes run the same code.
 
+use std::time::{Duration, Instant};
+
 use crate::checks::{Limits, Rejection};
 use crate::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
 
@@ -262,6 +264,73 @@ impl<H: AgentHandler> WorldLink for InProcess<H> {
                 )));
             }
             replies.push(reply);
+        }
+        Ok(())
+    }
+}
+
+/// Whether a live peer silent for `quiet` is still waited for.
+pub(crate) fn patient(stall: Option<Duration>, quiet: Duration) -> bool {
+    stall.is_none_or(|s| quiet < s)
+}
+
+pub(crate) fn millis(d: Duration) -> u64 {
+    d.as_millis().min(u64::MAX as u128) as u64
+}
+
+/// The world's clock while it waits for a round's replies, the same for every transport: when the last
+/// reply came, when the agents were last looked at, when a silent but live one was last warned about.
+pub(crate) struct ReplyWait {
+    timeout: Duration,
+    stall: Option<Duration>,
+    /// How often silence makes the world look at its agents' liveness.
+    every: Duration,
+    last_progress: Instant,
+    last_check: Instant,
+    warned: Instant,
+}
+
+impl ReplyWait {
+    pub(crate) fn new(timeout: Duration, stall: Option<Duration>, every: Duration) -> ReplyWait {
+        let now = Instant::now();
+        ReplyWait { timeout, stall, every, last_progress: now, last_check: now, warned: now - timeout }
+    }
+
+    /// A reply came.
+    pub(crate) fn progress(&mut self) {
+        self.last_progress = Instant::now();
+    }
+
+    /// When the last reply came (or the wait started).
+    pub(crate) fn since(&self) -> Instant {
+        self.last_progress
+    }
+
+    /// Whether to look at the agents' liveness now; Some(true) when the silence also reached a bound
+    /// (the timeout, or a stall bound shorter than it), so [`ReplyWait::overdue`] must decide.
+    pub(crate) fn look(&mut self) -> Option<bool> {
+        let quiet = self.last_progress.elapsed();
+        let due = quiet >= self.timeout || !patient(self.stall, quiet);
+        if !due && self.last_check.elapsed() < self.every {
+            return None;
+        }
+        self.last_check = Instant::now();
+        Some(due)
+    }
+
+    /// After a look that found no dead agent: a timeout naming `first` (the first agent still
+    /// missing) past the stall bound, or past the timeout unless every missing agent is alive (then
+    /// the world warns, once a timeout, and waits on).
+    pub(crate) fn overdue(&mut self, first: usize, all_alive: impl FnOnce() -> bool) -> Result<(), TransportError> {
+        let quiet = self.last_progress.elapsed();
+        let who = crate::Role::Agent(first).to_string();
+        let waited_ms = millis(quiet);
+        if !patient(self.stall, quiet) || (quiet >= self.timeout && !all_alive()) {
+            return Err(TransportError::Timeout { who, waited_ms });
+        }
+        if self.warned.elapsed() >= self.timeout {
+            tracing::warn!("{who} silent for {waited_ms} ms but alive; still waiting");
+            self.warned = Instant::now();
         }
         Ok(())
     }

@@ -48,7 +48,7 @@ use zenoh::{Session, Wait};
 use crate::checks::Limits;
 use crate::config::{Config, ZenohSettings};
 use crate::messages::{AgentMsg, PROTOCOL_VERSION, WorldMsg};
-use crate::transport::{TransportError, WorldLink, accept_reply};
+use crate::transport::{ReplyWait, TransportError, WorldLink, accept_reply, millis, patient};
 
 mod agent;
 #[cfg(test)]
@@ -279,15 +279,6 @@ impl Presence {
     }
 }
 
-fn millis(d: Duration) -> u64 {
-    d.as_millis().min(u64::MAX as u128) as u64
-}
-
-/// Whether a live but silent peer may still be waited for after `quiet`.
-fn patient(stall: Option<Duration>, quiet: Duration) -> bool {
-    stall.is_none_or(|s| quiet < s)
-}
-
 // ---------------------------------------------------------------------------------------------------
 // The world.
 
@@ -404,45 +395,29 @@ impl WorldLink for ZenohWorld {
         self.slots.iter_mut().for_each(|s| *s = None);
         self.deliver(msgs)?;
         let mut got = 0;
-        let mut last_progress = Instant::now();
-        let mut last_check = last_progress;
-        let mut warned = last_progress - self.cfg.timeout;
+        let mut wait = ReplyWait::new(self.cfg.timeout, self.cfg.stall, LIVENESS_EVERY);
         loop {
             while let Ok(Some(s)) = self.replies.try_recv() {
                 self.accept(msgs, &s)?;
                 got += 1;
-                last_progress = Instant::now();
+                wait.progress();
             }
             if got == n {
                 break;
             }
-            let quiet = last_progress.elapsed();
-            let due = quiet >= self.cfg.timeout || !patient(self.cfg.stall, quiet);
-            if due || last_check.elapsed() >= LIVENESS_EVERY {
+            if let Some(due) = wait.look() {
                 if let Some(dead) = self.dead_among_missing() {
                     return Err(dead);
                 }
                 if due {
-                    let first = self.missing().next().unwrap_or(0);
-                    let all_alive = self.alive(self.missing()).count() == self.missing().count();
-                    if !patient(self.cfg.stall, quiet) || (quiet >= self.cfg.timeout && !all_alive) {
-                        return Err(TransportError::Timeout { who: agent_name(first), waited_ms: millis(quiet) });
-                    }
-                    if warned.elapsed() >= self.cfg.timeout {
-                        tracing::warn!(
-                            "{} silent for {} ms but alive; still waiting",
-                            agent_name(first),
-                            millis(quiet)
-                        );
-                        warned = Instant::now();
-                    }
+                    let all_alive = || self.alive(self.missing()).count() == self.missing().count();
+                    wait.overdue(self.missing().next().unwrap_or(0), all_alive)?;
                 }
-                last_check = Instant::now();
             }
             if let Ok(Some(s)) = self.replies.recv_timeout(LIVENESS_EVERY) {
                 self.accept(msgs, &s)?;
                 got += 1;
-                last_progress = Instant::now();
+                wait.progress();
             }
         }
         replies.extend(self.slots.iter().flatten());
