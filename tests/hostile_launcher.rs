@@ -226,11 +226,15 @@ fn another_user_can_neither_open_a_root_run_nor_be_blocked_from_its_own() {
     std::fs::create_dir_all(&open).unwrap();
     std::fs::set_permissions(&open, std::os::unix::fs::PermissionsExt::from_mode(0o777)).unwrap();
     let own = open.join("run").display().to_string();
-    let o = as_nobody(
-        &bin_dir().join("s2es"),
-        &[&["run", "--out", own.as_str(), "--episodes", "20"][..], SHORT].concat(),
-        &open,
-    );
+    // The build's own folder may sit where uid 65534 cannot reach (a clone in a 0700 temporary folder).
+    let bin = dir.path("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    for b in ["s2es", "world", "agent"] {
+        let (from, to) = (bin_dir().join(b), bin.join(b));
+        std::fs::hard_link(&from, &to).or_else(|_| std::fs::copy(&from, &to).map(|_| ())).unwrap();
+    }
+    let o =
+        as_nobody(&bin.join("s2es"), &[&["run", "--out", own.as_str(), "--episodes", "20"][..], SHORT].concat(), &open);
     assert!(o.status.success(), "nobody's own run failed: {}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(summary(&open.join("run"))["status"], "complete");
     // Nothing either run made is writable by others (other tests' runs are not this test's to judge).
