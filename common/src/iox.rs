@@ -51,11 +51,12 @@
 //!
 //! # Waiting
 //!
-//! Every wait is bounded and counts received samples, never events (0.10 can lose a wake-up). The
+//! Every wait is bounded and counts slot values read, never events (0.10 can lose a wake-up). The
 //! timeout bounds the silence between two pieces of progress, not a whole round (an agent waiting for
 //! its next world message allows twice the timeout, since the world may itself have waited a whole
 //! timeout for the slowest agent: the world names the silent agent first). A waiting side checks
-//! its peers' liveness (`Node::list`) every 100 ms of silence, so a killed peer is reported as
+//! its peers' liveness (`Node::list`) every 100 ms of silence (looked at between bounded runs of
+//! polls, [`POLLS_PER_LOOK`]), so a killed peer is reported as
 //! [`TransportError::PeerDead`] well before the timeout; a peer that is alive but silent for the whole
 //! timeout is a [`TransportError::Timeout`].
 
