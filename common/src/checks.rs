@@ -28,6 +28,9 @@ pub struct Rejection {
     pub why: String,
 }
 
+// Cold: the checks run on every message of every step, and only a refusal builds text.
+#[cold]
+#[inline(never)]
 fn reject(field: impl Into<String>, why: impl Into<String>) -> Rejection {
     Rejection { field: field.into(), why: why.into() }
 }
@@ -205,6 +208,7 @@ impl Limits {
     }
 
     /// An agent id of the run.
+    #[inline]
     fn id(&self, field: &str, id: u32) -> Result<usize, Rejection> {
         if (id as usize) < self.agents && id < MAX_AGENTS {
             Ok(id as usize)
@@ -214,6 +218,7 @@ impl Limits {
     }
 
     /// The id of a peer of `receiver`: in the run, and not the receiver itself.
+    #[inline]
     fn peer(&self, field: &str, id: u32, receiver: usize) -> Result<(), Rejection> {
         if self.id(field, id)? == receiver {
             return Err(reject(field, format!("is agent_{id}, the receiver itself")));
@@ -221,6 +226,7 @@ impl Limits {
         Ok(())
     }
 
+    #[inline]
     fn stamp(&self, episode: u32, step: u32) -> Result<(), Rejection> {
         if episode >= self.episodes {
             return Err(reject("episode", format!("is {episode}, the run has {}", self.episodes)));
@@ -233,6 +239,7 @@ impl Limits {
 }
 
 /// A finite value in [lo, hi].
+#[inline]
 fn bounded(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), Rejection> {
     if v.is_nan() {
         Err(reject(field, "is NaN"))
@@ -243,22 +250,37 @@ fn bounded(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), Rejection> {
     }
 }
 
+/// Every value of an observation in [0, 1] (NaN fails both comparisons): one branch-free pass over
+/// the 18 values, and only for a refused observation a second one to name the value.
+#[inline]
 fn observation(field: &str, obs: &Observation) -> Result<(), Rejection> {
+    if obs.iter().fold(true, |ok, &v| ok & (v >= 0.0) & (v <= 1.0)) {
+        return Ok(());
+    }
+    observation_rejection(field, obs)
+}
+
+#[cold]
+#[inline(never)]
+fn observation_rejection(field: &str, obs: &Observation) -> Result<(), Rejection> {
     for (i, &v) in obs.iter().enumerate() {
         bounded("", v, 0.0, 1.0).map_err(|r| reject(format!("{field}[{i}]"), r.why))?;
     }
     Ok(())
 }
 
+#[inline]
 fn flag(field: &str, v: u8) -> Result<(), Rejection> {
     if v > 1 { Err(reject(field, format!("is {v}, not 0 or 1"))) } else { Ok(()) }
 }
 
+#[inline]
 fn action(field: &str, a: u8) -> Result<(), Rejection> {
     if (a as usize) < N_ACTIONS { Ok(()) } else { Err(reject(field, format!("is {a}, not an action (0–4)"))) }
 }
 
 /// A valid-action mask: actions 0–4 only, and at least one when the tank must act on it.
+#[inline]
 fn mask(field: &str, m: u8, nonempty: bool) -> Result<(), Rejection> {
     if m & !ALL_ACTIONS != 0 {
         Err(reject(field, format!("is {m:#07b}, with bits beyond the 5 actions")))

@@ -16,7 +16,14 @@ pub trait CsvRow {
     fn columns() -> Vec<String>;
     /// Every field in column order, as the records print it (the bytes of a record file depend on
     /// these formats: the equivalence tests compare files bit for bit).
-    fn each_field(&self, put: &mut dyn FnMut(&dyn Display));
+    fn each_field(&self, put: &mut dyn FnMut(Field<'_>));
+}
+
+/// One field of a row. Integers, nearly every field, skip `fmt`'s machinery (they print the same
+/// digits as `Display`); anything else is printed by its `Display`.
+pub enum Field<'a> {
+    Int(u64),
+    Text(&'a dyn Display),
 }
 
 /// Reads rows back: never quoted (the fields are numbers), so a stray quote in a damaged file cannot
@@ -34,6 +41,7 @@ pub struct CsvWriter<R: CsvRow> {
     pending: csv::Writer<Vec<u8>>,
     /// One field's text, reused, so a row costs no allocation.
     field: String,
+    int: itoa::Buffer,
     last_flush: Instant,
     rows: PhantomData<R>,
 }
@@ -49,8 +57,9 @@ impl<R: CsvRow> CsvWriter<R> {
         let mut w = CsvWriter {
             path: path.to_path_buf(),
             file,
-            pending: csv::Writer::from_writer(Vec::new()),
+            pending: encoder(),
             field: String::new(),
+            int: itoa::Buffer::new(),
             last_flush: Instant::now(),
             rows: PhantomData,
         };
@@ -60,13 +69,19 @@ impl<R: CsvRow> CsvWriter<R> {
     }
 
     pub fn row(&mut self, row: &R) -> Result<(), RecordError> {
-        let (csv, field) = (&mut self.pending, &mut self.field);
+        let (csv, field, int) = (&mut self.pending, &mut self.field, &mut self.int);
         let mut result = Ok(());
         row.each_field(&mut |v| {
-            field.clear();
-            let _ = write!(field, "{v}");
+            let text = match v {
+                Field::Int(n) => int.format(n),
+                Field::Text(t) => {
+                    field.clear();
+                    let _ = write!(field, "{t}");
+                    field.as_str()
+                }
+            };
             if result.is_ok() {
-                result = csv.write_field(field.as_bytes());
+                result = csv.write_field(text.as_bytes());
             }
         });
         result.and_then(|_| csv.write_record(None::<&[u8]>)).map_err(|e| self.error(e))?;
@@ -80,7 +95,7 @@ impl<R: CsvRow> CsvWriter<R> {
     /// second), so what failed to reach the file is never written twice.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.last_flush = Instant::now();
-        let done = std::mem::replace(&mut self.pending, csv::Writer::from_writer(Vec::new()));
+        let done = std::mem::replace(&mut self.pending, encoder());
         let result = done.into_inner().map_err(|e| e.into_error()).and_then(|bytes| self.file.write_all(&bytes));
         result.map_err(|source| RecordError { path: self.path.clone(), source })
     }
@@ -88,6 +103,12 @@ impl<R: CsvRow> CsvWriter<R> {
     fn error(&self, e: csv::Error) -> RecordError {
         RecordError { path: self.path.clone(), source: e.into() }
     }
+}
+
+/// The in-memory encoder of pending rows. The fields are numbers, which never need quotes, so the
+/// encoder does not look for characters that would.
+fn encoder() -> csv::Writer<Vec<u8>> {
+    csv::WriterBuilder::new().quote_style(csv::QuoteStyle::Never).from_writer(Vec::new())
 }
 
 impl<R: CsvRow> Drop for CsvWriter<R> {

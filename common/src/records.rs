@@ -2,11 +2,10 @@
 //! `csvfile.rs`) and the summary.
 
 use crate::config::Config;
-use crate::csvfile::{self, CsvRow};
+use crate::csvfile::{self, CsvRow, Field};
 use crate::files;
 use crate::messages::KnowledgeKind;
 use serde::{Deserialize, Serialize};
-use std::fmt::Display;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
@@ -90,18 +89,18 @@ impl CsvRow for EpisodeRow {
         Self::COLUMNS.iter().map(|c| c.to_string()).collect()
     }
 
-    fn each_field(&self, put: &mut dyn FnMut(&dyn Display)) {
+    fn each_field(&self, put: &mut dyn FnMut(Field<'_>)) {
         for v in [self.episode, self.successes] {
-            put(&v);
+            put(Field::Int(v.into()));
         }
-        put(&self.success_rate);
+        put(Field::Text(&self.success_rate));
         for v in [self.mines, self.collisions, self.timeouts, self.steps] {
-            put(&v);
+            put(Field::Int(v.into()));
         }
         for v in [self.packets, self.communications, self.coordination] {
-            put(&v);
+            put(Field::Int(v));
         }
-        put(&format_args!("{:.3}", self.elapsed_ms));
+        put(Field::Text(&format_args!("{:.3}", self.elapsed_ms)));
     }
 }
 
@@ -167,17 +166,17 @@ impl CsvRow for TrafficRow {
         h
     }
 
-    fn each_field(&self, put: &mut dyn FnMut(&dyn Display)) {
-        put(&self.episode);
+    fn each_field(&self, put: &mut dyn FnMut(Field<'_>)) {
+        put(Field::Int(self.episode.into()));
         for v in [self.coord_received, self.coord_bytes_received, self.coord_sent, self.coord_bytes_sent] {
-            put(&v);
+            put(Field::Int(v));
         }
         for k in &self.kinds {
             for v in [k.sent, k.packets, k.deliveries, k.bytes_sent, k.received, k.bytes_received] {
-                put(&v);
+                put(Field::Int(v));
             }
         }
-        put(&self.forward_passes_for_others);
+        put(Field::Int(self.forward_passes_for_others));
     }
 }
 
