@@ -76,7 +76,8 @@ pub struct Learner {
     replay_updates: u32,
     /// `when = schedule`: episodes (from 0) below this share.
     until: u32,
-    scratch: Vec<Experience>,
+    /// The replay buffer's indices drawn for the batch under way.
+    picks: Vec<usize>,
     samples: Vec<Sample>,
 }
 
@@ -105,7 +106,7 @@ impl Learner {
             replay_batch: cfg.transfer.replay_batch as usize,
             replay_updates: cfg.transfer.replay_updates,
             until: cfg.transfer.until,
-            scratch: Vec::new(),
+            picks: Vec::new(),
             samples: Vec::new(),
         }
     }
@@ -251,25 +252,26 @@ impl Learner {
             }
         };
         for _ in 0..updates {
-            self.scratch.clear();
-            match &self.replay {
-                None => self.scratch.extend_from_slice(step),
-                Some(buffer) if buffer.len() >= self.replay_batch => {
-                    buffer.sample(&mut self.rng, self.replay_batch, &mut self.scratch)
-                }
-                Some(_) => {}
-            }
             // Every target from the same network, before the step changes it.
             let mut samples = std::mem::take(&mut self.samples);
             samples.clear();
-            samples.extend(self.scratch.iter().map(|e| Sample {
-                obs: e.obs,
-                action: e.action as usize,
-                y: self.target(&e.target),
-            }));
+            match &self.replay {
+                None => samples.extend(step.iter().map(|e| self.sample(e))),
+                Some(buffer) if buffer.len() >= self.replay_batch => {
+                    self.picks.clear();
+                    buffer.draw(&mut self.rng, self.replay_batch, &mut self.picks);
+                    samples.extend(self.picks.iter().map(|&i| self.sample(buffer.get(i))));
+                }
+                Some(_) => {}
+            }
             self.net.sgd_step(&samples, self.lr);
             self.samples = samples;
         }
+    }
+
+    /// What the network is trained on for an experience: its target with the current network.
+    fn sample(&self, e: &Experience) -> Sample {
+        Sample { obs: e.obs, action: e.action as usize, y: self.target(&e.target) }
     }
 
     pub fn replay_len(&self) -> usize {

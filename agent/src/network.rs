@@ -278,6 +278,8 @@ struct Backward {
     h: [f32; HIDDEN],
     /// `scale · ∂½(y−Q)²/∂(hidden pre-activations)`.
     d_h: [f32; HIDDEN],
+    /// The sample's nonzero inputs.
+    nz: Nonzero,
 }
 
 /// Adds one sample's scaled gradient into `t`: `b2[u] += d_out`, `w2t[u] += d_out·h`, `b1 += d_h`,
@@ -289,11 +291,62 @@ fn add_sample(t: Target<'_>, obs: &Observation, u: usize, bw: &Backward) {
     for j in 0..HIDDEN {
         t.b1[j] += bw.d_h[j];
     }
-    for (&x, col) in obs.iter().zip(t.w1.iter_mut()) {
-        if x != 0.0 {
-            axpy(col, x, &bw.d_h);
-        }
+    for &i in bw.nz.indices() {
+        axpy(&mut t.w1[i as usize], obs[i as usize], &bw.d_h);
     }
+}
+
+/// The inputs of an observation that are not exactly `0`, in input order. A zero input adds
+/// `0·w = ±0` to a hidden pre-activation, which changes nothing but perhaps the sign of a sum that is
+/// itself zero, and `σ(+0) = σ(−0)`; and it adds `±0` to its weights' gradient. So both passes skip
+/// it and stay bit-identical to the dense sums, as long as every weight is finite (they start in
+/// `[−r, r]` with r ≤ 10 and each update is bounded: with the configuration's learning rates no run
+/// can leave f32's range). The list is built branch-free: 7 of the 8 bearing inputs are zero,
+/// but which ones varies from step to step, and a branch per input mispredicts.
+#[derive(Clone, Copy)]
+struct Nonzero {
+    idx: [u8; OBS_LEN],
+    len: usize,
+}
+
+impl Nonzero {
+    #[inline(always)]
+    fn of(o: &Observation) -> Nonzero {
+        let mut idx = [0u8; OBS_LEN];
+        let mut len = 0;
+        for (i, &x) in o.iter().enumerate() {
+            // len ≤ i here, so the index stays in bounds.
+            idx[len.min(OBS_LEN - 1)] = i as u8;
+            len += (x != 0.0) as usize;
+        }
+        Nonzero { idx, len }
+    }
+
+    #[inline(always)]
+    fn indices(&self) -> &[u8] {
+        &self.idx[..self.len]
+    }
+}
+
+/// Runs `f` compiled for AVX2 when the CPU has it, else for the baseline (SSE2). Both compile the
+/// same loops: each lane does the same IEEE-exact `f32` operations in the same order, AVX2 only
+/// holds twice as many hidden units in a register (no FMA is enabled, and Rust never fuses or
+/// reassociates on its own), so the results are bit-identical (test `avx2_and_baseline_agree`).
+#[inline(always)]
+fn fastest<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { with_avx2(f) };
+    }
+    f()
+}
+
+/// `f` inlined into a function compiled with AVX2 (the kernels are all `#[inline(always)]`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -349,13 +402,13 @@ impl Network {
         &self.b2
     }
 
-    /// Hidden activations `σ(b1 + W1·o)`.
+    /// Hidden activations `σ(b1 + W1·o)`, summed over the nonzero inputs `nz` of `o` in input order.
     #[inline(always)]
-    fn hidden(&self, o: &Observation) -> [f32; HIDDEN] {
+    fn hidden(&self, o: &Observation, nz: &Nonzero) -> [f32; HIDDEN] {
         let cols = &self.w1.data.0;
         let mut h = self.b1.data.0[0];
-        for (&x, col) in o.iter().zip(cols) {
-            axpy(&mut h, x, col);
+        for &i in nz.indices() {
+            axpy(&mut h, o[i as usize], &cols[i as usize]);
         }
         sigmoid_in_place(&mut h);
         h
@@ -363,7 +416,12 @@ impl Network {
 
     /// Forward pass: `Q(o, u)` for every action `u`.
     pub fn q_values(&self, o: &Observation) -> QValues {
-        let s = self.hidden(o);
+        fastest(#[inline(always)] || self.q_values_in(o))
+    }
+
+    #[inline(always)]
+    fn q_values_in(&self, o: &Observation) -> QValues {
+        let s = self.hidden(o, &Nonzero::of(o));
         let w = &self.w2t.data.0;
         let b = &self.b2.data.0[0];
         // Padded to two SSE vectors for the sigmoid.
@@ -378,7 +436,12 @@ impl Network {
     /// `Q(o, u)` of one action, computing only that output; bit-identical to `q_values(o)[action]`.
     /// Panics if `action ≥ N_ACTIONS`.
     pub fn q_value(&self, o: &Observation, action: usize) -> f32 {
-        let s = self.hidden(o);
+        fastest(#[inline(always)] || self.q_one(o, action))
+    }
+
+    #[inline(always)]
+    fn q_one(&self, o: &Observation, action: usize) -> f32 {
+        let s = self.hidden(o, &Nonzero::of(o));
         sigmoid(dot(&self.w2t.data.0[action], &s) + self.b2.data.0[0][action])
     }
 
@@ -388,12 +451,14 @@ impl Network {
         if batch.is_empty() {
             return 0.0;
         }
-        let mut sum = 0.0f32;
-        for s in batch {
-            let e = s.y - self.q_value(&s.obs, s.action);
-            sum += 0.5 * e * e;
-        }
-        sum / batch.len() as f32
+        fastest(#[inline(always)] || {
+            let mut sum = 0.0f32;
+            for s in batch {
+                let e = s.y - self.q_one(&s.obs, s.action);
+                sum += 0.5 * e * e;
+            }
+            sum / batch.len() as f32
+        })
     }
 
     /// Forward and backward pass of one sample, the gradient scaled by `scale`. Panics if the action
@@ -402,7 +467,8 @@ impl Network {
     fn backward(&self, s: &Sample, scale: f32) -> Backward {
         let u = s.action;
         assert!(u < N_ACTIONS, "Sample::action {u} out of range");
-        let h = self.hidden(&s.obs);
+        let nz = Nonzero::of(&s.obs);
+        let h = self.hidden(&s.obs, &nz);
         let w = &self.w2t.data.0[u];
         let q = sigmoid(dot(w, &h) + self.b2.data.0[0][u]);
         let err = q - s.y;
@@ -412,10 +478,11 @@ impl Network {
         for j in 0..HIDDEN {
             d_h[j] = (d_out * w[j]) * (h[j] * (1.0 - h[j]));
         }
-        Backward { loss: 0.5 * err * err, d_out, h, d_h }
+        Backward { loss: 0.5 * err * err, d_out, h, d_h, nz }
     }
 
     /// Σ over the batch of `scale ·` the per-sample gradients, in batch order.
+    #[inline(always)]
     fn accumulate(&self, batch: &[Sample], scale: f32) -> Accum {
         let mut g = Accum::zeros();
         for s in batch {
@@ -431,7 +498,7 @@ impl Network {
         if batch.is_empty() {
             return Gradient::zeros();
         }
-        let g = self.accumulate(batch, 1.0 / batch.len() as f32);
+        let g = fastest(#[inline(always)] || self.accumulate(batch, 1.0 / batch.len() as f32));
         Gradient {
             w1: SMatrix::from_data(nalgebra::ArrayStorage(g.w1)),
             b1: SVector::from_data(nalgebra::ArrayStorage([g.b1])),
@@ -447,6 +514,11 @@ impl Network {
     /// Returns the mean loss measured before the update. An empty batch is a no-op returning 0.
     /// Panics if an action is out of range (before changing anything).
     pub fn sgd_step(&mut self, batch: &[Sample], lr: f32) -> f32 {
+        fastest(#[inline(always)] || self.sgd_step_in(batch, lr))
+    }
+
+    #[inline(always)]
+    fn sgd_step_in(&mut self, batch: &[Sample], lr: f32) -> f32 {
         let n = batch.len();
         if n == 0 {
             return 0.0;
@@ -740,6 +812,75 @@ mod tests {
         let bytes = bincode::serde::encode_to_vec(&net, cfg).unwrap();
         let (back, _): (Network, _) = bincode::serde::decode_from_slice(&bytes, cfg).unwrap();
         assert_eq!(back, net);
+    }
+
+    /// The dense forward pass the zero-skipping one replaces: every input, in order.
+    fn dense_q_values(net: &Network, o: &Observation) -> QValues {
+        let mut h = net.b1.data.0[0];
+        for (&x, col) in o.iter().zip(&net.w1.data.0) {
+            axpy(&mut h, x, col);
+        }
+        sigmoid_in_place(&mut h);
+        std::array::from_fn(|k| sigmoid(dot(&net.w2t.data.0[k], &h) + net.b2.data.0[0][k]))
+    }
+
+    fn bits<const N: usize>(v: [f32; N]) -> [u32; N] {
+        v.map(f32::to_bits)
+    }
+
+    #[test]
+    fn skipping_zero_inputs_is_exact() {
+        let mut r = rng(13);
+        for _ in 0..200 {
+            let net = Network::new(&mut r, 1.0);
+            for _ in 0..20 {
+                let mut o = if r.random() { random_obs(&mut r) } else { dense_obs(&mut r) };
+                if r.random() {
+                    o[r.random_range(0..OBS_LEN)] = -0.0;
+                }
+                assert_eq!(bits(net.q_values(&o)), bits(dense_q_values(&net, &o)));
+            }
+        }
+        // A hidden sum that is exactly zero, then a zero input on a negative weight: the dense sum
+        // ends at −0, the skipping one at +0, and σ gives 0.5 for both.
+        let mut p = vec![0.0; N_PARAMS];
+        p[OFF_B1] = 0.5;
+        p[0] = -0.5; // input 0 → hidden 0
+        p[HIDDEN] = -0.25; // input 1 → hidden 0
+        let net = Network::from_params(&p);
+        let mut o = [0.0; OBS_LEN];
+        o[0] = 1.0;
+        assert_eq!(bits(net.q_values(&o)), bits(dense_q_values(&net, &o)));
+        assert_eq!(sigmoid(-0.0).to_bits(), sigmoid(0.0).to_bits());
+    }
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_and_baseline_agree() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("this CPU has no AVX2: only the baseline code runs here");
+            return;
+        }
+        let mut r = rng(14);
+        for dense in [false, true] {
+            let mut base = Network::new(&mut r, 1.0);
+            let mut wide = base.clone();
+            for step in 0..300 {
+                let batch = random_batch(&mut r, [1, 2, 3, 7, 32][step % 5], dense);
+                for s in &batch {
+                    // The `_in` kernels called here compile for the baseline; inside `with_avx2`, for AVX2.
+                    // SAFETY: AVX2 is present (checked above).
+                    let q = unsafe { with_avx2(#[inline(always)] || wide.q_values_in(&s.obs)) };
+                    assert_eq!(bits(q), bits(base.q_values_in(&s.obs)));
+                }
+                let lb = base.sgd_step_in(&batch, 0.5);
+                // SAFETY: as above.
+                let lw = unsafe { with_avx2(#[inline(always)] || wide.sgd_step_in(&batch, 0.5)) };
+                assert_eq!(lb.to_bits(), lw.to_bits());
+                let (pb, pw) = (base.params(), wide.params());
+                assert!(pb.iter().zip(&pw).all(|(a, b)| a.to_bits() == b.to_bits()), "step {step}");
+            }
+        }
     }
 
     #[test]

@@ -36,10 +36,34 @@ impl<T: Copy> ReplayBuffer<T> {
         self.items.iter()
     }
 
-    /// `k` items drawn uniformly with replacement, appended to `out`.
-    pub fn sample(&self, rng: &mut impl Rng, k: usize, out: &mut Vec<T>) {
+    /// `k` items drawn uniformly with replacement: their indices, appended to `picks`. Each draw
+    /// is asked for its item's memory at once, so that the misses of a large buffer (10 000
+    /// experiences of ~160 bytes per tank) overlap instead of stalling the learner one at a time.
+    pub fn draw(&self, rng: &mut impl Rng, k: usize, picks: &mut Vec<usize>) {
         for _ in 0..k {
-            out.push(self.items[rng.random_range(0..self.items.len())]);
+            let i = rng.random_range(0..self.items.len());
+            prefetch(&self.items[i]);
+            picks.push(i);
+        }
+    }
+
+    /// The item at index `i` (oldest first), as [`ReplayBuffer::draw`] names it.
+    pub fn get(&self, i: usize) -> &T {
+        &self.items[i]
+    }
+}
+
+/// A hint that `item` will be read soon: every cache line it spans is fetched into the cache.
+#[inline(always)]
+fn prefetch<T>(item: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let start = item as *const T as *const i8;
+        for line in (0..size_of::<T>()).step_by(64) {
+            // SAFETY: SSE is part of x86_64's baseline; a prefetch never faults and reads nothing
+            // the program sees, whatever the address: only the cache changes.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.wrapping_add(line)) };
         }
     }
 }
@@ -66,8 +90,9 @@ mod tests {
             b.push(i);
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let mut out = Vec::new();
-        b.sample(&mut rng, 400, &mut out);
+        let mut picks = Vec::new();
+        b.draw(&mut rng, 400, &mut picks);
+        let out: Vec<i32> = picks.iter().map(|&i| *b.get(i)).collect();
         assert_eq!(out.len(), 400);
         for v in 0..4 {
             let n = out.iter().filter(|&&x| x == v).count();
