@@ -78,6 +78,8 @@ pub struct Learner {
     until: u32,
     /// The replay buffer's indices drawn for the batch under way.
     picks: Vec<usize>,
+    /// Q values of the bootstrapped targets' next observations, for the batch under way.
+    next_q: Vec<QValues>,
     samples: Vec<Sample>,
 }
 
@@ -107,6 +109,7 @@ impl Learner {
             replay_updates: cfg.transfer.replay_updates,
             until: cfg.transfer.until,
             picks: Vec::new(),
+            next_q: Vec::new(),
             samples: Vec::new(),
         }
     }
@@ -210,13 +213,40 @@ impl Learner {
 
     /// y of an experience with the current network.
     pub fn target(&self, t: &Target) -> f32 {
-        match *t {
-            Target::Fixed(y) => y,
-            Target::Bootstrap { reward, terminal: true, .. } => reward,
+        self.target_from(t, |next| self.net.q_values(next))
+    }
+
+    /// y of an experience, given the network's Q values of its next observation when it bootstraps.
+    fn target_from(&self, t: &Target, q_next: impl FnOnce(&Observation) -> QValues) -> f32 {
+        match t {
+            Target::Fixed(y) => *y,
+            Target::Bootstrap { reward, terminal: true, .. } => *reward,
             Target::Bootstrap { reward, next_obs, next_valid, terminal: false } => {
-                reward + self.gamma * max_valid(&self.net.q_values(&next_obs), next_valid)
+                reward + self.gamma * max_valid(&q_next(next_obs), *next_valid)
             }
         }
+    }
+
+    /// What the network is trained on for `exps`: each with its target from the current network.
+    /// The bootstrapped targets' next observations go through the network together (bit-identical
+    /// to one at a time, and faster for a replay batch).
+    fn fill_samples<'a>(&mut self, exps: impl Iterator<Item = &'a Experience> + Clone, samples: &mut Vec<Sample>) {
+        let mut next_q = std::mem::take(&mut self.next_q);
+        next_q.clear();
+        self.net.q_values_batch(
+            exps.clone().filter_map(|e| match &e.target {
+                Target::Bootstrap { next_obs, terminal: false, .. } => Some(next_obs),
+                _ => None,
+            }),
+            &mut next_q,
+        );
+        let mut next = next_q.iter();
+        samples.extend(exps.map(|e| Sample {
+            obs: e.obs,
+            action: e.action as usize,
+            y: self.target_from(&e.target, |_| *next.next().expect("one Q per bootstrapped target")),
+        }));
+        self.next_q = next_q;
     }
 
     /// The trigger: whether an experience made from `decision` in episode `episode` is shared.
@@ -255,23 +285,22 @@ impl Learner {
             // Every target from the same network, before the step changes it.
             let mut samples = std::mem::take(&mut self.samples);
             samples.clear();
-            match &self.replay {
-                None => samples.extend(step.iter().map(|e| self.sample(e))),
-                Some(buffer) if buffer.len() >= self.replay_batch => {
-                    self.picks.clear();
-                    buffer.draw(&mut self.rng, self.replay_batch, &mut self.picks);
-                    samples.extend(self.picks.iter().map(|&i| self.sample(buffer.get(i))));
+            match self.replay.take() {
+                None => self.fill_samples(step.iter(), &mut samples),
+                Some(buffer) => {
+                    if buffer.len() >= self.replay_batch {
+                        let mut picks = std::mem::take(&mut self.picks);
+                        picks.clear();
+                        buffer.draw(&mut self.rng, self.replay_batch, &mut picks);
+                        self.fill_samples(picks.iter().map(|&i| buffer.get(i)), &mut samples);
+                        self.picks = picks;
+                    }
+                    self.replay = Some(buffer);
                 }
-                Some(_) => {}
             }
             self.net.sgd_step(&samples, self.lr);
             self.samples = samples;
         }
-    }
-
-    /// What the network is trained on for an experience: its target with the current network.
-    fn sample(&self, e: &Experience) -> Sample {
-        Sample { obs: e.obs, action: e.action as usize, y: self.target(&e.target) }
     }
 
     pub fn replay_len(&self) -> usize {

@@ -328,6 +328,19 @@ impl Nonzero {
     }
 }
 
+/// Observations per group of [`Network::forward_lanes`]: one AVX2 register of `f32` (two SSE2 ones).
+const LANES: usize = 8;
+/// Smallest group worth the lanes: a group pads to [`LANES`] and does not skip zero inputs, so up to
+/// six observations run faster one at a time (measured: a group costs about 8 × 0.8 one-at-a-time passes).
+const MIN_LANES: usize = 7;
+
+/// A sample's action, which indexes the output layer. Panics if it is out of range.
+#[inline(always)]
+fn checked_action(s: &Sample) -> usize {
+    assert!(s.action < N_ACTIONS, "Sample::action {} out of range", s.action);
+    s.action
+}
+
 /// Runs `f` compiled for AVX2 when the CPU has it, else for the baseline (SSE2). Both compile the
 /// same loops: each lane does the same IEEE-exact `f32` operations in the same order, AVX2 only
 /// holds twice as many hidden units in a register (no FMA is enabled, and Rust never fuses or
@@ -414,6 +427,98 @@ impl Network {
         h
     }
 
+    /// [`Network::q_values`] of every observation of `obs`, appended to `out` in order; bit-identical
+    /// to one call per observation, and faster for more than a couple of them.
+    pub fn q_values_batch<'a>(&self, obs: impl IntoIterator<Item = &'a Observation>, out: &mut Vec<QValues>) {
+        fastest(
+            #[inline(always)]
+            || {
+                const NONE: Observation = [0.0; OBS_LEN];
+                let mut group = [&NONE; LANES];
+                let mut n = 0;
+                for o in obs {
+                    group[n] = o;
+                    n += 1;
+                    if n == LANES {
+                        self.q_values_group(&mut group, n, out);
+                        n = 0;
+                    }
+                }
+                self.q_values_group(&mut group, n, out);
+            },
+        )
+    }
+
+    /// The Q values of the first `n` observations of `group`, in lanes if they are enough.
+    #[inline(always)]
+    fn q_values_group(&self, group: &mut [&Observation; LANES], n: usize, out: &mut Vec<QValues>) {
+        if n < MIN_LANES {
+            out.extend(group[..n].iter().map(|o| self.q_values_in(o)));
+        } else {
+            for l in n..LANES {
+                group[l] = group[n - 1];
+            }
+            out.extend_from_slice(&self.forward_lanes(group).1[..n]);
+        }
+    }
+
+    /// The forward passes of [`LANES`] observations at once, one per lane: each lane computes its
+    /// observation's sums in exactly the order of the one-observation pass (over every input, which
+    /// gives the same bits as skipping the zero ones: see [`Nonzero`]), the lanes side by side so
+    /// that the passes overlap instead of waiting on each other's latency. Returns each
+    /// observation's hidden activations and Q values.
+    #[inline(always)]
+    fn forward_lanes(&self, obs: &[&Observation; LANES]) -> ([[f32; HIDDEN]; LANES], [QValues; LANES]) {
+        let mut x = [[0.0f32; LANES]; OBS_LEN];
+        for (l, o) in obs.iter().enumerate() {
+            for i in 0..OBS_LEN {
+                x[i][l] = o[i];
+            }
+        }
+        let (w1, b1) = (&self.w1.data.0, &self.b1.data.0[0]);
+        let mut hl = [[0.0f32; LANES]; HIDDEN];
+        for j in 0..HIDDEN {
+            let mut a = [b1[j]; LANES];
+            for i in 0..OBS_LEN {
+                let w = w1[i][j];
+                for l in 0..LANES {
+                    a[l] += x[i][l] * w;
+                }
+            }
+            sigmoid_in_place(&mut a);
+            hl[j] = a;
+        }
+        let (w2t, b2) = (&self.w2t.data.0, &self.b2.data.0[0]);
+        let mut q = [[0.0f32; N_ACTIONS]; LANES];
+        for k in 0..N_ACTIONS {
+            // The four partial sums of `dot`, lane by lane.
+            let mut acc = [[0.0f32; LANES]; 4];
+            for c in 0..HIDDEN / 4 {
+                for (p, acc) in acc.iter_mut().enumerate() {
+                    let w = w2t[k][c * 4 + p];
+                    for l in 0..LANES {
+                        acc[l] += w * hl[c * 4 + p][l];
+                    }
+                }
+            }
+            let mut a = [0.0f32; LANES];
+            for l in 0..LANES {
+                a[l] = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]) + b2[k];
+            }
+            sigmoid_in_place(&mut a);
+            for l in 0..LANES {
+                q[l][k] = a[l];
+            }
+        }
+        let mut h = [[0.0f32; HIDDEN]; LANES];
+        for (j, hl) in hl.iter().enumerate() {
+            for l in 0..LANES {
+                h[l][j] = hl[l];
+            }
+        }
+        (h, q)
+    }
+
     /// Forward pass: `Q(o, u)` for every action `u`.
     pub fn q_values(&self, o: &Observation) -> QValues {
         fastest(#[inline(always)] || self.q_values_in(o))
@@ -465,12 +570,18 @@ impl Network {
     /// is out of range.
     #[inline(always)]
     fn backward(&self, s: &Sample, scale: f32) -> Backward {
-        let u = s.action;
-        assert!(u < N_ACTIONS, "Sample::action {u} out of range");
+        let u = checked_action(s);
         let nz = Nonzero::of(&s.obs);
         let h = self.hidden(&s.obs, &nz);
-        let w = &self.w2t.data.0[u];
-        let q = sigmoid(dot(w, &h) + self.b2.data.0[0][u]);
+        let q = sigmoid(dot(&self.w2t.data.0[u], &h) + self.b2.data.0[0][u]);
+        self.backward_from(s, nz, h, q, scale)
+    }
+
+    /// The backward pass of a sample from its forward pass: hidden activations `h` and the taken
+    /// action's `q`.
+    #[inline(always)]
+    fn backward_from(&self, s: &Sample, nz: Nonzero, h: [f32; HIDDEN], q: f32, scale: f32) -> Backward {
+        let w = &self.w2t.data.0[s.action];
         let err = q - s.y;
         // scale · ∂½(y−Q)²/∂a = scale · (Q − y) · Q(1 − Q).
         let d_out = scale * (err * (q * (1.0 - q)));
@@ -530,19 +641,34 @@ impl Network {
             add_sample(self.target(), &s.obs, s.action, &bw);
             return bw.loss;
         }
-        SCRATCH.with_borrow_mut(|bws| {
-            bws.clear();
-            let mut loss = 0.0f32;
-            for s in batch {
-                let bw = self.backward(s, scale);
-                loss += bw.loss;
-                bws.push(bw);
+        // Taken out of the thread-local and put back, rather than used inside `with`'s closure,
+        // which would be compiled apart from this function and without AVX2.
+        let mut bws = SCRATCH.take();
+        bws.clear();
+        for group in batch.chunks(LANES) {
+            if group.len() < MIN_LANES {
+                bws.extend(group.iter().map(|s| self.backward(s, scale)));
+            } else {
+                let mut obs = [&group[0].obs; LANES];
+                for (l, o) in obs.iter_mut().enumerate() {
+                    *o = &group[l.min(group.len() - 1)].obs;
+                }
+                let (h, q) = self.forward_lanes(&obs);
+                for (l, s) in group.iter().enumerate() {
+                    let u = checked_action(s);
+                    bws.push(self.backward_from(s, Nonzero::of(&s.obs), h[l], q[l][u], scale));
+                }
             }
-            for (s, bw) in batch.iter().zip(bws.iter()) {
-                add_sample(self.target(), &s.obs, s.action, bw);
-            }
-            loss / n as f32
-        })
+        }
+        let mut loss = 0.0f32;
+        for bw in bws.iter() {
+            loss += bw.loss;
+        }
+        for (s, bw) in batch.iter().zip(bws.iter()) {
+            add_sample(self.target(), &s.obs, s.action, bw);
+        }
+        SCRATCH.set(bws);
+        loss / n as f32
     }
 
     #[inline(always)]
@@ -852,6 +978,35 @@ mod tests {
         o[0] = 1.0;
         assert_eq!(bits(net.q_values(&o)), bits(dense_q_values(&net, &o)));
         assert_eq!(sigmoid(-0.0).to_bits(), sigmoid(0.0).to_bits());
+    }
+
+    #[test]
+    fn lanes_match_one_sample_at_a_time() {
+        let mut r = rng(15);
+        for dense in [false, true] {
+            let mut lanes = Network::new(&mut r, 1.0);
+            let mut single = lanes.clone();
+            for n in (1..=34).chain([64, 100]) {
+                let batch = random_batch(&mut r, n, dense);
+                let obs: Vec<&Observation> = batch.iter().map(|s| &s.obs).collect();
+                let mut q = Vec::new();
+                lanes.q_values_batch(obs.iter().copied(), &mut q);
+                assert_eq!(q.len(), n);
+                for (q, o) in q.iter().zip(&obs) {
+                    assert_eq!(bits(*q), bits(single.q_values(o)), "batch of {n}");
+                }
+                // The batch step as it was before lane groups: every backward pass, then every update.
+                let scale = -(0.5 / n as f32);
+                let bws: Vec<Backward> = batch.iter().map(|s| single.backward(s, scale)).collect();
+                let loss = bws.iter().fold(0.0f32, |sum, bw| sum + bw.loss) / n as f32;
+                for (s, bw) in batch.iter().zip(&bws) {
+                    add_sample(single.target(), &s.obs, s.action, bw);
+                }
+                assert_eq!(lanes.sgd_step(&batch, 0.5).to_bits(), loss.to_bits(), "batch of {n}");
+                let (pl, ps) = (lanes.params(), single.params());
+                assert!(pl.iter().zip(&ps).all(|(a, b)| a.to_bits() == b.to_bits()), "batch of {n}");
+            }
+        }
     }
 
     #[test]
