@@ -453,7 +453,9 @@ impl Network {
     #[inline(always)]
     fn q_values_group(&self, group: &mut [&Observation; LANES], n: usize, out: &mut Vec<QValues>) {
         if n < MIN_LANES {
-            out.extend(group[..n].iter().map(|o| self.q_values_in(o)));
+            for o in &group[..n] {
+                out.push(self.q_values_in(o));
+            }
         } else {
             for l in n..LANES {
                 group[l] = group[n - 1];
@@ -647,7 +649,10 @@ impl Network {
         bws.clear();
         for group in batch.chunks(LANES) {
             if group.len() < MIN_LANES {
-                bws.extend(group.iter().map(|s| self.backward(s, scale)));
+                // Loops, not `extend` over a closure: that would be compiled apart, without AVX2.
+                for s in group {
+                    bws.push(self.backward(s, scale));
+                }
             } else {
                 let mut obs = [&group[0].obs; LANES];
                 for (l, o) in obs.iter_mut().enumerate() {
