@@ -39,26 +39,38 @@
 //! the factor `−lr/|B|` enters each sample's backward pass at its output (everything downstream is
 //! linear in it), and once the whole batch is through, each sample's scaled gradient is added to the
 //! parameters, in batch order. Inputs that are exactly `0` (7 of the 8 one-hot bearing inputs)
-//! contribute exactly nothing to the input-weight gradient and are skipped there. Only the taken
-//! action's row of `W2` and entry of `b2` change. [`Network::gradient`] sums the per-sample gradients,
-//! each scaled by `1/|B|`, in a stack accumulator, in batch order.
+//! contribute exactly nothing, in the forward sums and in the input-weight gradient, and are skipped in
+//! both (the `Nonzero` index list). Only the taken action's row of `W2` and entry of `b2` change.
+//! [`Network::gradient`] sums the per-sample gradients, each scaled by `1/|B|`, in a stack
+//! accumulator, in batch order.
+//!
+//! The forward passes of a batch are independent (they all read the parameters before the update),
+//! so groups of 8 samples run side by side, one sample per SIMD lane (`forward_lanes`); so do the
+//! bootstrapped targets' forward passes ([`Network::q_values_batch`]). Each lane does exactly the
+//! one-sample pass's operations in the same order, so a lane group changes no bit (test
+//! `lanes_match_one_sample_at_a_time`); smaller groups run one sample at a time.
 //!
 //! # Determinism
 //!
 //! Everything is plain `f32` addition, multiplication and division in a fixed order (Rust never
-//! reassociates or fuses float operations on its own; no `mul_add`), single-threaded, no
-//! data-dependent algorithm choice: the same binary on the same input gives bit-identical results on
-//! every run and on every x86_64 machine (the code uses baseline SSE2 only, all of it IEEE-exact).
+//! reassociates or fuses float operations on its own; no `mul_add`, no FMA enabled), single-threaded,
+//! no data-dependent algorithm choice: the same input gives bit-identical results on every run and on
+//! every x86_64 machine. The kernels are compiled twice, for baseline SSE2 and for AVX2, and the
+//! AVX2 copy runs where the CPU has it: wider registers, the same IEEE-exact operations per lane
+//! (test `avx2_and_baseline_agree`). Skipping a zero input can change only the sign of a sum that is
+//! zero, and `σ(+0) = σ(−0)`; it relies on finite weights, which the configuration's bounds on
+//! `init_range` and `learning_rate` guarantee (test `skipping_zero_inputs_is_exact`).
 //!
 //! # Performance
 //!
-//! `cargo bench -p s2es-agent --bench network`, one core of the 2-core development VM (x86_64 baseline,
-//! SSE2): a forward pass ([`Network::q_values`]) ≈ 116 ns, forward+backward+update ≈ 150 ns per sample
-//! for batches of 1, 3 and 32. Measured and rejected: nalgebra's own `W1·o` / `w2tᵀ·h` products
-//! (≈ 142 ns per forward pass), skipping zero inputs in the forward pass (≈ 195 ns, mispredicted
-//! branches), an `f32::exp` sigmoid (≈ 185–306 ns), a zeroed stack accumulator applied after the
-//! batch (+40 ns per sample at batch 3). Building for AVX2 would gain only ≈ 20 % (the pass is
-//! latency-bound), not worth `unsafe` runtime dispatch.
+//! `cargo bench -p s2es-agent --bench network` on the 2-core development VM (AMD EPYC, AVX2), which
+//! is noisy: compare builds side by side in one sitting. 2026-12-17: a forward pass ≈ 160–195 ns
+//! (the previous build's 170–215 ns), a batch of one ≈ 165–210 ns (270–300), a batch of 32 ≈
+//! 195–205 ns per sample (220–240). The pass is latency-bound (the chains of 18 input sums and of
+//! the sigmoid), which is why AVX2 alone gained little and the lane groups gain at large batches
+//! only. Measured and rejected: nalgebra's own `W1·o` / `w2tᵀ·h` products, a branch per zero input
+//! (mispredicted), an `f32::exp` sigmoid, a zeroed stack accumulator applied after the batch, lane
+//! groups of fewer than 7 samples (a group costs about 8 × 0.8 one-sample passes).
 //!
 //! # Sigmoid
 //!
