@@ -4,6 +4,7 @@
 //! every agent's answer back. Knowledge (agent → agents) is a bus each agent publishes to and drains.
 //! A driver sees only these traits, so the in-process runner and the processes run the same code.
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::checks::{Limits, Rejection};
@@ -168,11 +169,12 @@ pub fn accept_reply(
 }
 
 /// In-memory knowledge bus: one inbox per agent; a drain checks what it hands out, as the iceoryx2
-/// transport does.
+/// transport does. A published message is stored once and shared by its receivers' inboxes (with
+/// 30 tanks, copying each message into 29 inboxes took a tenth of a run).
 #[derive(Debug)]
 pub struct MemoryBus {
     limits: Limits,
-    inboxes: Vec<Vec<Knowledge>>,
+    inboxes: Vec<Vec<Arc<Knowledge>>>,
 }
 
 impl MemoryBus {
@@ -193,10 +195,10 @@ pub struct MemoryPort<'a> {
 
 impl KnowledgeBus for MemoryPort<'_> {
     fn publish(&mut self, msg: &Knowledge) -> Result<usize, TransportError> {
-        let me = self.me;
+        let (me, msg) = (self.me, Arc::new(msg.clone()));
         for (i, inbox) in self.bus.inboxes.iter_mut().enumerate() {
             if i != me {
-                inbox.push(msg.clone());
+                inbox.push(Arc::clone(&msg));
             }
         }
         Ok(self.bus.inboxes.len() - 1)
@@ -204,7 +206,7 @@ impl KnowledgeBus for MemoryPort<'_> {
     fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
         match self.bus.inboxes.get_mut(peer) {
             Some(inbox) if peer != self.me => {
-                inbox.push(msg.clone());
+                inbox.push(Arc::new(msg.clone()));
                 Ok(())
             }
             _ => Err(TransportError::Protocol(format!("agent_{} cannot send to agent_{peer}", self.me))),
@@ -216,7 +218,12 @@ impl KnowledgeBus for MemoryPort<'_> {
             return Err(TransportError::Protocol(format!("agent_{me} has no inbox")));
         };
         let before = out.len();
-        out.extend(inbox.extract_if(.., |k| k.kind() == kind && crate::messages::names(from, k.sender())));
+        // The last receiver of a message takes it, the others a copy.
+        out.extend(
+            inbox
+                .extract_if(.., |k| k.kind() == kind && crate::messages::names(from, k.sender()))
+                .map(Arc::unwrap_or_clone),
+        );
         for k in &out[before..] {
             limits.knowledge(k, me).map_err(|r| TransportError::rejected_knowledge(me, k, r))?;
         }
