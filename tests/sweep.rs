@@ -234,3 +234,82 @@ fn a_small_sweep_on_real_processes() {
         assert_eq!(s["episodes_done"], 4);
     }
 }
+
+/// The ablations (8 algorithms, one scenario) of 4 episodes, in-process, with `seeds` flags.
+fn ablations(out: &Path, seeds: &[&str]) -> std::process::Output {
+    let out = out.display().to_string();
+    let mut args = vec!["experiment", "ablations", "--episodes", "4", "--transport", "inproc", "--jobs", "2"];
+    args.extend_from_slice(seeds);
+    args.extend(["--out", &out]);
+    s2es(&args)
+}
+
+fn seeds_of(done: &BTreeSet<String>) -> BTreeSet<String> {
+    done.iter().map(|r| r.rsplit('/').next().unwrap().to_string()).collect()
+}
+
+#[test]
+fn a_seed_range_extends_a_sweep_without_rerunning_its_seeds() {
+    let dir = Scratch::new("seeds");
+    let out = dir.path("abl");
+    let set = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<BTreeSet<String>>();
+    let first = ablations(&out, &["--runs", "2"]);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    assert_eq!(seeds_of(&complete(&out)), set(&["seed_1", "seed_2"]));
+    // Seeds 3-4 beside them: only those run, in seed_<k> folders.
+    let more = ablations(&out, &["--seeds", "3-4"]);
+    assert!(more.status.success(), "{}", String::from_utf8_lossy(&more.stderr));
+    assert_eq!(skipped(&more), 0, "{}", stdout(&more));
+    assert!(stdout(&more).contains("8 algorithms x 1 scenarios x 2 seeds"), "{}", stdout(&more));
+    assert_eq!(complete(&out).len(), 8 * 4);
+    assert_eq!(seeds_of(&complete(&out)), set(&["seed_1", "seed_2", "seed_3", "seed_4"]));
+    let cfg = std::fs::read_to_string(out.join("iql__16x16_a5_b10/seed_4/config.toml")).unwrap();
+    assert!(cfg.contains("seed = 4"), "{cfg}");
+    // A list that overlaps resumes as --runs does: the complete runs are skipped.
+    let list = ablations(&out, &["--seeds", "2,4,6"]);
+    assert!(list.status.success(), "{}", String::from_utf8_lossy(&list.stderr));
+    assert_eq!(skipped(&list), 8 * 2, "{}", stdout(&list));
+    assert!(stdout(&list).contains("8 to run"), "{}", stdout(&list));
+    assert_eq!(skipped(&ablations(&out, &["--runs", "4"])), 8 * 4);
+    // Shards of a range partition it.
+    let mut shards = 0;
+    for k in ["1/2", "2/2"] {
+        let o = ablations(&out, &["--seeds", "7-8", "--shard", k]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(skipped(&o), 0, "shards never overlap");
+        shards += 1;
+    }
+    assert_eq!(shards, 2);
+    assert_eq!(complete(&out).len(), 8 * 7, "seeds 1-4, 6, 7-8");
+    assert!(!seeds_of(&complete(&out)).contains("seed_5"));
+}
+
+#[test]
+fn bad_seed_ranges_are_one_line_and_exit_2() {
+    let dir = Scratch::new("badseeds");
+    let out = dir.path("x");
+    for (seeds, want) in [
+        (vec!["--seeds", ""], "empty"),
+        (vec!["--seeds", "20-11"], "the range 20-11 is reversed"),
+        (vec!["--seeds", "0-3"], "seeds start at 1"),
+        (vec!["--seeds", "99999999999999999999"], "larger than the largest seed"),
+        (vec!["--seeds", "1-1000000000"], "more than 100000 seeds"),
+        (vec!["--seeds", "1,x"], "`x` is not a seed"),
+        (vec!["--seeds", "-2"], "empty"),
+        (vec!["--seeds", "1-2", "--runs", "3"], "cannot be used with"),
+    ] {
+        let o = ablations(&out, &seeds);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{seeds:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{seeds:?}: {err}");
+        assert!(err.contains(want), "{seeds:?}: {err}");
+    }
+    assert!(!out.exists(), "nothing was run");
+    // A job script of a range: one task per run of those seeds, each passing the range on.
+    let script = dir.path("sweep.sbatch");
+    let o = ablations(&out, &["--seeds", "11-13", "--slurm", &script.display().to_string()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(text.contains("#SBATCH --array=0-23\n"), "8 algorithms x 3 seeds: {text}");
+    assert!(text.contains(" --seeds 11-13 ") && !text.contains("--runs"), "{text}");
+}

@@ -106,9 +106,9 @@ pub struct AgentDriver {
 }
 
 impl AgentDriver {
-    /// Tank `me`, writing `traffic/agent_<me>.csv` under `run_dir`.
+    /// Tank `me`, writing `traffic/agent_<me>.csv` (or `.csv.gz`, `records.traffic`) under `run_dir`.
     pub fn new(cfg: &Config, me: usize, run_dir: &Path) -> Result<AgentDriver, AgentError> {
-        let log = CsvWriter::create(&run_dir.join(files::traffic(me)))?;
+        let log = CsvWriter::create_as(&run_dir.join(files::traffic(me)), cfg.records.traffic)?;
         let learner = Learner::new(cfg, me);
         Ok(AgentDriver {
             me,

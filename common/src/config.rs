@@ -26,6 +26,47 @@ pub struct Config {
     pub transfer: TransferConfig,
     pub etl: EtlConfig,
     pub transport: TransportConfig,
+    pub records: RecordsConfig,
+}
+
+/// How the record files are stored (their content is the same either way).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordsConfig {
+    /// `traffic/agent_<i>.csv`, or gzip-compressed as `traffic/agent_<i>.csv.gz`.
+    pub traffic: RecordFormat,
+}
+
+/// A CSV record file as it is, or gzip-compressed (about 18x smaller for the traffic logs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum RecordFormat {
+    #[default]
+    #[serde(rename = "csv")]
+    Csv,
+    #[serde(rename = "csv.gz")]
+    CsvGz,
+}
+
+impl RecordFormat {
+    /// As the configuration writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            RecordFormat::Csv => "csv",
+            RecordFormat::CsvGz => "csv.gz",
+        }
+    }
+
+    /// The path of the record file `base` (`….csv`) in this format.
+    pub fn path(self, base: &std::path::Path) -> std::path::PathBuf {
+        match self {
+            RecordFormat::Csv => base.to_path_buf(),
+            RecordFormat::CsvGz => {
+                let mut p = base.as_os_str().to_owned();
+                p.push(".gz");
+                p.into()
+            }
+        }
+    }
 }
 
 /// eTL action advising (docs/model.md §6).
@@ -913,6 +954,8 @@ mod tests {
             ("learner.bogus=1", "learner.bogus"),
             ("bogus.key=1", "bogus.key"),
             ("run.agents=many", "run.agents"),
+            ("records.traffic=zip", "records.traffic"),
+            ("records.traffic=1", "records.traffic"),
         ];
         for (set, field) in cases {
             let e = with(&[set]).unwrap_err();
@@ -944,14 +987,19 @@ mod tests {
 
     #[test]
     fn sections_are_those_of_the_struct() {
-        assert_eq!(Config::sections(), ["run", "world", "learner", "transfer", "etl", "transport"]);
+        assert_eq!(Config::sections(), ["run", "world", "learner", "transfer", "etl", "transport", "records"]);
     }
 
     #[test]
     fn resolved_config_round_trips() {
-        let c = with(&["run.algo=es-exp-er", "transfer.b=100", "run.seed=7"]).unwrap();
+        let c = with(&["run.algo=es-exp-er", "transfer.b=100", "run.seed=7", "records.traffic=csv.gz"]).unwrap();
         let back = from_toml(&to_toml(&c), "config.toml").unwrap();
         assert_eq!(c, back);
+        assert_eq!(back.records.traffic, RecordFormat::CsvGz);
+        // A config.toml written before the setting existed reads as plain CSV.
+        let old = to_toml(&c).replace("[records]\ntraffic = \"csv.gz\"\n", "");
+        assert!(!old.contains("[records]"), "{old}");
+        assert_eq!(from_toml(&old, "config.toml").unwrap().records.traffic, RecordFormat::Csv);
         assert_eq!(c.transfer().learned, Learned::Replay);
     }
 

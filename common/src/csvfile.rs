@@ -1,14 +1,26 @@
 //! The CSV record files (`episodes.csv`, the traffic logs) through the csv crate: a row type names
 //! its columns and formats its fields the way the records have always printed them, and the writer
 //! flushes often enough that a killed run keeps nearly everything it wrote, never half a row.
+//!
+//! A file may be gzip-compressed (`records.traffic = "csv.gz"`, name `….csv.gz`): one gzip stream,
+//! sync-flushed at each flush, so the file always ends where a flush ended (whole rows) and a run
+//! killed before the stream's trailer still decodes up to there. [`read`] is the one reader of
+//! record files, plain or compressed, for every command and the Python package.
 
+use crate::config::RecordFormat;
 use crate::records::RecordError;
+use flate2::Compression;
+use flate2::write::GzEncoder;
 use std::fmt::{Display, Write as _};
 use std::fs::File;
-use std::io::Write;
+use std::io::{self, Read, Write};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+
+/// gzip level of compressed records: zlib's fast level; level 6 saves ~25 % more bytes at about
+/// twice the CPU time (measured on traffic logs, README "Records").
+const GZIP_LEVEL: u32 = 1;
 
 /// A row of a CSV record file.
 pub trait CsvRow {
@@ -32,6 +44,8 @@ pub struct CsvWriter<R: CsvRow> {
     file: File,
     /// Rows not yet on disk, whole: the csv crate encodes into memory, never into the file.
     pending: csv::Writer<Vec<u8>>,
+    /// A compressed file's stream: compressed into memory at each flush, then written whole.
+    gz: Option<GzEncoder<Vec<u8>>>,
     /// One field's text, reused, so a row costs no allocation.
     field: String,
     last_flush: Instant,
@@ -39,17 +53,24 @@ pub struct CsvWriter<R: CsvRow> {
 }
 
 impl<R: CsvRow> CsvWriter<R> {
-    /// Create (truncate) the file and write the header.
+    /// Create (truncate) the plain CSV file `path` and write the header.
     pub fn create(path: &Path) -> Result<CsvWriter<R>, RecordError> {
-        let wrap = |source| RecordError { path: path.to_path_buf(), source };
+        Self::create_as(path, RecordFormat::Csv)
+    }
+
+    /// Create (truncate) the record file `base` (`….csv`) in `format` and write the header.
+    pub fn create_as(base: &Path, format: RecordFormat) -> Result<CsvWriter<R>, RecordError> {
+        let path = format.path(base);
+        let wrap = |source| RecordError { path: path.clone(), source };
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(wrap)?;
         }
-        let file = File::create(path).map_err(wrap)?;
+        let file = File::create(&path).map_err(wrap)?;
         let mut w = CsvWriter {
-            path: path.to_path_buf(),
+            path: path.clone(),
             file,
             pending: csv::Writer::from_writer(Vec::new()),
+            gz: (format == RecordFormat::CsvGz).then(|| GzEncoder::new(Vec::new(), Compression::new(GZIP_LEVEL))),
             field: String::new(),
             last_flush: Instant::now(),
             rows: PhantomData,
@@ -81,7 +102,26 @@ impl<R: CsvRow> CsvWriter<R> {
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.last_flush = Instant::now();
         let done = std::mem::replace(&mut self.pending, csv::Writer::from_writer(Vec::new()));
-        let result = done.into_inner().map_err(|e| e.into_error()).and_then(|bytes| self.file.write_all(&bytes));
+        let result = done.into_inner().map_err(|e| e.into_error()).and_then(|bytes| match &mut self.gz {
+            None => self.file.write_all(&bytes),
+            // A sync flush ends the compressed bytes at this row boundary, so that whatever is on
+            // disk decodes to whole rows; the stream (and its dictionary) goes on after it.
+            Some(gz) => {
+                gz.write_all(&bytes)?;
+                gz.flush()?;
+                self.file.write_all(&std::mem::take(gz.get_mut()))
+            }
+        });
+        result.map_err(|source| RecordError { path: self.path.clone(), source })
+    }
+
+    /// Flush, and end a compressed file's stream (its trailer: length and checksum), so that it is a
+    /// gzip file any reader takes. Later rows would be lost: for the end of a run (`Drop`).
+    fn finish(&mut self) -> Result<(), RecordError> {
+        self.flush()?;
+        let Some(gz) = &mut self.gz else { return Ok(()) };
+        let result = gz.try_finish().and_then(|_| self.file.write_all(&std::mem::take(gz.get_mut())));
+        self.gz = None;
         result.map_err(|source| RecordError { path: self.path.clone(), source })
     }
 
@@ -93,6 +133,130 @@ impl<R: CsvRow> CsvWriter<R> {
 impl<R: CsvRow> Drop for CsvWriter<R> {
     /// A driver that fails still leaves every row it produced on disk.
     fn drop(&mut self) {
-        let _ = self.flush();
+        let _ = self.finish();
+    }
+}
+
+/// The bytes of a record file, plain or gzip-compressed by its name (`.gz`). A compressed file cut
+/// short (its run killed, its copy cut) gives its rows up to the last whole one, as a plain file cut
+/// short does to the row readers; a `.gz` file that is not gzip at all is an error.
+pub fn read(path: &Path) -> io::Result<Vec<u8>> {
+    let raw = std::fs::read(path)?;
+    if path.extension().is_none_or(|e| e != "gz") {
+        return Ok(raw);
+    }
+    let mut out = Vec::with_capacity(raw.len() * 8);
+    let mut decoder = flate2::read::MultiGzDecoder::new(&raw[..]);
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        match decoder.read(&mut buf) {
+            Ok(0) => return Ok(out),
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(e) if out.is_empty() && e.kind() != io::ErrorKind::UnexpectedEof => {
+                return Err(io::Error::new(io::ErrorKind::InvalidData, format!("not a gzip file ({e})")));
+            }
+            Err(_) => {
+                out.truncate(out.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1));
+                return Ok(out);
+            }
+        }
+    }
+}
+
+/// The record file `base` (`….csv`) of a run folder as it was written: plain, or compressed
+/// (`….csv.gz`); `None` if neither is there.
+pub fn existing(base: &Path) -> Option<PathBuf> {
+    [RecordFormat::Csv, RecordFormat::CsvGz].into_iter().map(|f| f.path(base)).find(|p| p.is_file())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::records::TrafficRow;
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("s2es-csvfile-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn row(e: u32) -> TrafficRow {
+        TrafficRow { episode: e, coord_received: e as u64 % 7, coord_sent: 3, ..Default::default() }
+    }
+
+    /// Write rows 0..n in `format`, flushing after every `every` rows; returns the path and the file's
+    /// length after each flush, with the rows on disk by then.
+    fn write(dir: &Path, format: RecordFormat, n: u32, every: u32, finish: bool) -> (PathBuf, Vec<(u64, u32)>) {
+        let base = dir.join("agent_0.csv");
+        let mut w = CsvWriter::<TrafficRow>::create_as(&base, format).unwrap();
+        let mut flushed = vec![(std::fs::metadata(format.path(&base)).unwrap().len(), 0)];
+        for e in 0..n {
+            w.row(&row(e)).unwrap();
+            if (e + 1) % every == 0 {
+                w.flush().unwrap();
+                flushed.push((std::fs::metadata(format.path(&base)).unwrap().len(), e + 1));
+            }
+        }
+        if finish {
+            drop(w);
+        } else {
+            // A killed process: what was flushed is on disk, the stream's trailer never is.
+            w.flush().unwrap();
+            std::mem::forget(w);
+        }
+        (format.path(&base), flushed)
+    }
+
+    #[test]
+    fn compressed_records_decode_to_the_plain_bytes() {
+        let dir = scratch("same");
+        let (plain, _) = write(&dir.join("plain"), RecordFormat::Csv, 3000, 700, true);
+        let (gz, _) = write(&dir.join("gz"), RecordFormat::CsvGz, 3000, 700, true);
+        assert_eq!(gz.file_name().unwrap(), "agent_0.csv.gz");
+        let plain_bytes = std::fs::read(&plain).unwrap();
+        assert_eq!(read(&plain).unwrap(), plain_bytes, "a plain file reads as it is");
+        assert_eq!(read(&gz).unwrap(), plain_bytes);
+        assert!(std::fs::metadata(&gz).unwrap().len() * 5 < plain_bytes.len() as u64, "compact");
+        // A finished file is one standard gzip stream (what pandas and Python's gzip read).
+        let mut whole = Vec::new();
+        flate2::read::GzDecoder::new(&std::fs::read(&gz).unwrap()[..]).read_to_end(&mut whole).unwrap();
+        assert_eq!(whole, plain_bytes);
+        assert_eq!(existing(&dir.join("gz/agent_0.csv")), Some(gz));
+        assert_eq!(existing(&dir.join("plain/agent_0.csv")), Some(plain));
+        assert_eq!(existing(&dir.join("agent_0.csv")), None);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_cut_compressed_file_keeps_every_row_flushed_before_the_cut() {
+        let dir = scratch("cut");
+        let (plain, _) = write(&dir.join("plain"), RecordFormat::Csv, 1000, 100, true);
+        let text = std::fs::read(&plain).unwrap();
+        let lines: Vec<&[u8]> = text.split_inclusive(|&b| b == b'\n').collect();
+        // Rows 0..k as the plain file holds them, header included.
+        let rows = |k: u32| lines[..=k as usize].concat();
+        let (gz, flushed) = write(&dir.join("gz"), RecordFormat::CsvGz, 1000, 100, false);
+        let bytes = std::fs::read(&gz).unwrap();
+        assert_eq!(read(&gz).unwrap(), text, "killed after its last flush: every row is kept");
+        let cut = dir.join("cut.csv.gz");
+        for at in 0..=bytes.len() {
+            std::fs::write(&cut, &bytes[..at]).unwrap();
+            let got = read(&cut).unwrap();
+            // Whole rows only, a prefix of the file's, and at least every row flushed by then.
+            let before = flushed.iter().rev().find(|(len, _)| *len <= at as u64).map(|&(_, k)| k);
+            assert!(text.starts_with(&got), "cut at {at}: not a prefix of the rows");
+            assert!(got.is_empty() || got.ends_with(b"\n"), "cut at {at}: half a row");
+            if let Some(k) = before {
+                assert!(got.len() >= rows(k).len(), "cut at {at}: lost rows flushed before it ({k})");
+            }
+            if flushed.iter().any(|(len, _)| *len == at as u64) {
+                assert_eq!(got, rows(before.unwrap()), "cut at a flush {at}");
+            }
+        }
+        std::fs::write(&cut, b"episode,coord_received\n0,1\n").unwrap();
+        let e = read(&cut).unwrap_err();
+        assert!(e.to_string().contains("not a gzip file"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

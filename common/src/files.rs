@@ -6,6 +6,7 @@ pub const EPISODES: &str = "episodes.csv";
 pub const SUMMARY: &str = "summary.json";
 pub const TRAFFIC_DIR: &str = "traffic";
 pub const LOGS_DIR: &str = "logs";
+/// A tank's traffic log as plain CSV; `records.traffic` may add `.gz` (`RecordFormat::path`).
 pub fn traffic(agent: usize) -> String {
     format!("{TRAFFIC_DIR}/agent_{agent}.csv")
 }

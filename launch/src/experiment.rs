@@ -114,19 +114,90 @@ impl Experiment {
         }
     }
 
-    /// Every run of the grid with seeds `1..=seeds`, in the sweep's canonical order: sorted by
-    /// (algorithm, scenario, seed). Shards partition this list.
-    pub fn runs(self, seeds: u32, episodes: u32) -> Vec<RunSpec> {
+    /// Every run of the grid with `seeds`, in the sweep's canonical order: sorted by (algorithm,
+    /// scenario, seed). Shards partition this list.
+    pub fn runs(self, seeds: &Seeds, episodes: u32) -> Vec<RunSpec> {
         let mut runs = Vec::new();
         for algo in self.algorithms() {
             for scenario in self.scenarios() {
-                for seed in 1..=seeds as u64 {
+                for &seed in seeds.list() {
                     runs.push(RunSpec { algo: algo.to_string(), scenario, seed, episodes, settings: Vec::new() });
                 }
             }
         }
         sort_canonical(&mut runs);
         runs
+    }
+}
+
+/// The seeds of a sweep, ascending and distinct: `--runs K` (1..=K) or `--seeds 11-20,25`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Seeds(Vec<u64>);
+
+impl Seeds {
+    /// Most seeds one sweep may name: beyond it a typo (`1-1000000000`) would plan runs for hours.
+    pub const MAX: usize = 100_000;
+    /// Largest seed: `run.seed` is a TOML integer (i64).
+    pub const MAX_SEED: u64 = i64::MAX as u64;
+
+    /// Seeds 1..=k (`--runs k`).
+    pub fn first(k: u32) -> Seeds {
+        Seeds((1..=k as u64).collect())
+    }
+
+    /// `a-b` ranges and single seeds, comma-separated (`11-20`, `1,3,5`, `1-3,10`); every seed at
+    /// least 1, none twice. The error is one line naming the flag and the fault.
+    pub fn parse(s: &str) -> Result<Seeds, String> {
+        let bad = |why: String| format!("--seeds `{s}`: {why}");
+        let seed = |t: &str| -> Result<u64, String> {
+            let t = t.trim();
+            if t.is_empty() {
+                return Err(bad("a range or seed is empty (e.g. 11-20 or 1,3,5)".into()));
+            }
+            match t.parse::<u64>() {
+                Ok(0) => Err(bad("seeds start at 1 (run folders seed_1, seed_2, …)".into())),
+                Ok(v) if v <= Self::MAX_SEED => Ok(v),
+                Ok(_) => Err(bad(format!("{t} is larger than the largest seed {}", Self::MAX_SEED))),
+                Err(_) if t.bytes().all(|b| b.is_ascii_digit()) => {
+                    Err(bad(format!("{t} is larger than the largest seed {}", Self::MAX_SEED)))
+                }
+                Err(_) => Err(bad(format!("`{t}` is not a seed (a whole number ≥ 1)"))),
+            }
+        };
+        let mut seeds = Vec::new();
+        for part in s.split(',') {
+            let (lo, hi) = match part.split_once('-') {
+                Some((a, b)) => (seed(a)?, seed(b)?),
+                None => {
+                    let v = seed(part)?;
+                    (v, v)
+                }
+            };
+            if hi < lo {
+                return Err(bad(format!("the range {lo}-{hi} is reversed (write {hi}-{lo})")));
+            }
+            if (hi - lo) as usize >= Self::MAX || seeds.len() + (hi - lo) as usize >= Self::MAX {
+                return Err(bad(format!("more than {} seeds", Self::MAX)));
+            }
+            seeds.extend(lo..=hi);
+        }
+        seeds.sort_unstable();
+        if let Some(w) = seeds.windows(2).find(|w| w[0] == w[1]) {
+            return Err(bad(format!("seed {} is named twice", w[0])));
+        }
+        Ok(Seeds(seeds))
+    }
+
+    pub fn list(&self) -> &[u64] {
+        &self.0
+    }
+
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
     }
 }
 
@@ -177,10 +248,10 @@ mod tests {
 
     #[test]
     fn grids_are_those_of_the_spec() {
-        let c = Experiment::Comparison.runs(50, 30_000);
+        let c = Experiment::Comparison.runs(&Seeds::first(50), 30_000);
         assert_eq!(c.len(), 5 * 4 * 50);
-        assert_eq!(Experiment::Ablations.runs(50, 1).len(), 8 * 50);
-        let s = Experiment::Scalability.runs(2, 15_000);
+        assert_eq!(Experiment::Ablations.runs(&Seeds::first(50), 1).len(), 8 * 50);
+        let s = Experiment::Scalability.runs(&Seeds::first(2), 15_000);
         assert_eq!(s.len(), 2 * 6 * 2);
         assert!(s.iter().all(|r| r.scenario.size == 25 && r.scenario.max_steps == 50 && r.scenario.bombs == 10));
         let dirs: HashSet<_> = c.iter().map(RunSpec::rel_dir).collect();
@@ -190,7 +261,7 @@ mod tests {
 
     #[test]
     fn shards_partition_the_grid() {
-        let all = Experiment::Comparison.runs(7, 10);
+        let all = Experiment::Comparison.runs(&Seeds::first(7), 10);
         for m in [1, 2, 3, 8, 1000] {
             let mut seen = Vec::new();
             for k in 1..=m {
@@ -204,5 +275,40 @@ mod tests {
         for bad in ["0/3", "4/3", "1/0", "x/2", "3", "1/2/3"] {
             assert!(Shard::parse(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn seed_ranges_and_lists() {
+        let seeds = |s: &str| Seeds::parse(s).map(|v| v.list().to_vec());
+        assert_eq!(seeds("11-20"), Ok((11..=20).collect()));
+        assert_eq!(seeds("5,1,3"), Ok(vec![1, 3, 5]));
+        assert_eq!(seeds(" 1-3 , 10 "), Ok(vec![1, 2, 3, 10]));
+        assert_eq!(seeds("7-7"), Ok(vec![7]));
+        assert_eq!(Seeds::first(3), Seeds::parse("1-3").unwrap());
+        assert_eq!(seeds("9223372036854775807"), Ok(vec![Seeds::MAX_SEED]));
+        for (bad, why) in [
+            ("", "empty"),
+            ("1,,2", "empty"),
+            ("3-", "empty"),
+            ("20-11", "the range 20-11 is reversed"),
+            ("0", "seeds start at 1"),
+            ("0-5", "seeds start at 1"),
+            ("9223372036854775808", "larger than the largest seed"),
+            ("99999999999999999999999", "larger than the largest seed"),
+            ("1-1000000000", "more than 100000 seeds"),
+            ("1-3,2", "seed 2 is named twice"),
+            ("a-b", "`a` is not a seed"),
+            ("-3", "empty"),
+            ("1.5", "is not a seed"),
+        ] {
+            let e = Seeds::parse(bad).unwrap_err();
+            assert!(e.starts_with(&format!("--seeds `{bad}`: ")) && e.contains(why), "{bad}: {e}");
+            assert!(!e.contains('\n'));
+        }
+        // Runs of a range are those of the full grid with those seeds, each in its seed_<k> folder.
+        let part = Experiment::Ablations.runs(&Seeds::parse("3-4").unwrap(), 10);
+        let all = Experiment::Ablations.runs(&Seeds::first(4), 10);
+        assert_eq!(part, all.iter().filter(|r| r.seed >= 3).cloned().collect::<Vec<_>>());
+        assert!(part.iter().all(|r| r.rel_dir().ends_with(format!("seed_{}", r.seed))));
     }
 }

@@ -2,7 +2,7 @@
 //! (`--vary KEY=V1,V2,…`), as runs of the usual sweep. A run's settings are part of its folder name
 //! and, read back from its `config.toml`, of its group in `s2es report`.
 
-use crate::experiment::{RunSpec, Scenario};
+use crate::experiment::{RunSpec, Scenario, Seeds};
 use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{ConfigError, RunConfig};
@@ -77,7 +77,7 @@ impl GridArgs {
 /// every mistake is found here, before anything runs.
 pub fn plan(
     args: &GridArgs,
-    seeds: u32,
+    seeds: &Seeds,
     episodes: Option<u32>,
     opts: &crate::sweep::SweepOptions,
 ) -> Result<(Vec<RunSpec>, u32, String), GridError> {
@@ -96,10 +96,11 @@ pub fn plan(
     let episodes = episodes.unwrap_or(RunConfig::default().episodes);
     let runs = grid.runs(seeds, episodes, |r| crate::sweep::config_for(r, opts).map(|_| ()))?;
     let what = format!(
-        "{} algorithms x {} scenarios x {} settings x {seeds} seeds, {episodes} episodes each",
+        "{} algorithms x {} scenarios x {} settings x {} seeds, {episodes} episodes each",
         grid.algos.len(),
         grid.scenarios.len(),
-        grid.points()
+        grid.points(),
+        seeds.len()
     );
     Ok((runs, episodes, what))
 }
@@ -170,7 +171,7 @@ impl Grid {
             let section = key.split('.').next().unwrap_or("");
             if !VARIABLE_SECTIONS.contains(&section) {
                 return Err(bad(format!(
-                    "a grid varies keys of the sections {} (set tanks and mines with --scenario, seeds with --runs)",
+                    "a grid varies keys of the sections {} (set tanks and mines with --scenario, seeds with --runs or --seeds)",
                     VARIABLE_SECTIONS.join(", ")
                 )));
             }
@@ -196,12 +197,12 @@ impl Grid {
         Ok(Grid { algos: algos.to_vec(), scenarios: parsed, vary: axes })
     }
 
-    /// Every run with seeds `1..=seeds`, in the canonical order of shards; `check` builds each
+    /// Every run with `seeds`, in the canonical order of shards; `check` builds each
     /// point's configuration as its run will (`sweep::config_for`), so a combination that cannot run
     /// is refused before anything runs, naming the point.
     pub fn runs(
         &self,
-        seeds: u32,
+        seeds: &Seeds,
         episodes: u32,
         check: impl Fn(&RunSpec) -> Result<(), ConfigError>,
     ) -> Result<Vec<RunSpec>, GridError> {
@@ -231,7 +232,7 @@ impl Grid {
                         ),
                         source,
                     })?;
-                    runs.extend((1..=seeds as u64).map(|seed| RunSpec { seed, ..spec.clone() }));
+                    runs.extend(seeds.list().iter().map(|&seed| RunSpec { seed, ..spec.clone() }));
                 }
             }
         }
@@ -313,7 +314,7 @@ mod tests {
     fn expands_the_product_and_names_each_point() {
         let g = grid(&["s2es-h", "s2es-q"], &["transfer.h_t=0.5,0.9", "transfer.b=1000.0,5000"]).unwrap();
         assert_eq!(g.points(), 4);
-        let runs = g.runs(3, 100, check).unwrap();
+        let runs = g.runs(&Seeds::first(3), 100, check).unwrap();
         assert_eq!(runs.len(), 2 * 2 * 4 * 3);
         let dirs: std::collections::BTreeSet<PathBuf> = runs.iter().map(RunSpec::rel_dir).collect();
         assert_eq!(dirs.len(), runs.len(), "one folder per run");
@@ -323,7 +324,7 @@ mod tests {
         assert!(runs.windows(2).all(|w| (&w[0].algo, w[0].scenario, &w[0].settings, w[0].seed)
             < (&w[1].algo, w[1].scenario, &w[1].settings, w[1].seed)));
         // No --vary: the named experiments' folder names.
-        let plain = grid(&["iql"], &[]).unwrap().runs(1, 10, check).unwrap();
+        let plain = grid(&["iql"], &[]).unwrap().runs(&Seeds::first(1), 10, check).unwrap();
         assert_eq!(plain[0].rel_dir(), PathBuf::from("iql__16x16_a3_b5/seed_1"));
         let big = Grid::parse(&strings(&["iql"]), &strings(&["5x10"]), &[], 25, None).unwrap();
         assert_eq!(big.scenarios[0].max_steps, 50);
@@ -356,7 +357,7 @@ mod tests {
             ),
         ];
         for (algos, vary, want) in cases {
-            let e = grid(algos, vary).and_then(|g| g.runs(2, 10, check)).unwrap_err().to_string();
+            let e = grid(algos, vary).and_then(|g| g.runs(&Seeds::first(2), 10, check)).unwrap_err().to_string();
             assert!(e.contains(want), "{vary:?}: {e}");
             assert!(!e.contains('\n'));
         }
@@ -364,7 +365,7 @@ mod tests {
         assert_eq!(e.to_string(), "--scenario `5by10`: expected TANKSxMINES, e.g. 5x10");
         let e = Grid::parse(&strings(&["iql"]), &strings(&["20x300"]), &[], 16, None)
             .unwrap()
-            .runs(1, 10, check)
+            .runs(&Seeds::first(1), 10, check)
             .unwrap_err();
         assert!(e.to_string().contains("run.bombs"), "{e}");
     }

@@ -6,7 +6,7 @@ use crate::exit::{failed, usage};
 use clap::Args;
 use s2es_common::Config;
 use s2es_common::config::ZenohSettings;
-use s2es_common::files;
+use s2es_common::{csvfile, files};
 use std::path::{Path, PathBuf};
 
 /// What `s2es run` fixes before it writes `config.toml`: a key prefix of the run folder, and a free
@@ -99,9 +99,9 @@ fn tank_files(dir: &Path, agents: u32) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for i in 0..agents as usize {
         let me = format!("agent_{i}");
-        let traffic = PathBuf::from(files::traffic(i));
-        if dir.join(&traffic).is_file() {
-            out.push(traffic);
+        // Plain or compressed, as that host's tank wrote it (`records.traffic`).
+        if let Some(traffic) = csvfile::existing(&dir.join(files::traffic(i))) {
+            out.push(traffic.strip_prefix(dir).expect("found under dir").to_path_buf());
         }
         let checkpoints = Path::new("checkpoints").join(&me);
         if let Ok(entries) = std::fs::read_dir(dir.join(&checkpoints)) {
@@ -151,7 +151,7 @@ pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError
             std::fs::write(&dst, bytes).map_err(io(&dst))?;
         }
     }
-    Ok((0..cfg.run.agents as usize).filter(|&i| !into.join(files::traffic(i)).is_file()).collect())
+    Ok((0..cfg.run.agents as usize).filter(|&i| csvfile::existing(&into.join(files::traffic(i))).is_none()).collect())
 }
 
 pub fn collect_main(args: CollectArgs) -> i32 {

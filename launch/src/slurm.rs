@@ -145,7 +145,7 @@ mod tests {
 
     #[test]
     fn the_script_runs_one_shard_per_array_task() {
-        let runs = Experiment::Ablations.runs(2, 100);
+        let runs = Experiment::Ablations.runs(&crate::experiment::Seeds::first(2), 100);
         let argv =
             vec!["grid".to_string(), "--vary".into(), "transfer.b=1000,5000".into(), "--set".into(), "a b='c'".into()];
         let job = Job::new(&runs, argv, Path::new("/data/sweep"), "processes");

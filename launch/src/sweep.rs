@@ -7,7 +7,7 @@ use crate::exit::{EXIT_FAILED, EXIT_INTERRUPTED, usage};
 use crate::experiment::RunSpec;
 use crate::tail::EpisodeTail;
 use s2es_common::config::build::ConfigBuilder;
-use s2es_common::config::{Config, ConfigError};
+use s2es_common::config::{Config, ConfigError, RecordFormat};
 use s2es_common::files;
 use s2es_common::records::{RunStatus, Summary};
 use s2es_common::signals;
@@ -64,9 +64,14 @@ pub struct SweepOutcome {
     pub not_started: usize,
 }
 
+/// How a sweep stores traffic logs unless its `--config` or `--set` says otherwise: compressed, so
+/// that a study of thousands of runs fits on a disk (README "Records"); `s2es run` keeps plain CSV.
+pub const STUDY_TRAFFIC: RecordFormat = RecordFormat::CsvGz;
+
 /// The resolved configuration of one run of the sweep, exactly as its `s2es run` child builds it.
 pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigError> {
     let mut b = ConfigBuilder::new();
+    b.set_value("records.traffic", Value::String(STUDY_TRAFFIC.name().into()))?;
     if let Some(path) = &opts.config {
         b.merge_file(path)?;
     }
@@ -296,6 +301,10 @@ fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> Result<Job, String> 
     for s in &opts.sets {
         cmd.arg("--set").arg(s);
     }
+    // The sweep's default of the records' format, after a --config file and --set had their say
+    // (last, since `s2es run` ranks --set above its --config).
+    let traffic = config_for(run, opts).map_err(|e| e.to_string())?.records.traffic;
+    cmd.arg("--set").arg(format!("records.traffic={}", traffic.name()));
     // --force: whatever an earlier, unfinished attempt left in the folder goes.
     cmd.arg("--out").arg(&dir).arg("--force");
     let child = child::spawn_logged(&mut cmd, "s2es run", &logs.join(SWEEP_STDERR)).map_err(|e| e.to_string())?;
@@ -348,6 +357,10 @@ pub struct ExperimentArgs {
     /// Seeds per algorithm and scenario (seed_1 … seed_K).
     #[arg(long, default_value_t = 50)]
     runs: u32,
+    /// Instead of --runs: these seeds, as ranges and single seeds, e.g. 11-20 or 1,3,5 or 1-3,10
+    /// (folders stay seed_<k>; extends or replicates a sweep without rerunning its other seeds).
+    #[arg(long, value_name = "A-B|K[,…]", conflicts_with = "runs", allow_hyphen_values = true)]
+    seeds: Option<String>,
     /// Training episodes per run (default: the paper's, 30 000, or 15 000 for scalability).
     #[arg(long)]
     episodes: Option<u32>,
@@ -385,6 +398,10 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
     if args.runs == 0 {
         return usage("--runs must be at least 1");
     }
+    let seeds = match args.seeds.as_deref().map(crate::experiment::Seeds::parse).transpose() {
+        Ok(s) => s.unwrap_or_else(|| crate::experiment::Seeds::first(args.runs)),
+        Err(e) => return usage(e),
+    };
     if args.jobs == Some(0) {
         return usage("--jobs must be at least 1");
     }
@@ -414,7 +431,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         sets: args.sets.clone(),
     };
     let (all, episodes, what) = if args.experiment == crate::grid::NAME {
-        match crate::grid::plan(&args.grid, args.runs, args.episodes, &opts) {
+        match crate::grid::plan(&args.grid, &seeds, args.episodes, &opts) {
             Ok(p) => p,
             Err(e) => return usage(&e),
         }
@@ -431,12 +448,16 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
             "{} algorithms x {} scenarios x {} seeds, {episodes} episodes each",
             exp.algorithms().len(),
             exp.scenarios().len(),
-            args.runs
+            seeds.len()
         );
-        (exp.runs(args.runs, episodes), episodes, what)
+        (exp.runs(&seeds, episodes), episodes, what)
     };
     if let Some(script) = &args.slurm.slurm {
-        let mut argv = vec![args.experiment.clone(), "--runs".into(), args.runs.to_string()];
+        let mut argv = vec![args.experiment.clone()];
+        match &args.seeds {
+            Some(s) => argv.extend(["--seeds".into(), s.clone()]),
+            None => argv.extend(["--runs".into(), args.runs.to_string()]),
+        }
         argv.extend(["--episodes".into(), episodes.to_string(), "--transport".into(), args.transport.clone()]);
         argv.extend(args.grid.argv());
         if let Some(c) = &args.config {

@@ -6,6 +6,7 @@ each frame only gains a ``run`` column (and ``agent`` for traffic) saying where 
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tomllib
@@ -13,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
+
+from s2es import _native
 
 CONFIG = "config.toml"
 EPISODES = "episodes.csv"
@@ -25,7 +28,8 @@ class Records:
     """Every run found under one folder, one frame per kind of record.
 
     - ``episodes``: ``episodes.csv`` rows (one per episode), with ``run``.
-    - ``traffic``: ``traffic/agent_<i>.csv`` rows (one per episode per tank), with ``run`` and ``agent``.
+    - ``traffic``: ``traffic/agent_<i>.csv`` rows (one per episode per tank), with ``run`` and ``agent``;
+      a run of ``records.traffic = "csv.gz"`` has them compressed as ``agent_<i>.csv.gz``, read the same.
     - ``config``: one row per run, the resolved ``config.toml`` as ``section.key`` columns.
     - ``summary``: one row per run, the fields of ``summary.json`` (``status`` says complete, running
       or failed; only complete runs are whole).
@@ -81,7 +85,9 @@ def _with_run(frame: pd.DataFrame, name: str, **extra) -> pd.DataFrame:
 
 def _read_csv(path: Path) -> pd.DataFrame:
     try:
-        return pd.read_csv(path)
+        # Plain or compressed, by the project's one reader of record files (a compressed file cut
+        # short by a killed run still gives its whole rows, which pandas' own gzip would refuse).
+        return pd.read_csv(io.BytesIO(_native.read_record(str(path))))
     except pd.errors.EmptyDataError:
         # A run killed before its header was flushed: no rows, no columns.
         return pd.DataFrame()
@@ -99,9 +105,10 @@ def read(folder) -> Records:
         name = d.name if d == root else d.relative_to(root).as_posix()
         episodes.append(_with_run(_read_csv(d / EPISODES), name))
         tdir = d / TRAFFIC_DIR
-        files = sorted(tdir.glob("agent_*.csv"), key=lambda p: int(p.stem.split("_")[1])) if tdir.is_dir() else []
-        for f in files:
-            traffic.append(_with_run(_read_csv(f), name, agent=int(f.stem.split("_")[1])))
+        logs = [*tdir.glob("agent_*.csv"), *tdir.glob("agent_*.csv.gz")] if tdir.is_dir() else []
+        agent = lambda p: int(p.name.split(".")[0].split("_")[1])  # noqa: E731
+        for f in sorted(logs, key=agent):
+            traffic.append(_with_run(_read_csv(f), name, agent=agent(f)))
         with open(d / CONFIG, "rb") as fh:
             try:
                 cfg = tomllib.load(fh)

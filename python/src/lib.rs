@@ -4,7 +4,8 @@
 
 use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray1, PyArray3};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::types::PyBytes;
 use pyo3::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -348,9 +349,24 @@ fn picture(p: &Params, s: &State, cell: usize) -> Array3<u8> {
     cv.img
 }
 
+/// The bytes of a record file of a run folder, plain or gzip-compressed (`….csv.gz`), decoded by the
+/// records' one reader (`s2es_common::csvfile::read`): a compressed file cut short by a killed run
+/// gives its whole rows, as a plain one does.
+#[pyfunction]
+fn read_record<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyBytes>> {
+    match s2es_common::csvfile::read(&path) {
+        Ok(bytes) => Ok(PyBytes::new(py, &bytes)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(PyFileNotFoundError::new_err(format!("{}: no such file", path.display())))
+        }
+        Err(e) => Err(PyOSError::new_err(format!("{}: {e}", path.display()))),
+    }
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<World>()?;
+    m.add_function(wrap_pyfunction!(read_record, m)?)?;
     m.add("OBS_LEN", OBS_LEN)?;
     m.add("N_ACTIONS", N_ACTIONS)?;
     // By end code, as `step` returns them (`EndKind as u8`).

@@ -1,5 +1,6 @@
 """`s2es.runs.read` on real run folders made by the release binary, alone and as a sweep."""
 
+import gzip
 import shutil
 import subprocess
 
@@ -89,3 +90,22 @@ def test_a_failed_run_is_read_with_its_status(run_dir, tmp_path):
     r = runs.read(broken)
     assert r.summary.status[0] == "failed" and len(r.episodes) == 5
     assert isinstance(r.episodes, pd.DataFrame)
+
+
+def test_compact_traffic_reads_as_plain(s2es_bin, run_dir, tmp_path):
+    out = tmp_path / "gz"
+    subprocess.run(
+        [s2es_bin, "run", "--transport", "inproc", "--algo", "s2es-q", "--agents", "2", "--bombs", "2",
+         "--episodes", "20", "--seed", "1", "--set", "records.traffic=csv.gz", "--out", out],
+        check=True, capture_output=True,
+    )
+    assert sorted(p.name for p in (out / "traffic").iterdir()) == ["agent_0.csv.gz", "agent_1.csv.gz"]
+    plain, compact = runs.read(run_dir).traffic, runs.read(out).traffic
+    assert compact.drop(columns="run").equals(plain.drop(columns="run"))
+    # A killed run's file ends without the gzip trailer: its whole rows still read.
+    raw = (out / "traffic" / "agent_0.csv.gz").read_bytes()
+    (out / "traffic" / "agent_0.csv.gz").write_bytes(raw[:-8])
+    with pytest.raises(EOFError):
+        gzip.decompress(raw[:-8])
+    cut = runs.read(out).traffic
+    assert len(cut[cut.agent == 0]) == 20

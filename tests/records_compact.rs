@@ -1,0 +1,108 @@
+//! Compact traffic logs (`records.traffic = "csv.gz"`): the same records as plain CSV, byte for byte
+//! once decoded, on both transports; `s2es run` keeps plain files, sweeps write compact ones unless
+//! told otherwise; `s2es collect` finds them.
+
+mod support;
+use s2es_common::csvfile;
+use std::path::Path;
+use std::time::Duration;
+use support::*;
+
+const TANKS: usize = 3;
+
+fn traffic(run: &Path, i: usize, suffix: &str) -> std::path::PathBuf {
+    run.join(format!("traffic/agent_{i}.csv{suffix}"))
+}
+
+#[test]
+fn compact_traffic_decodes_to_the_plain_bytes_on_both_transports() {
+    let dir = Scratch::new("compact");
+    // eTL and S²ES-Q: advice columns and experience columns both non-zero.
+    for algo in ["s2es-q", "etl"] {
+        let args = ["--algo", algo, "--agents", "3", "--bombs", "5", "--episodes", "300", "--seed", "5"];
+        let gz_args = [&args[..], &["--set", "records.traffic=csv.gz"]].concat();
+        let limit = Duration::from_secs(120);
+        let plain = run_with(&dir, &format!("{algo}-inproc"), "inproc", &args, limit);
+        let runs = [
+            run_with(&dir, &format!("{algo}-inproc-gz"), "inproc", &gz_args, limit),
+            run_with(&dir, &format!("{algo}-processes-gz"), "processes", &gz_args, limit),
+        ];
+        for run in &runs {
+            for i in 0..TANKS {
+                assert!(!traffic(run, i, "").exists(), "{}: a plain log beside the compact one", run.display());
+                let want = std::fs::read(traffic(&plain, i, "")).unwrap();
+                assert_eq!(want.iter().filter(|&&b| b == b'\n').count(), 301);
+                let got = csvfile::read(&traffic(run, i, ".gz")).unwrap();
+                assert_eq!(got, want, "{}: agent_{i} decodes to other bytes", run.display());
+                let size = std::fs::metadata(traffic(run, i, ".gz")).unwrap().len();
+                assert!(size * 4 < want.len() as u64, "{}: agent_{i} is {size} B of {}", run.display(), want.len());
+            }
+            // The rest of the records is as ever: episodes.csv plain, the same rows.
+            assert_same_records(&plain, run, 0);
+            let cfg = std::fs::read_to_string(run.join("config.toml")).unwrap();
+            assert!(cfg.contains("[records]\ntraffic = \"csv.gz\""), "{cfg}");
+        }
+        let cfg = std::fs::read_to_string(plain.join("config.toml")).unwrap();
+        assert!(cfg.contains("[records]\ntraffic = \"csv\""), "s2es run keeps plain CSV by default: {cfg}");
+    }
+}
+
+/// `s2es experiment grid` of one tiny run, in-process, with `extra` flags; the run's folder.
+fn sweep(dir: &Scratch, name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let out = dir.s(name);
+    let mut args = vec!["experiment", "grid", "--algo", "iql", "--scenario", "2x1", "--runs", "1", "--episodes", "5"];
+    args.extend(["--transport", "inproc", "--out", &out]);
+    args.extend_from_slice(extra);
+    let o = s2es(&args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    dir.path(name).join("iql__16x16_a2_b1/seed_1")
+}
+
+#[test]
+fn sweeps_write_compact_traffic_unless_told_otherwise() {
+    let dir = Scratch::new("compact-sweep");
+    let gz = sweep(&dir, "default", &[]);
+    assert!(traffic(&gz, 0, ".gz").is_file() && !traffic(&gz, 0, "").exists());
+    let plain = sweep(&dir, "set", &["--set", "records.traffic=csv"]);
+    assert!(traffic(&plain, 1, "").is_file() && !traffic(&plain, 1, ".gz").exists());
+    let file = dir.path("plain.toml");
+    std::fs::write(&file, "[records]\ntraffic = \"csv\"\n").unwrap();
+    let from_file = sweep(&dir, "config", &["--config", &file.display().to_string()]);
+    assert!(traffic(&from_file, 0, "").is_file(), "a --config file's choice holds");
+    assert_eq!(csvfile::read(&traffic(&gz, 0, ".gz")).unwrap(), std::fs::read(traffic(&plain, 0, "")).unwrap());
+    // A sweep of plain runs resumes with the compact default: the format is no setting of the run.
+    let out = dir.s("set");
+    let args = ["experiment", "grid", "--algo", "iql", "--scenario", "2x1", "--runs", "1", "--episodes", "5"];
+    let again = s2es(&[&args[..], &["--transport", "inproc", "--out", &out]].concat());
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(String::from_utf8_lossy(&again.stdout).contains("skipped 1 complete runs"));
+    let bad = s2es(&[&args[..], &["--set", "records.traffic=zip", "--out", &out]].concat());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("records.traffic") && err.trim_end().lines().count() == 1, "{err}");
+}
+
+#[test]
+fn collect_finds_compact_traffic_logs() {
+    let dir = Scratch::new("compact-collect");
+    let run = sweep(&dir, "g", &[]);
+    // The world's host with none of the tanks' files, and a tank host with all of them.
+    let (world, tank) = (dir.path("world"), dir.path("tank"));
+    for d in [&world, &tank] {
+        std::fs::create_dir_all(d.join("traffic")).unwrap();
+        std::fs::copy(run.join("config.toml"), d.join("config.toml")).unwrap();
+    }
+    for i in 0..2 {
+        std::fs::copy(traffic(&run, i, ".gz"), traffic(&tank, i, ".gz")).unwrap();
+    }
+    let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for i in 0..2 {
+        assert_eq!(std::fs::read(traffic(&world, i, ".gz")).unwrap(), std::fs::read(traffic(&run, i, ".gz")).unwrap());
+    }
+    std::fs::remove_file(traffic(&world, 1, ".gz")).unwrap();
+    std::fs::remove_file(traffic(&tank, 1, ".gz")).unwrap();
+    let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no traffic log of agent_1"));
+}
