@@ -18,8 +18,9 @@ use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// gzip level of compressed records: zlib's fast level; level 6 saves ~25 % more bytes at about
-/// twice the CPU time (measured on traffic logs, README "Records").
+/// gzip level of compressed records: the fast level, so that compressing stays a small part of a
+/// step; level 6 makes the traffic logs about 2x smaller again at ~2.5x the CPU time (gzip on
+/// these logs; README "Records").
 const GZIP_LEVEL: u32 = 1;
 
 /// A row of a CSV record file.
