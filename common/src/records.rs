@@ -60,9 +60,6 @@ impl EpisodeRow {
         if r.len() != Self::COLUMNS.len() {
             return None;
         }
-        fn num<T: std::str::FromStr>(r: &csv::ByteRecord, i: usize) -> Option<T> {
-            std::str::from_utf8(r.get(i)?).ok()?.trim().parse().ok()
-        }
         Some(EpisodeRow {
             episode: num(r, 0)?,
             successes: num(r, 1)?,
@@ -81,8 +78,18 @@ impl EpisodeRow {
     /// Every well-formed row of an `episodes.csv` (or of a piece of one ending at a row's end); the
     /// header and malformed rows are passed over.
     pub fn read_all(bytes: &[u8]) -> Vec<EpisodeRow> {
-        csvfile::reader(bytes).byte_records().filter_map(|r| EpisodeRow::from_record(&r.ok()?)).collect()
+        read_rows(bytes, EpisodeRow::from_record)
     }
+}
+
+/// Field `i` of a record file's row as a number (`None` when missing or not one).
+fn num<T: std::str::FromStr>(r: &csv::ByteRecord, i: usize) -> Option<T> {
+    std::str::from_utf8(r.get(i)?).ok()?.trim().parse().ok()
+}
+
+/// Every row of `bytes` that `parse` accepts; the header and malformed rows are passed over.
+fn read_rows<R>(bytes: &[u8], parse: fn(&csv::ByteRecord) -> Option<R>) -> Vec<R> {
+    csvfile::reader(bytes).byte_records().filter_map(|r| parse(&r.ok()?)).collect()
 }
 
 impl CsvRow for EpisodeRow {
@@ -149,6 +156,40 @@ pub struct TrafficRow {
 impl TrafficRow {
     pub fn kind_mut(&mut self, kind: KnowledgeKind) -> &mut KindCounts {
         &mut self.kinds[kind_index(kind)]
+    }
+
+    /// A row read back in the column order of `CsvRow::columns` (`None` for the header or a
+    /// malformed row).
+    pub fn from_record(r: &csv::ByteRecord) -> Option<TrafficRow> {
+        if r.len() != 5 + 6 * KINDS.len() + 1 {
+            return None;
+        }
+        let mut row = TrafficRow {
+            episode: num(r, 0)?,
+            coord_received: num(r, 1)?,
+            coord_bytes_received: num(r, 2)?,
+            coord_sent: num(r, 3)?,
+            coord_bytes_sent: num(r, 4)?,
+            forward_passes_for_others: num(r, r.len() - 1)?,
+            ..Default::default()
+        };
+        for (k, counts) in row.kinds.iter_mut().enumerate() {
+            let f = |j: usize| num(r, 5 + 6 * k + j);
+            *counts = KindCounts {
+                sent: f(0)?,
+                packets: f(1)?,
+                deliveries: f(2)?,
+                bytes_sent: f(3)?,
+                received: f(4)?,
+                bytes_received: f(5)?,
+            };
+        }
+        Some(row)
+    }
+
+    /// Every well-formed row of a traffic log (or of a piece of one ending at a row's end).
+    pub fn read_all(bytes: &[u8]) -> Vec<TrafficRow> {
+        read_rows(bytes, TrafficRow::from_record)
     }
 }
 
@@ -389,7 +430,7 @@ mod tests {
             ..Default::default()
         };
         row.kind_mut(KnowledgeKind::Answer).packets = 11;
-        let text = written(&[row]);
+        let text = written(std::slice::from_ref(&row));
         let (header, line) = text.trim_end().split_once('\n').unwrap();
         assert!(
             header
@@ -405,6 +446,10 @@ mod tests {
             ("2", "1", "3", "11", "9")
         );
         assert_eq!(fields.iter().filter(|f| **f == "0").count(), fields.len() - 5);
+        // Read back; a header, a cut row and a damaged one are passed over.
+        let cut = &line[..line.len() - 3];
+        let damaged = format!("{text}{}\n{cut}", line.replacen("2,", "x,", 1));
+        assert_eq!(TrafficRow::read_all(damaged.as_bytes()), vec![row]);
     }
 
     #[test]

@@ -38,6 +38,8 @@ enum Command {
     Bench(BenchArgs),
     /// Gather the records a Zenoh run's tank hosts wrote into the world's run folder.
     Collect(crate::hosts::CollectArgs),
+    /// Watch a run folder, or a folder of runs (a sweep), live in the terminal (q quits).
+    Watch(crate::watch::WatchArgs),
 }
 
 #[derive(Args)]
@@ -128,6 +130,7 @@ pub fn main() -> i32 {
         Command::Report(args) => crate::report::report_main(args),
         Command::Bench(args) => bench(args),
         Command::Collect(args) => crate::hosts::collect_main(args),
+        Command::Watch(args) => crate::watch::watch_main(args),
     }
 }
 

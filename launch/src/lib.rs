@@ -25,3 +25,4 @@ pub mod stats;
 pub mod sweep;
 pub mod tail;
 pub mod trajectory;
+pub mod watch;

@@ -155,54 +155,73 @@ pub fn curve(runs: &[&RunRecord], block: u32, metric: Metric) -> Vec<CurvePoint>
 /// Every complete run folder under `root` (a folder with `summary.json` saying complete), sorted by
 /// path; and the folders that hold an incomplete or failed run, with their status.
 pub fn find_runs(root: &Path) -> Result<(Vec<RunRecord>, Vec<(PathBuf, String)>), ReportError> {
+    let mut runs = Vec::new();
+    let mut other = Vec::new();
+    for dir in run_dirs(root) {
+        match read_run(&dir)? {
+            Ok(run) => runs.push(run),
+            Err(left) => {
+                if left.loud {
+                    eprintln!("warning: {}: {}; left out", dir.display(), left.why);
+                }
+                other.push((dir, left.why));
+            }
+        }
+    }
+    Ok((runs, other))
+}
+
+/// Why a run folder is not taken as a complete run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeftOut {
+    pub why: String,
+    /// A folder that says complete but cannot be trusted (damaged records, unreadable config): worth a
+    /// warning, unlike a run that is still running or failed.
+    pub loud: bool,
+}
+
+/// Every folder under `root` (at any depth, `root` included) that holds a `summary.json`, sorted.
+pub fn run_dirs(root: &Path) -> Vec<PathBuf> {
     let mut dirs = Vec::new();
     walk(root, &mut dirs);
     dirs.sort();
-    let mut runs = Vec::new();
-    let mut other = Vec::new();
-    for dir in dirs {
-        let Some(summary) = Summary::read(&dir) else {
-            other.push((dir, "unreadable summary.json".to_string()));
-            continue;
-        };
-        if summary.status != RunStatus::Complete {
-            let why = format!("{:?}", summary.status).to_lowercase();
-            other.push((dir, summary.error.map_or(why.clone(), |e| format!("{why}: {e}"))));
-            continue;
-        }
-        let path = dir.join(files::EPISODES);
-        let bytes = std::fs::read(&path)
-            .map_err(|e| ReportError::Read { path: path.display().to_string(), reason: e.to_string() })?;
-        let episodes = EpisodeRow::read_all(&bytes);
-        // A summary that says complete over records that are not (cut, damaged) is left out, loudly.
-        if episodes.len() != summary.episodes_done as usize || summary.episodes_done != summary.episodes_planned {
-            let why = format!(
-                "damaged: {} holds {} episode rows, summary.json says {} of {} done",
-                files::EPISODES,
-                episodes.len(),
-                summary.episodes_done,
-                summary.episodes_planned
-            );
-            eprintln!("warning: {}: {why}; left out", dir.display());
-            other.push((dir, why));
-            continue;
-        }
-        // A run's settings are in its config.toml; one that cannot be read is left out, loudly.
-        let settings = if dir.join(files::CONFIG).exists() {
-            match s2es_common::config::build::from_run_dir(&dir) {
-                Ok(cfg) => crate::grid::settings_of(&cfg),
-                Err(e) => {
-                    eprintln!("warning: {}: {e}; left out", dir.display());
-                    other.push((dir, e.to_string()));
-                    continue;
-                }
-            }
-        } else {
-            Vec::new()
-        };
-        runs.push(RunRecord { dir, summary, episodes, settings });
+    dirs
+}
+
+/// One run folder as a complete run, or why it is not one; an `episodes.csv` that cannot be read is
+/// an error.
+pub fn read_run(dir: &Path) -> Result<Result<RunRecord, LeftOut>, ReportError> {
+    let quiet = |why: String| Ok(Err(LeftOut { why, loud: false }));
+    let loud = |why: String| Ok(Err(LeftOut { why, loud: true }));
+    let Some(summary) = Summary::read(dir) else { return quiet("unreadable summary.json".to_string()) };
+    if summary.status != RunStatus::Complete {
+        let why = format!("{:?}", summary.status).to_lowercase();
+        return quiet(summary.error.map_or(why.clone(), |e| format!("{why}: {e}")));
     }
-    Ok((runs, other))
+    let path = dir.join(files::EPISODES);
+    let bytes =
+        std::fs::read(&path).map_err(|e| ReportError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+    let episodes = EpisodeRow::read_all(&bytes);
+    // A summary that says complete over records that are not (cut, damaged) is left out, loudly.
+    if episodes.len() != summary.episodes_done as usize || summary.episodes_done != summary.episodes_planned {
+        return loud(format!(
+            "damaged: {} holds {} episode rows, summary.json says {} of {} done",
+            files::EPISODES,
+            episodes.len(),
+            summary.episodes_done,
+            summary.episodes_planned
+        ));
+    }
+    // A run's settings are in its config.toml; one that cannot be read is left out, loudly.
+    let settings = if dir.join(files::CONFIG).exists() {
+        match s2es_common::config::build::from_run_dir(dir) {
+            Ok(cfg) => crate::grid::settings_of(&cfg),
+            Err(e) => return loud(e.to_string()),
+        }
+    } else {
+        Vec::new()
+    };
+    Ok(Ok(RunRecord { dir: dir.to_path_buf(), summary, episodes, settings }))
 }
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {

@@ -1,27 +1,45 @@
-//! Following the `episodes.csv` a run's world appends to, for progress: only whole rows, each once,
-//! however the writes are cut.
+//! Following a record file a run appends to (`episodes.csv` for progress, a tank's traffic log for
+//! `s2es watch`): only whole rows, each once, however the writes are cut.
 
-use s2es_common::records::EpisodeRow;
+use s2es_common::records::{EpisodeRow, TrafficRow};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::PathBuf;
 
-/// Reads the rows appended to `episodes.csv` since the last call.
-pub struct EpisodeTail {
+/// Reads the rows of type `R` appended to a record file since the last call.
+pub struct RowTail<R> {
     path: PathBuf,
     offset: u64,
     /// The bytes of a row whose end has not been written yet.
     partial: Vec<u8>,
+    /// The row decoder of the file (`EpisodeRow::read_all`, `TrafficRow::read_all`).
+    parse: fn(&[u8]) -> Vec<R>,
 }
+
+/// `episodes.csv`'s rows.
+pub type EpisodeTail = RowTail<EpisodeRow>;
 
 impl EpisodeTail {
     pub fn new(path: PathBuf) -> EpisodeTail {
-        EpisodeTail { path, offset: 0, partial: Vec::new() }
+        RowTail::with(path, EpisodeRow::read_all)
+    }
+}
+
+impl RowTail<TrafficRow> {
+    /// A tank's traffic log.
+    pub fn traffic(path: PathBuf) -> RowTail<TrafficRow> {
+        RowTail::with(path, TrafficRow::read_all)
+    }
+}
+
+impl<R> RowTail<R> {
+    pub fn with(path: PathBuf, parse: fn(&[u8]) -> Vec<R>) -> RowTail<R> {
+        RowTail { path, offset: 0, partial: Vec::new(), parse }
     }
 
     /// Hand every whole row appended since the last call to `each`; the header and a malformed line
     /// are passed over, a file not there yet is no rows.
-    pub fn read(&mut self, each: &mut dyn FnMut(&EpisodeRow)) {
+    pub fn read(&mut self, each: &mut dyn FnMut(&R)) {
         let Ok(mut f) = File::open(&self.path) else { return };
         if f.seek(SeekFrom::Start(self.offset)).is_err() {
             return;
@@ -33,7 +51,7 @@ impl EpisodeTail {
         };
         self.offset += n as u64;
         let Some(end) = self.partial.iter().rposition(|&b| b == b'\n') else { return };
-        for row in EpisodeRow::read_all(&self.partial[..=end]) {
+        for row in (self.parse)(&self.partial[..=end]) {
             each(&row);
         }
         self.partial.drain(..=end);

@@ -151,7 +151,7 @@ pub fn tank_char(i: usize) -> char {
     C.get(i).map_or('?', |&c| c as char)
 }
 
-fn end_name(e: EndKind) -> &'static str {
+pub fn end_name(e: EndKind) -> &'static str {
     match e {
         EndKind::Success => "reached the target",
         EndKind::Mine => "hit a mine",
@@ -163,6 +163,27 @@ fn end_name(e: EndKind) -> &'static str {
 
 /// The grid with every tank's path, then one line per tank.
 pub fn render_ascii(t: &Trajectory) -> String {
+    let mut out = render_grid(t);
+    for (i, path) in t.paths.iter().enumerate() {
+        let (end, step) = t.ends[i];
+        let acts: Vec<&str> = t.actions[i].iter().map(|&a| ACTION_NAMES[a as usize]).collect();
+        let _ = writeln!(
+            out,
+            "tank {}: from ({}, {}) {} at step {step}; actions {}",
+            tank_char(i),
+            path[0].0,
+            path[0].1,
+            end_name(end),
+            acts.join(" ")
+        );
+    }
+    let _ = writeln!(out, "{}/{} tanks reached the target in {} steps", t.successes(), t.paths.len(), t.steps);
+    out
+}
+
+/// The grid with every tank's path (a header line of column numbers, one line per row) and the
+/// legend line.
+pub fn render_grid(t: &Trajectory) -> String {
     let size = t.params.size as usize;
     // Three characters a cell: " . " empty, " * " mine, " T " target, " i " tank i passed,
     // " + " several tanks passed, "[i]" tank i started, "xi " tank i crashed here, "(i)" timed out here.
@@ -216,20 +237,6 @@ pub fn render_ascii(t: &Trajectory) -> String {
     out.push_str(
         "legend: [i] start of tank i, i its path (+ several tanks), T target, * mine, xi crashed, (i) timed out\n",
     );
-    for (i, path) in t.paths.iter().enumerate() {
-        let (end, step) = t.ends[i];
-        let acts: Vec<&str> = t.actions[i].iter().map(|&a| ACTION_NAMES[a as usize]).collect();
-        let _ = writeln!(
-            out,
-            "tank {}: from ({}, {}) {} at step {step}; actions {}",
-            tank_char(i),
-            path[0].0,
-            path[0].1,
-            end_name(end),
-            acts.join(" ")
-        );
-    }
-    let _ = writeln!(out, "{}/{} tanks reached the target in {} steps", t.successes(), t.paths.len(), t.steps);
     out
 }
 
