@@ -199,8 +199,8 @@ pub fn read_run(dir: &Path) -> Result<Result<RunRecord, LeftOut>, ReportError> {
         return quiet(summary.error.map_or(why.clone(), |e| format!("{why}: {e}")));
     }
     let path = dir.join(files::EPISODES);
-    let bytes =
-        std::fs::read(&path).map_err(|e| ReportError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+    let bytes = std::fs::read(&path)
+        .map_err(|e| ReportError::Read { path: path.display().to_string(), reason: e.to_string() })?;
     let episodes = EpisodeRow::read_all(&bytes);
     // A summary that says complete over records that are not (cut, damaged) is left out, loudly.
     if episodes.len() != summary.episodes_done as usize || summary.episodes_done != summary.episodes_planned {

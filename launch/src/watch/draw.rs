@@ -11,7 +11,9 @@ use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style, Stylize};
 use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Axis, Block, Chart, Clear, Dataset, GraphType, LegendPosition, Paragraph, Row, Table, TableState};
+use ratatui::widgets::{
+    Axis, Block, Chart, Clear, Dataset, GraphType, LegendPosition, Paragraph, Row, Table, TableState,
+};
 use s2es_common::records::{KINDS, first_last_mean};
 
 /// The smallest terminal either view draws in.
@@ -35,7 +37,10 @@ fn too_small(f: &mut Frame) -> bool {
     }
     let text = format!("terminal {}x{} is too small: s2es watch needs {MIN_WIDTH}x{MIN_HEIGHT}", a.width, a.height);
     let y = a.height / 2;
-    f.render_widget(Paragraph::new(text).centered().wrap(ratatui::widgets::Wrap { trim: true }), Rect { y, height: a.height - y, ..a });
+    f.render_widget(
+        Paragraph::new(text).centered().wrap(ratatui::widgets::Wrap { trim: true }),
+        Rect { y, height: a.height - y, ..a },
+    );
     true
 }
 
@@ -53,8 +58,14 @@ fn help(f: &mut Frame, lines: &[&str]) {
 }
 
 /// A line chart of `points` over episodes `0..=x_max`, y from 0 to `y_max`.
-fn line_chart<'a>(title: String, series: Vec<(String, Color, &'a [(f64, f64)])>, x_max: f64, y_max: f64) -> Chart<'a> {
-    let n = series.len();
+/// A legend names the series when `legend`.
+fn line_chart<'a>(
+    title: String,
+    series: Vec<(String, Color, &'a [(f64, f64)])>,
+    x_max: f64,
+    y_max: f64,
+    legend: bool,
+) -> Chart<'a> {
     let sets = series
         .into_iter()
         .map(|(name, color, pts)| {
@@ -66,7 +77,8 @@ fn line_chart<'a>(title: String, series: Vec<(String, Color, &'a [(f64, f64)])>,
         .block(Block::bordered().title(title))
         .x_axis(Axis::default().bounds([0.0, x_max]).labels(["0".to_string(), format!("{x_max:.0}")]))
         .y_axis(Axis::default().bounds([0.0, y_max]).labels([num(0.0), num(y_max / 2.0), num(y_max)]))
-        .legend_position(if n > 1 { Some(LegendPosition::TopLeft) } else { None })
+        .legend_position(legend.then_some(LegendPosition::TopLeft))
+        .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(1, 2)))
 }
 
 /// The status from `summary.json`, coloured.
@@ -88,9 +100,13 @@ pub fn draw_run(f: &mut Frame, m: &RunModel, v: &View) {
         return;
     }
     let table_h = (m.tanks.len() as u16).min(8) + 4;
-    let [head, body, table, keys] =
-        Layout::vertical([Constraint::Length(3), Constraint::Min(8), Constraint::Length(table_h), Constraint::Length(1)])
-            .areas(f.area());
+    let [head, body, table, keys] = Layout::vertical([
+        Constraint::Length(3),
+        Constraint::Min(8),
+        Constraint::Length(table_h),
+        Constraint::Length(1),
+    ])
+    .areas(f.area());
     run_header(f, head, m);
     let size = m.cfg.run.size as u16;
     let field_w = (4 + 3 * size + 2).max(40);
@@ -101,8 +117,12 @@ pub fn draw_run(f: &mut Frame, m: &RunModel, v: &View) {
     if fits {
         minefield(f, field, m, v.selected);
     } else {
-        let need = format!("the {0}x{0} minefield needs {1} more columns or rows", size, field_w + 30);
-        f.render_widget(Paragraph::new(need).wrap(ratatui::widgets::Wrap { trim: true }).block(Block::bordered()), field);
+        let rows = 3 + size + 4 + table_h + 1;
+        let need = format!("the {0}x{0} minefield needs a terminal of {1}x{rows} or more", size, field_w + 30);
+        f.render_widget(
+            Paragraph::new(need).wrap(ratatui::widgets::Wrap { trim: true }).block(Block::bordered()),
+            field,
+        );
     }
     tank_table(f, table, m, v.selected);
     keys_line(f, keys, "tank");
@@ -126,7 +146,16 @@ fn run_header(f: &mut Frame, area: Rect, m: &RunModel) {
     let r = &m.cfg.run;
     let transport = format!("{:?}", m.cfg.transport.kind).to_lowercase();
     let first = Line::from(vec![
-        Span::from(format!(" {} · {} {}x{} tanks={} mines={} seed={} · {transport} · status: ", m.dir, r.algo.name(), r.size, r.size, r.agents, r.bombs, r.seed)).bold(),
+        Span::from(format!(
+            " {} {}x{} tanks={} mines={} seed={} · {transport} · status: ",
+            r.algo.name(),
+            r.size,
+            r.size,
+            r.agents,
+            r.bombs,
+            r.seed
+        ))
+        .bold(),
         status_span(&m.status),
     ]);
     let rates: Vec<f64> = m.rows.iter().map(|x| x.success_rate).collect();
@@ -134,11 +163,12 @@ fn run_header(f: &mut Frame, area: Rect, m: &RunModel) {
     let n = m.rows.len().max(1) as f64;
     let sum = |g: fn(&s2es_common::records::EpisodeRow) -> u64| m.rows.iter().map(g).sum::<u64>();
     let second = format!(
-        " episode {}/{} · ε {:.3} · {:.0} steps/s",
+        " episode {}/{} · ε {:.3} · {:.0} steps/s · {}",
         m.rows.len(),
         r.episodes,
         m.epsilon,
-        m.steps_per_s
+        m.steps_per_s,
+        m.dir
     );
     let third = format!(
         " success first 500 {f500:.3}, last 500 {l500:.3} · packets/episode {:.2} · tank ends: target {} mine {} collision {} timeout {}",
@@ -161,10 +191,10 @@ fn run_charts(f: &mut Frame, area: Rect, m: &RunModel) {
     let last = |p: &[(f64, f64)]| p.last().map_or("-".to_string(), |v| format!("{:.3}", v.1));
     let [top, bottom] = Layout::vertical([Constraint::Fill(1), Constraint::Fill(1)]).areas(area);
     let t = format!(" success rate, blocks of {block} episodes: last {} ", last(&success));
-    f.render_widget(line_chart(t, vec![("success".into(), SERIES[0], &success)], x_max, 1.0), top);
+    f.render_widget(line_chart(t, vec![("success".into(), SERIES[0], &success)], x_max, 1.0, false), top);
     let y_max = packets.iter().map(|p| p.1).fold(0.0f64, f64::max).max(1.0) * 1.1;
     let t = format!(" packets per episode, blocks of {block}: last {} ", last(&packets));
-    f.render_widget(line_chart(t, vec![("packets".into(), SERIES[1], &packets)], x_max, y_max), bottom);
+    f.render_widget(line_chart(t, vec![("packets".into(), SERIES[1], &packets)], x_max, y_max, false), bottom);
 }
 
 /// The grid of the latest greedy episode, the chosen tank's cells highlighted.
@@ -194,7 +224,12 @@ fn minefield(f: &mut Frame, area: Rect, m: &RunModel, selected: usize) {
         })
         .collect();
     lines.push(Line::from("[i] start T target * mine xi crash (i) timeout").dim());
-    lines.push(Line::from(format!("{}/{} tanks reached the target in {} steps", t.successes(), t.paths.len(), t.steps)));
+    lines.push(Line::from(format!(
+        "{}/{} tanks reached the target in {} steps",
+        t.successes(),
+        t.paths.len(),
+        t.steps
+    )));
     for (i, (end, step)) in t.ends.iter().enumerate() {
         let line = Line::from(format!("tank {}: {} at step {step}", tank_char(i), end_name(*end)));
         lines.push(if i == selected { line.bold().fg(Color::Yellow) } else { line });
@@ -209,20 +244,21 @@ fn tank_table(f: &mut Frame, area: Rect, m: &RunModel, selected: usize) {
     header.extend(KINDS.iter().map(|(_, name)| &name[..3]));
     header.extend(["last episode", "greedy end", ""]);
     let rows = m.tanks.iter().enumerate().map(|(i, t)| {
-        let mut cells = vec![tank_char(i).to_string(), t.sent().to_string(), t.received().to_string(), t.packets().to_string()];
+        let mut cells =
+            vec![tank_char(i).to_string(), t.sent().to_string(), t.received().to_string(), t.packets().to_string()];
         cells.extend(t.kinds.iter().map(|k| k.packets.to_string()));
         cells.push(t.last_episode.map_or("-".into(), |e| e.to_string()));
         cells.push(m.greedy.as_ref().map_or("-".into(), |g| end_name(g.trajectory.ends[i].0).to_string()));
         cells.push(match (t.silent, t.last_episode) {
-            (true, None) => "SILENT: no traffic log rows".into(),
-            (true, Some(_)) => "SILENT: its log stopped".into(),
+            (true, None) => "SILENT: no rows".into(),
+            (true, Some(_)) => "SILENT: stopped".into(),
             _ => String::new(),
         });
         let row = Row::new(cells);
         if t.silent { row.fg(Color::Red) } else { row }
     });
-    let mut widths = vec![Constraint::Length(5), Constraint::Length(9), Constraint::Length(9), Constraint::Length(9)];
-    widths.extend([Constraint::Length(7); KINDS.len()]);
+    let mut widths = vec![Constraint::Length(5), Constraint::Length(8), Constraint::Length(8), Constraint::Length(8)];
+    widths.extend([Constraint::Length(6); KINDS.len()]);
     widths.extend([Constraint::Length(12), Constraint::Length(19), Constraint::Fill(1)]);
     let title = " tanks (packets by kind: augmented, regular, inquiry, answer, episode) ";
     let w = Table::new(rows, widths)
@@ -307,7 +343,7 @@ fn sweep_chart(f: &mut Frame, area: Rect, m: &SweepModel, selected: usize) {
         m.curves.len(),
         m.block
     );
-    f.render_widget(line_chart(title, series, x_max, 1.0), area);
+    f.render_widget(line_chart(title, series, x_max, 1.0, true), area);
 }
 
 fn sweep_list(f: &mut Frame, area: Rect, m: &SweepModel) {

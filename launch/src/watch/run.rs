@@ -61,7 +61,9 @@ impl TankStats {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Status {
     /// Running; how long no new episode row has come (none yet: `None`).
-    Running { idle_s: Option<f64> },
+    Running {
+        idle_s: Option<f64>,
+    },
     Complete,
     Failed(String),
     /// `summary.json` is missing or not one.

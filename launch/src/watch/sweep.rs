@@ -104,7 +104,13 @@ impl SweepWatch {
                 continue;
             }
             let Some(s) = Summary::read(&dir) else {
-                open.push(OpenRun { name, failed: Some("unreadable summary.json".into()), done: 0, planned: 0, rate: 0.0 });
+                open.push(OpenRun {
+                    name,
+                    failed: Some("unreadable summary.json".into()),
+                    done: 0,
+                    planned: 0,
+                    rate: 0.0,
+                });
                 continue;
             };
             planned.insert(s.episodes_planned);
@@ -123,7 +129,13 @@ impl SweepWatch {
                 },
                 RunStatus::Failed => {
                     let why = s.error.clone().unwrap_or_else(|| "failed".into());
-                    open.push(OpenRun { name, failed: Some(why), done: s.episodes_done, planned: s.episodes_planned, rate: 0.0 });
+                    open.push(OpenRun {
+                        name,
+                        failed: Some(why),
+                        done: s.episodes_done,
+                        planned: s.episodes_planned,
+                        rate: 0.0,
+                    });
                 }
                 RunStatus::Running => open.push(self.follow(&dir, name, s.episodes_planned)),
             }
