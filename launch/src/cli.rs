@@ -107,6 +107,9 @@ pub struct RunArgs {
     /// tank under a debugger).
     #[arg(long)]
     prepare_only: bool,
+    /// Watch the run in this terminal while it runs (`s2es watch DIR`); q leaves the view, not the run.
+    #[arg(long, conflicts_with = "prepare_only")]
+    watch: bool,
 }
 
 pub fn main() -> i32 {
@@ -162,6 +165,9 @@ fn config_from(args: &RunArgs) -> Result<Config, ConfigError> {
 }
 
 fn run(args: RunArgs) -> i32 {
+    if args.watch {
+        return crate::watch::run_and_watch(&args.out);
+    }
     s2es_common::signals::one_line_panics("s2es");
     let cfg = match config_from(&args) {
         Ok(c) => c,

@@ -68,13 +68,101 @@ impl Target {
 }
 
 pub fn watch_main(args: WatchArgs) -> i32 {
-    let mut target = match Target::open(&args.dir) {
+    let target = match Target::open(&args.dir) {
         Ok(t) => t,
         Err(e) => return usage(e),
     };
     if !std::io::stdout().is_terminal() {
         return usage("s2es watch draws on a terminal, and stdout is not one");
     }
+    show(target)
+}
+
+/// `s2es run … --watch`: the same `s2es run` as a child (without `--watch`), watched in this terminal
+/// once its folder is prepared; its output is held while the view is up and printed after, and its
+/// exit code is ours. `q` leaves the view, not the run.
+pub fn run_and_watch(out: &Path) -> i32 {
+    if !std::io::stdout().is_terminal() {
+        return usage("--watch draws on a terminal, and stdout is not one");
+    }
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--watch").collect();
+    let exe = match std::env::current_exe() {
+        Ok(e) => e,
+        Err(e) => return failed(format!("cannot find the s2es binary: {e}")),
+    };
+    let spawned = std::process::Command::new(exe)
+        .args(&args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn();
+    let mut child = match spawned {
+        Ok(c) => c,
+        Err(e) => return failed(format!("cannot start s2es run: {e}")),
+    };
+    // Ctrl-C after the view is left reaches the run, which stops itself and says so: we wait for it.
+    unsafe {
+        libc::signal(libc::SIGINT, libc::SIG_IGN);
+    }
+    let held = Held::default();
+    let threads = [held.forward(child.stdout.take(), false), held.forward(child.stderr.take(), true)];
+    // The view starts once the run has prepared its folder (a refused run ends within the first wait).
+    let mut target = None;
+    loop {
+        std::thread::sleep(Duration::from_millis(200));
+        if target.is_some() || child.try_wait().ok().flatten().is_some() {
+            break;
+        }
+        let live = s2es_common::records::Summary::read(out)
+            .is_some_and(|s| s.status == s2es_common::records::RunStatus::Running);
+        target = (live && run::is_run(out)).then(|| Target::open(out).ok()).flatten();
+    }
+    let shown = target.map_or(0, show);
+    held.release();
+    let status = child.wait();
+    threads.into_iter().for_each(|t| drop(t.join()));
+    match status {
+        Ok(st) if shown != 0 => st.code().unwrap_or(shown),
+        Ok(st) => st.code().unwrap_or(crate::exit::EXIT_INTERRUPTED),
+        Err(e) => failed(format!("s2es run: {e}")),
+    }
+}
+
+/// A child's output, held in memory while the view owns the terminal.
+#[derive(Clone, Default)]
+struct Held(std::sync::Arc<std::sync::Mutex<Option<Vec<(bool, Vec<u8>)>>>>);
+
+impl Held {
+    fn forward(&self, from: Option<impl std::io::Read + Send + 'static>, err: bool) -> std::thread::JoinHandle<()> {
+        let held = self.clone();
+        *held.0.lock().expect("not poisoned") = Some(Vec::new());
+        std::thread::spawn(move || {
+            let Some(mut from) = from else { return };
+            let mut buf = [0u8; 8192];
+            while let Ok(n @ 1..) = from.read(&mut buf) {
+                match held.0.lock().expect("not poisoned").as_mut() {
+                    Some(kept) => kept.push((err, buf[..n].to_vec())),
+                    None => write_out(err, &buf[..n]),
+                }
+            }
+        })
+    }
+
+    /// Print what was held, and pass what comes after straight through.
+    fn release(&self) {
+        for (err, bytes) in self.0.lock().expect("not poisoned").take().unwrap_or_default() {
+            write_out(err, &bytes);
+        }
+    }
+}
+
+fn write_out(err: bool, bytes: &[u8]) {
+    use std::io::Write;
+    let _ = if err { std::io::stderr().write_all(bytes) } else { std::io::stdout().write_all(bytes) };
+}
+
+/// The view in this terminal until `q`.
+fn show(mut target: Target) -> i32 {
     target.refresh();
     let mut terminal = match ratatui::try_init() {
         Ok(t) => t,

@@ -78,6 +78,15 @@ fn make_run(dir: &Path, cfg: &Config, done: u32, tank_rows: &[u32], status: RunS
     Summary::new(cfg, status, error.map(String::from), &totals, 2.0).write(dir).unwrap();
 }
 
+/// A run folder made by `make_run` under a fresh scratch folder (`dir`), read once.
+fn watched(tag: &str, cfg: &Config, done: u32, rows: &[u32], status: RunStatus, error: Option<&str>) -> RunWatch {
+    let dir = scratch(tag);
+    make_run(&dir, cfg, done, rows, status, error);
+    let mut w = RunWatch::open(&dir).unwrap();
+    w.refresh();
+    w
+}
+
 /// The screen's lines, and the terminal (for cell styles), after one draw.
 fn screen(w: u16, h: u16, draw: impl FnOnce(&mut Frame)) -> (Vec<String>, Terminal<TestBackend>) {
     let mut t = Terminal::new(TestBackend::new(w, h)).unwrap();
@@ -93,11 +102,8 @@ fn line_with<'a>(lines: &'a [String], what: &str) -> &'a str {
 
 #[test]
 fn a_finished_run_shows_its_status_numbers_tanks_and_greedy_paths() {
-    let dir = scratch("run");
-    let cfg = config(7, 200);
-    make_run(&dir, &cfg, 200, &[200, 150, 200], RunStatus::Complete, None);
-    let mut w = RunWatch::open(&dir).unwrap();
-    w.refresh();
+    let w = watched("run", &config(7, 200), 200, &[200, 150, 200], RunStatus::Complete, None);
+    let dir = PathBuf::from(&w.model.dir);
     let (lines, _) = screen(160, 50, |f| draw_run(f, &w.model, &View::default()));
     assert!(lines[0].starts_with(" s2es-q 16x16 tanks=3 mines=5 seed=7 · inproc · status: complete"), "{}", lines[0]);
     assert!(lines[1].contains("episode 200/200 · ε "), "{}", lines[1]);
@@ -123,11 +129,8 @@ fn a_finished_run_shows_its_status_numbers_tanks_and_greedy_paths() {
 
 #[test]
 fn the_chosen_tank_is_highlighted_and_detailed() {
-    let dir = scratch("select");
-    let cfg = config(3, 40);
-    make_run(&dir, &cfg, 40, &[40, 40, 40], RunStatus::Running, None);
-    let mut w = RunWatch::open(&dir).unwrap();
-    w.refresh();
+    let w = watched("select", &config(3, 40), 40, &[40, 40, 40], RunStatus::Running, None);
+    let dir = PathBuf::from(&w.model.dir);
     let (lines, t) = screen(160, 50, |f| draw_run(f, &w.model, &View { selected: 1, help: false }));
     assert!(lines[0].contains("status: running"), "{}", lines[0]);
     let detail = line_with(&lines, " tank 1: coordination sent 400 received 400");
@@ -158,11 +161,8 @@ fn torn_rows_are_skipped_and_a_failed_run_names_its_cause() {
 
 #[test]
 fn a_small_terminal_is_told_so_and_help_is_drawn_on_top() {
-    let dir = scratch("small");
-    let cfg = config(1, 20);
-    make_run(&dir, &cfg, 20, &[20, 20, 20], RunStatus::Complete, None);
-    let mut w = RunWatch::open(&dir).unwrap();
-    w.refresh();
+    let w = watched("small", &config(1, 20), 20, &[20, 20, 20], RunStatus::Complete, None);
+    let dir = PathBuf::from(&w.model.dir);
     let (lines, _) = screen(70, 20, |f| draw_run(f, &w.model, &View::default()));
     line_with(&lines, "terminal 70x20 is too small: s2es watch needs 80x24");
     let (lines, _) = screen(100, 30, |f| draw_run(f, &w.model, &View { selected: 0, help: true }));
