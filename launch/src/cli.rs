@@ -38,6 +38,8 @@ enum Command {
     Bench(BenchArgs),
     /// Gather the records a Zenoh run's tank hosts wrote into the world's run folder.
     Collect(crate::hosts::CollectArgs),
+    /// Watch a run folder, or a folder of runs (a sweep), live in the terminal (q quits).
+    Watch(crate::watch::WatchArgs),
 }
 
 #[derive(Args)]
@@ -105,6 +107,9 @@ pub struct RunArgs {
     /// tank under a debugger).
     #[arg(long)]
     prepare_only: bool,
+    /// Watch the run in this terminal while it runs (`s2es watch DIR`); q leaves the view, not the run.
+    #[arg(long, conflicts_with = "prepare_only")]
+    watch: bool,
 }
 
 pub fn main() -> i32 {
@@ -128,6 +133,7 @@ pub fn main() -> i32 {
         Command::Report(args) => crate::report::report_main(args),
         Command::Bench(args) => bench(args),
         Command::Collect(args) => crate::hosts::collect_main(args),
+        Command::Watch(args) => crate::watch::watch_main(args),
     }
 }
 
@@ -159,6 +165,9 @@ fn config_from(args: &RunArgs) -> Result<Config, ConfigError> {
 }
 
 fn run(args: RunArgs) -> i32 {
+    if args.watch {
+        return crate::watch::run_and_watch(&args.out);
+    }
     s2es_common::signals::one_line_panics("s2es");
     let cfg = match config_from(&args) {
         Ok(c) => c,
