@@ -1,15 +1,20 @@
 //! Following a record file a run appends to (`episodes.csv` for progress, a tank's traffic log for
 //! `s2es watch`): only whole rows, each once, however the writes are cut.
 
+use s2es_common::csvfile;
 use s2es_common::records::{EpisodeRow, TrafficRow};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-/// Reads the rows of type `R` appended to a record file since the last call.
+/// Reads the rows of type `R` appended to a record file since the last call: the plain file `path`,
+/// or its compressed twin (`….csv.gz`, records.traffic), which is read whole again when it grew and
+/// handed over from the rows not seen yet.
 pub struct RowTail<R> {
     path: PathBuf,
     offset: u64,
+    /// Rows of a compressed file handed over so far.
+    seen: usize,
     /// The bytes of a row whose end has not been written yet.
     partial: Vec<u8>,
     /// The row decoder of the file (`EpisodeRow::read_all`, `TrafficRow::read_all`).
@@ -34,12 +39,33 @@ impl RowTail<TrafficRow> {
 
 impl<R> RowTail<R> {
     pub fn with(path: PathBuf, parse: fn(&[u8]) -> Vec<R>) -> RowTail<R> {
-        RowTail { path, offset: 0, partial: Vec::new(), parse }
+        RowTail { path, offset: 0, seen: 0, partial: Vec::new(), parse }
     }
 
     /// Hand every whole row appended since the last call to `each`; the header and a malformed line
     /// are passed over, a file not there yet is no rows.
     pub fn read(&mut self, each: &mut dyn FnMut(&R)) {
+        match csvfile::existing(&self.path) {
+            Some(p) if p != self.path => self.read_compressed(&p, each),
+            _ => self.read_plain(each),
+        }
+    }
+
+    fn read_compressed(&mut self, path: &Path, each: &mut dyn FnMut(&R)) {
+        let Ok(len) = std::fs::metadata(path).map(|m| m.len()) else { return };
+        if len == self.offset {
+            return;
+        }
+        let Ok(bytes) = csvfile::read(path) else { return };
+        self.offset = len;
+        let rows = (self.parse)(&bytes);
+        for row in rows.iter().skip(self.seen) {
+            each(row);
+        }
+        self.seen = self.seen.max(rows.len());
+    }
+
+    fn read_plain(&mut self, each: &mut dyn FnMut(&R)) {
         let Ok(mut f) = File::open(&self.path) else { return };
         if f.seek(SeekFrom::Start(self.offset)).is_err() {
             return;
@@ -62,6 +88,26 @@ impl<R> RowTail<R> {
 mod tests {
     use super::*;
     use std::io::Write;
+
+    #[test]
+    fn a_compressed_log_is_followed_as_it_grows() {
+        use s2es_common::config::RecordFormat;
+        use s2es_common::csvfile::CsvWriter;
+        let dir = std::env::temp_dir().join(format!("s2es-tail-gz-{}", std::process::id()));
+        let base = dir.join("agent_0.csv");
+        let mut w = CsvWriter::<TrafficRow>::create_as(&base, RecordFormat::CsvGz).unwrap();
+        let mut tail = RowTail::traffic(base.clone());
+        let mut seen = Vec::new();
+        for e in 0..3 {
+            w.row(&TrafficRow { episode: e, ..TrafficRow::default() }).unwrap();
+            w.flush().unwrap();
+            tail.read(&mut |r| seen.push(r.episode));
+        }
+        drop(w);
+        tail.read(&mut |r| seen.push(r.episode));
+        assert_eq!(seen, vec![0, 1, 2], "each row once, as it reaches the file");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn whole_rows_are_read_once_however_the_writes_are_cut() {
