@@ -494,7 +494,7 @@ impl AgentDriver {
         bus: &mut B,
     ) -> Result<u32, AgentError> {
         let t = self.profile.start();
-        let fires = self.learner.should_share(&decision, msg.episode);
+        let fires = self.learner.should_share(&decision, &own, msg.episode);
         self.profile.stop(Activity::Act, t);
         if !fires {
             return Ok(0);

@@ -3,10 +3,10 @@
 
 use crate::network::{Network, QValues, Sample};
 use crate::replay::ReplayBuffer;
-use crate::trigger::{ModifyingFunction, entropy_trigger, q_trigger};
+use crate::trigger::Trigger;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use s2es_common::config::{Learned, Shared, Transfer, When};
+use s2es_common::config::{Learned, Shared, Transfer};
 use s2es_common::{Config, Knowledge, N_ACTIONS, Observation, RegularExperience, Role, is_valid};
 
 /// How the target y of an experience is obtained.
@@ -58,7 +58,6 @@ pub struct Decision {
 }
 
 pub struct Learner {
-    me: usize,
     net: Network,
     rng: ChaCha8Rng,
     transfer: Transfer,
@@ -66,16 +65,12 @@ pub struct Learner {
     gamma: f32,
     epsilon: (f64, f64, f64),
     bootstrap_on_timeout: bool,
-    f: ModifyingFunction,
-    h_t: f64,
-    /// Q_ij of Eq. 8: the Q carried by the last experience peer j shared (0 until it has).
-    peer_q: Vec<f32>,
+    /// `transfer.when`: the rule and its state.
+    trigger: Trigger,
     replay: Option<ReplayBuffer<Experience>>,
     replay_batch: usize,
     /// Gradient steps per environment step of the replay learner (the synchronized one takes one).
     replay_updates: u32,
-    /// `when = schedule`: episodes (from 0) below this share.
-    until: u32,
     scratch: Vec<Experience>,
     samples: Vec<Sample>,
 }
@@ -90,7 +85,6 @@ impl Learner {
             (transfer.learned == Learned::Replay).then(|| ReplayBuffer::new(cfg.transfer.replay_capacity as usize));
         let l = &cfg.learner;
         Learner {
-            me,
             net,
             rng,
             transfer,
@@ -98,13 +92,10 @@ impl Learner {
             gamma: l.gamma as f32,
             epsilon: (l.epsilon_start, l.epsilon_floor, l.epsilon_decay),
             bootstrap_on_timeout: l.bootstrap_on_timeout,
-            f: ModifyingFunction { a: cfg.transfer.a, b: cfg.transfer.b },
-            h_t: cfg.transfer.h_t,
-            peer_q: vec![0.0; cfg.run.agents as usize],
+            trigger: Trigger::new(cfg, me),
             replay,
             replay_batch: cfg.transfer.replay_batch as usize,
             replay_updates: cfg.transfer.replay_updates,
-            until: cfg.transfer.until,
             scratch: Vec::new(),
             samples: Vec::new(),
         }
@@ -218,23 +209,23 @@ impl Learner {
         }
     }
 
-    /// The trigger: whether an experience made from `decision` in episode `episode` is shared.
-    pub fn should_share(&self, decision: &Decision, episode: u32) -> bool {
-        let tau = episode as f64 + 1.0;
-        match (self.transfer.shared, self.transfer.when) {
-            (Shared::Nothing, _) => false,
-            (_, When::Always) => true,
-            (_, When::QTrigger) => q_trigger(decision.q[decision.action as usize], &self.peer_q, self.me, &self.f, tau),
-            (_, When::EntropyTrigger) => entropy_trigger(&decision.q, &self.f, tau, self.h_t),
-            (_, When::Schedule) => episode < self.until,
+    /// The trigger: whether the own experience `own`, made from `decision` in episode `episode`, is
+    /// shared. Nothing is learned between acting and sharing, so `decision.q` is the current
+    /// network's Q(o, ·) and |δ| = |y − Q(o, u)| costs only y (a forward pass on o′ when regular).
+    pub fn should_share(&mut self, decision: &Decision, own: &Experience, episode: u32) -> bool {
+        if self.transfer.shared == Shared::Nothing {
+            return false;
         }
+        let td = self
+            .trigger
+            .needs_td()
+            .then(|| (self.target(&own.target) - decision.q[decision.action as usize]).abs());
+        self.trigger.fires(decision, episode, td)
     }
 
     /// Remember the Q a peer carried (Eq. 8); used from the next decision on.
     pub fn note_peer_q(&mut self, peer: usize, q: f32) {
-        if let Some(slot) = self.peer_q.get_mut(peer) {
-            *slot = q;
-        }
+        self.trigger.note_peer_q(peer, q);
     }
 
     /// One learning step on this step's experiences, already in sender-id order: synchronized
@@ -393,10 +384,37 @@ mod tests {
 
     #[test]
     fn the_schedule_shares_before_until_only() {
-        let l = Learner::new(&cfg(&["run.algo=es-aexp-sync-all", "transfer.when=schedule", "transfer.until=7"]), 0);
+        let mut l = Learner::new(&cfg(&["run.algo=es-aexp-sync-all", "transfer.when=schedule", "transfer.until=7"]), 0);
         let d = Decision { action: 0, q: [0.5; 5] };
-        assert!((0..7).all(|e| l.should_share(&d, e)));
-        assert!((7..100).all(|e| !l.should_share(&d, e)));
+        assert!((0..7).all(|e| l.should_share(&d, &fixed(0.0), e)));
+        assert!((7..100).all(|e| !l.should_share(&d, &fixed(0.0), e)));
+    }
+
+    /// An own experience shared augmented, with its y fixed.
+    fn fixed(y: f32) -> Experience {
+        Experience { obs: obs(1), action: 0, target: Target::Fixed(y) }
+    }
+
+    #[test]
+    fn td_quantile_reads_y_minus_q_of_the_own_transition() {
+        for shared in ["augmented", "regular"] {
+            let sets = ["run.algo=es-aexp-sync-all", "transfer.when=td-quantile", "transfer.window=10"];
+            let mut l = Learner::new(&cfg(&[&sets[..], &[&format!("transfer.shared={shared}")]].concat()), 0);
+            let d = Decision { action: 2, q: [0.0, 0.0, 0.5, 0.0, 0.0] };
+            // Terminal regular experience: y = r; augmented: y as fixed. |δ| = |y − 0.5|.
+            let own = |y: f32| match shared {
+                "augmented" => fixed(y),
+                _ => Experience {
+                    obs: obs(1),
+                    action: 2,
+                    target: Target::Bootstrap { reward: y, next_obs: obs(2), next_valid: 0b11111, terminal: true },
+                },
+            };
+            // Warm-up with |δ| = 0.1 · i, then the window's 0.9 quantile (bandwidth 0.1) is 0.81.
+            assert!((0..10).all(|i| l.should_share(&d, &own(0.5 + 0.1 * i as f32), 0)), "{shared}");
+            assert!(l.should_share(&d, &own(0.5 - 0.85), 0), "{shared}: |δ| = 0.85");
+            assert!(!l.should_share(&d, &own(0.5 + 0.8), 0), "{shared}: |δ| = 0.8");
+        }
     }
 
     #[test]
@@ -420,16 +438,16 @@ mod tests {
 
     #[test]
     fn triggers_read_the_decision() {
-        let l = Learner::new(&cfg(&["run.algo=s2es-h"]), 0);
+        let mut l = Learner::new(&cfg(&["run.algo=s2es-h"]), 0);
         let d = Decision { action: 0, q: [0.5; 5] };
-        assert!(l.should_share(&d, 0), "uniform Q early: the entropy trigger fires");
-        assert!(!l.should_share(&d, 20_000), "uniform Q late: it refuses");
+        assert!(l.should_share(&d, &fixed(0.0), 0), "uniform Q early: the entropy trigger fires");
+        assert!(!l.should_share(&d, &fixed(0.0), 20_000), "uniform Q late: it refuses");
         let mut l = Learner::new(&cfg(&["run.algo=s2es-q"]), 0);
         l.note_peer_q(1, 0.9);
         l.note_peer_q(2, 0.9);
         let low = Decision { action: 0, q: [0.3; 5] };
-        assert!(l.should_share(&low, 0));
-        assert!(!l.should_share(&low, 9_999), "f(0.9, 10 000) ≈ 0.894 > 0.3");
-        assert!(!Learner::new(&cfg(&["run.algo=iql"]), 0).should_share(&low, 0));
+        assert!(l.should_share(&low, &fixed(0.0), 0));
+        assert!(!l.should_share(&low, &fixed(0.0), 9_999), "f(0.9, 10 000) ≈ 0.894 > 0.3");
+        assert!(!Learner::new(&cfg(&["run.algo=iql"]), 0).should_share(&low, &fixed(0.0), 0));
     }
 }

@@ -170,6 +170,10 @@ pub struct TransferConfig {
     pub replay_updates: u32,
     /// `when = schedule`: every experience is shared in episodes 0..until (counting from 0), none after.
     pub until: u32,
+    /// `when = td-quantile` / `random`: the fraction of own transitions to share, in (0, 1].
+    pub bandwidth: f64,
+    /// `when = td-quantile`: how many of the tank's last |δ| values the quantile is taken over.
+    pub window: u32,
 }
 
 impl Default for TransferConfig {
@@ -185,6 +189,8 @@ impl Default for TransferConfig {
             replay_batch: 32,
             replay_updates: 1,
             until: 5000,
+            bandwidth: 0.1,
+            window: 1500,
         }
     }
 }
@@ -440,6 +446,10 @@ pub enum When {
     EntropyTrigger,
     /// Content-blind baseline: everything before episode `transfer.until`, nothing after.
     Schedule,
+    /// SUPER's rule: |δ| above the (1 − `transfer.bandwidth`) quantile of the last `transfer.window`.
+    TdQuantile,
+    /// Content-blind, rate-matched: each own transition with probability `transfer.bandwidth`.
+    Random,
 }
 
 /// The three choices that configure the one learner.
@@ -456,6 +466,11 @@ impl Transfer {
         self.shared != Shared::Nothing
     }
 }
+
+/// `when = td-quantile` shares every transition while its window holds fewer |δ| values than this.
+pub const TD_WARMUP: u32 = 10;
+/// Longest `transfer.window`: the quantile costs O(window) per own transition.
+pub const MAX_TD_WINDOW: u32 = 100_000;
 
 /// Most tanks a run may have (every iceoryx2 service is sized from it).
 pub const MAX_AGENTS: u32 = 64;
@@ -607,6 +622,15 @@ impl Config {
         }
         if !(t.h_t > 0.0 && t.h_t <= 1.0) {
             return Err(err("transfer.h_t", format!("must be in (0, 1], got {}", t.h_t)));
+        }
+        if !(t.bandwidth > 0.0 && t.bandwidth <= 1.0) {
+            return Err(err("transfer.bandwidth", format!("must be in (0, 1], got {}", t.bandwidth)));
+        }
+        if !(TD_WARMUP..=MAX_TD_WINDOW).contains(&t.window) {
+            return Err(err(
+                "transfer.window",
+                format!("must be in {TD_WARMUP}..={MAX_TD_WINDOW} (the warm-up is {TD_WARMUP} values), got {}", t.window),
+            ));
         }
         if t.replay_batch == 0 {
             return Err(err("transfer.replay_batch", "must be at least 1"));
@@ -906,6 +930,11 @@ mod tests {
             ("transfer.replay_updates=0", "transfer.replay_updates"),
             ("transfer.replay_updates=2", "transfer.replay_updates"),
             ("transfer.until=-1", "transfer.until"),
+            ("transfer.bandwidth=0", "transfer.bandwidth"),
+            ("transfer.bandwidth=1.5", "transfer.bandwidth"),
+            ("transfer.bandwidth=nan", "transfer.bandwidth"),
+            ("transfer.window=9", "transfer.window"),
+            ("transfer.window=100001", "transfer.window"),
             ("transfer.when=sometimes", "transfer.when"),
             ("etl.p_ask=2", "etl.p_ask"),
             ("etl.kappa=0", "etl.kappa"),
