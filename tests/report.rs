@@ -264,6 +264,8 @@ fn every_figure_is_a_real_png_and_svg() {
         ("ablation_fig8_regular_vs_augmented", vec!["es-aexp-sync-all"]),
         ("ablation_fig9_when_to_share", vec!["s2es-h"]),
         ("scalability_25x25_b10", vec!["tanks n", "n^1.50", "n^2.00"]),
+        ("performance_profiles", vec!["fraction of runs with success", "s2es-q (n=15)"]),
+        ("iqm_curves", vec!["IQM of success rate"]),
     ];
     for (stem, words) in &figures {
         assert_png(&out.join(format!("{stem}.png")));
@@ -277,6 +279,65 @@ fn every_figure_is_a_real_png_and_svg() {
         );
     }
     assert!(md.contains("∝ n^1.50") && md.contains("∝ n^2.00"), "fitted exponents: {md}");
+}
+
+/// rliable's statistics on runs of known final success: seeds 1–8 of `hi` score 0.5 + seed/100 in
+/// two scenarios, `iql` 0.3 + seed/100 in one of them and 0.555 + seed/100 in the other.
+#[test]
+fn robust_statistics_equal_the_hand_computation() {
+    let dir = Scratch::new("report-robust");
+    let root = dir.path("runs");
+    for (algo, base) in [("s2es-q", [0.5, 0.5]), ("iql", [0.3, 0.555])] {
+        for (k, bombs) in [5u32, 10].iter().enumerate() {
+            for seed in 1..=8u64 {
+                let v = base[k] + seed as f64 / 100.0;
+                fake_run(
+                    &root.join(format!("{algo}__16x16_a3_b{bombs}/seed_{seed}")),
+                    algo,
+                    (16, 3, *bombs),
+                    seed,
+                    100,
+                    1.0,
+                    move |_| v,
+                    |_| 0,
+                );
+            }
+        }
+    }
+    let out = dir.path("report");
+    let o = s2es(&["report", &root.display().to_string(), "--out", &out.display().to_string(), "--bootstrap-reps", "500"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |name: &str| -> Vec<BTreeMap<String, String>> {
+        let mut r = csv::Reader::from_path(out.join(name)).unwrap();
+        let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+        r.records().map(|row| h.iter().cloned().zip(row.unwrap().iter().map(String::from)).collect()).collect()
+    };
+    let num = |row: &BTreeMap<String, String>, k: &str| row[k].parse::<f64>().unwrap();
+    let iqm = read("iqm.csv");
+    let of = |m: &str| iqm.iter().find(|r| r["method"] == m).unwrap().clone();
+    // s2es-q: 16 scores 0.51…0.58 twice; the middle 8 are 0.53…0.56 twice → 0.545.
+    let q = of("s2es-q");
+    assert!(close(num(&q, "iqm"), 0.545) && num(&q, "runs") == 16.0 && num(&q, "scenarios") == 2.0, "{q:?}");
+    assert!(num(&q, "ci95_low") <= 0.545 && num(&q, "ci95_high") >= 0.545, "{q:?}");
+    // iql: 0.31…0.38 and 0.565…0.635; the middle 8 of the 16 are 0.35…0.38 and 0.565…0.595 → 0.4725.
+    assert!(close(num(&of("iql"), "iqm"), 0.4725), "{:?}", of("iql"));
+    let imp = read("improvement.csv");
+    assert_eq!(imp.len(), 1);
+    let p = &imp[0];
+    // The paper's order puts s2es-q first. Scenario b5: every s2es-q run beats every iql run (1).
+    // Scenario b10: 0.5 + i/100 > 0.555 + j/100 iff i ≥ j + 6: (7, 1), (8, 1), (8, 2), 3 of 64 pairs.
+    assert_eq!((p["x"].as_str(), p["y"].as_str()), ("s2es-q", "iql"));
+    assert!(close(num(p, "p_improvement"), (1.0 + 3.0 / 64.0) / 2.0), "{p:?}");
+    assert!(close(num(p, "iqm_difference"), 0.545 - 0.4725), "{p:?}");
+    let prof = read("profiles.csv");
+    let at = |m: &str, tau: &str| prof.iter().find(|r| r["method"] == m && r["tau"] == tau).map(|r| num(r, "fraction"));
+    assert_eq!(at("s2es-q", "0.5"), Some(1.0));
+    assert_eq!(at("iql", "0.5"), Some(0.5));
+    assert_eq!(at("iql", "0.6"), Some(4.0 / 16.0), "0.605 … 0.635");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Robust statistics (rliable)") && md.contains("500 replicates"), "{md}");
+    let bad = s2es(&["report", &root.display().to_string(), "--bootstrap-reps", "5"]);
+    assert_eq!(bad.status.code(), Some(2));
 }
 
 #[test]

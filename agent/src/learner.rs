@@ -216,10 +216,8 @@ impl Learner {
         if self.transfer.shared == Shared::Nothing {
             return false;
         }
-        let td = self
-            .trigger
-            .needs_td()
-            .then(|| (self.target(&own.target) - decision.q[decision.action as usize]).abs());
+        let td =
+            self.trigger.needs_td().then(|| (self.target(&own.target) - decision.q[decision.action as usize]).abs());
         self.trigger.fires(decision, episode, td)
     }
 

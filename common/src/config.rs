@@ -629,7 +629,10 @@ impl Config {
         if !(TD_WARMUP..=MAX_TD_WINDOW).contains(&t.window) {
             return Err(err(
                 "transfer.window",
-                format!("must be in {TD_WARMUP}..={MAX_TD_WINDOW} (the warm-up is {TD_WARMUP} values), got {}", t.window),
+                format!(
+                    "must be in {TD_WARMUP}..={MAX_TD_WINDOW} (the warm-up is {TD_WARMUP} values), got {}",
+                    t.window
+                ),
             ));
         }
         if t.replay_batch == 0 {

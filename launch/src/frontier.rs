@@ -320,4 +320,37 @@ mod tests {
         assert!(row("| es-aexp-sync-all | defaults |").ends_with("| early |"), "{t}");
         assert!(row("a=0.001").contains("| 300.0 [300.0, 300.0] | 0.500 [0.488, 0.512] |"), "{t}");
     }
+
+    #[test]
+    fn the_four_families_share_one_plane_each_in_a_colour_of_its_own() {
+        let mut pts = vec![point("s2es-q", "", 300.0, 0.5, 0.85), point("s2es-h", "", 280.0, 0.5, 0.84)];
+        for (i, until) in [1000, 2000, 4000].iter().enumerate() {
+            pts.push(point(
+                "es-aexp-sync-all when=schedule",
+                &format!("until={until}"),
+                100.0 * (i + 1) as f64,
+                0.4,
+                0.8,
+            ));
+        }
+        for rule in ["td-quantile", "random"] {
+            for (i, b) in ["0.01", "0.1", "0.5"].iter().enumerate() {
+                let m = format!("es-aexp-sync-all when={rule}");
+                pts.push(point(&m, &format!("bandwidth={b}"), 20.0 * 10f64.powi(i as i32), 0.45, 0.82));
+            }
+        }
+        let families: Vec<&str> =
+            pts.iter().map(|p| p.method.as_str()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+        assert_eq!(families.len(), 5, "{families:?}");
+        let colors: std::collections::BTreeSet<(u8, u8, u8)> =
+            families.iter().map(|m| algo_color(m)).map(|c| (c.0, c.1, c.2)).collect();
+        assert_eq!(colors.len(), 5, "each family its own colour: {families:?}");
+        // One table row per bandwidth, named by its setting.
+        let t = table(&ScenarioKey { size: 16, agents: 3, bombs: 5 }, &pts);
+        for b in ["0.01", "0.1", "0.5"] {
+            assert_eq!(t.matches(&format!("| bandwidth={b} |")).count(), 2, "{t}");
+        }
+        let fig = FrontierFigure { title: "Communication vs success on 16x16, 3 tanks, 5 mines".into(), points: pts };
+        crate::plot::tests::assert_fits(&fig, TITLE_H, "frontier of four families");
+    }
 }

@@ -18,6 +18,7 @@ pub mod plot;
 pub mod processes;
 pub mod progress;
 pub mod report;
+pub mod robust;
 pub mod rundir;
 pub mod runner;
 pub mod slurm;

@@ -230,8 +230,16 @@ fn named(e: PlotError, path: &Path) -> PlotError {
 pub const ALGORITHM_ORDER: [&str; 9] =
     ["s2es-q", "s2es-h", "iql", "etl", "episode-sharing", "es-exp-er", "es-aexp-er", "es-exp-sync", "es-aexp-sync-all"];
 
+/// Palette slots of the sharing rules that are no named algorithm, so that on the frontier each rule's
+/// family has a colour no named algorithm has (slot 9) or none drawn on that plane (slot 4); the
+/// schedule keeps the colour it always had.
+const RULE_COLORS: [(&str, usize); 2] = [("when=td-quantile", 9), ("when=random", 4)];
+
 /// A stable colour per algorithm, so one algorithm looks the same in every figure.
 pub fn algo_color(algo: &str) -> RGBColor {
+    if let Some((_, i)) = RULE_COLORS.iter().find(|(rule, _)| algo.split(' ').any(|w| w == *rule)) {
+        return palette(*i);
+    }
     let i = ALGORITHM_ORDER.iter().position(|k| *k == algo).unwrap_or_else(|| {
         ALGORITHM_ORDER.len() + algo.bytes().fold(0usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize))
     });
@@ -256,15 +264,16 @@ pub fn palette(i: usize) -> RGBColor {
     RGBColor(r, g, b)
 }
 
-/// One line with an optional ±band.
+/// One line with an optional band.
 #[derive(Debug, Clone)]
 pub struct Series {
     pub label: String,
     pub color: RGBColor,
     pub x: Vec<f64>,
     pub y: Vec<f64>,
-    /// Half-width of the band around `y` (e.g. one standard deviation); NaN draws no band there.
-    pub band: Option<Vec<f64>>,
+    /// (lower, upper) edge of the band at each x (y ± one std, or a bootstrap interval); NaN draws no
+    /// band there.
+    pub band: Option<Vec<(f64, f64)>>,
 }
 
 /// One panel of line series.
@@ -332,14 +341,8 @@ fn draw_curves<DB: DrawingBackend>(
     let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
     let (y0, y1) = fig.y_range.unwrap_or_else(|| {
         let vals = panel.series.iter().flat_map(|s| {
-            let band = s.band.clone().unwrap_or_else(|| vec![0.0; s.y.len()]);
-            s.y.iter()
-                .zip(band)
-                .flat_map(|(y, b)| {
-                    let b = if b.is_finite() { b } else { 0.0 };
-                    [y - b, y + b]
-                })
-                .collect::<Vec<_>>()
+            let band = s.band.iter().flatten().flat_map(|&(lo, hi)| [lo, hi]);
+            s.y.iter().copied().chain(band).collect::<Vec<_>>()
         });
         let (lo, hi) = finite_range(vals).unwrap_or((0.0, 1.0));
         let lo = lo.min(0.0);
@@ -366,20 +369,9 @@ fn draw_curves<DB: DrawingBackend>(
         if let Some(band) = &s.band {
             let clamp = |v: f64| v.clamp(y0, y1);
             let upper: Vec<(f64, f64)> =
-                s.x.iter()
-                    .zip(&s.y)
-                    .zip(band)
-                    .map(|((x, y), b)| (*x, clamp(y + b.max(0.0))))
-                    .filter(|p| p.1.is_finite())
-                    .collect();
+                s.x.iter().zip(band).map(|(x, b)| (*x, clamp(b.1))).filter(|p| p.1.is_finite()).collect();
             let lower: Vec<(f64, f64)> =
-                s.x.iter()
-                    .zip(&s.y)
-                    .zip(band)
-                    .rev()
-                    .map(|((x, y), b)| (*x, clamp(y - b.max(0.0))))
-                    .filter(|p| p.1.is_finite())
-                    .collect();
+                s.x.iter().zip(band).rev().map(|(x, b)| (*x, clamp(b.0))).filter(|p| p.1.is_finite()).collect();
             let poly: Vec<(f64, f64)> = upper.into_iter().chain(lower).collect();
             if poly.len() >= 3 {
                 chart.draw_series(std::iter::once(Polygon::new(poly, s.color.mix(0.18).filled()))).p()?;
@@ -591,7 +583,13 @@ pub(crate) mod tests {
     fn series(label: &str, i: usize) -> Series {
         let x: Vec<f64> = (1..=300).map(|b| b as f64 * 100.0).collect();
         let y: Vec<f64> = x.iter().map(|x| (x / 30_000.0 + 0.05 * i as f64).min(1.0)).collect();
-        Series { label: label.into(), color: palette(i), band: Some(vec![0.05; x.len()]), x, y }
+        Series {
+            label: label.into(),
+            color: palette(i),
+            band: Some(y.iter().map(|v| (v - 0.05, v + 0.05)).collect()),
+            x,
+            y,
+        }
     }
 
     fn curves(title: &str, panels: usize) -> CurveFigure {

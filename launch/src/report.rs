@@ -34,6 +34,12 @@ pub struct ReportArgs {
     /// Markdown put at the top of report.md, e.g. how the runs were made and how long they took.
     #[arg(long)]
     preamble: Option<PathBuf>,
+    /// Replicates of the stratified bootstrap of the robust statistics (IQM, P(X > Y), profiles).
+    #[arg(long, default_value_t = 2000)]
+    bootstrap_reps: usize,
+    /// Seed of that bootstrap: the same report every time.
+    #[arg(long, default_value_t = 0)]
+    bootstrap_seed: u64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -323,7 +329,13 @@ fn fmt_f(v: f64) -> String {
 }
 
 /// Aggregate the runs under `root` and write everything into `out`.
-pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Result<ReportFiles, ReportError> {
+pub fn write_report(
+    root: &Path,
+    out: &Path,
+    block: u32,
+    preamble: &str,
+    bootstrap: crate::robust::Bootstrap,
+) -> Result<ReportFiles, ReportError> {
     let (runs, incomplete) = find_runs(root)?;
     let runs: Vec<RunRecord> = runs.into_iter().filter(|r| !r.dir.starts_with(out)).collect();
     if runs.is_empty() {
@@ -378,7 +390,7 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
             color: algo_color(algo),
             x: c.iter().map(|p| p.episode_to as f64 + 1.0).collect(),
             y: c.iter().map(|p| p.stat.mean).collect(),
-            band: Some(c.iter().map(|p| p.stat.std).collect()),
+            band: Some(c.iter().map(|p| (p.stat.mean - p.stat.std, p.stat.mean + p.stat.std)).collect()),
         }
     };
     let panels = |metric: &str, only: Option<&[&str]>, min_algos: usize| -> Vec<Panel> {
@@ -630,6 +642,10 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
         wr(&out.join(format!("{name}.md")), text)?;
     }
 
+    // rliable's robust statistics over every method.
+    let robust = crate::robust::write(out, &groups, &table_algos, block, bootstrap, &wr)?;
+    figures.extend(robust.figures);
+
     // Claims: every claim of the paper whose runs are present, decided over seeds.
     let outcomes = crate::claims::evaluate(&crate::paper_claims::all(), &crate::claims::Records { groups: &groups });
     let claims_csv = out.join("claims.csv");
@@ -668,6 +684,8 @@ pub fn write_report(root: &Path, out: &Path, block: u32, preamble: &str) -> Resu
         md.push_str("## Frontier\n\nOne point per method (algorithm and setting) and scenario: [frontier.csv](frontier.csv), [frontier.md](frontier.md).\n\n");
         md.push_str(&frontier_md);
     }
+    md.push_str(&robust.markdown);
+    md.push('\n');
     md.push_str("## Tables\n\n");
     for (name, text) in &tables {
         let _ = writeln!(md, "{text}\n([{name}.md]({name}.md))\n");
@@ -694,6 +712,9 @@ pub fn report_main(args: ReportArgs) -> i32 {
     if args.block == 0 {
         return usage("--block must be at least 1");
     }
+    if !(100..=1_000_000).contains(&args.bootstrap_reps) {
+        return usage(format!("--bootstrap-reps must be in 100..=1000000, got {}", args.bootstrap_reps));
+    }
     if !args.dir.is_dir() {
         return usage(format!("{} is not a folder", args.dir.display()));
     }
@@ -705,7 +726,8 @@ pub fn report_main(args: ReportArgs) -> i32 {
             Err(e) => return usage(format!("cannot read --preamble {}: {e}", p.display())),
         },
     };
-    match write_report(&args.dir, &out, args.block, &preamble) {
+    let bootstrap = crate::robust::Bootstrap { reps: args.bootstrap_reps, seed: args.bootstrap_seed };
+    match write_report(&args.dir, &out, args.block, &preamble, bootstrap) {
         Ok(f) => {
             println!(
                 "{} runs in {} groups ({} incomplete left out): {} figures (PNG + SVG), curves.csv, tables",

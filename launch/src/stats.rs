@@ -1,5 +1,6 @@
 //! Statistics over seeds, as pure functions: summaries, Welch's and paired t-tests, equivalence
-//! (TOST), Holm's correction, and power-law fits with a bootstrap CI. Distributions come from
+//! (TOST), Holm's correction, power-law fits with a bootstrap CI, and rliable's aggregates (IQM,
+//! probability of improvement, performance profiles) with its stratified bootstrap. Distributions come from
 //! `statrs`; nothing here reads files, so every function is tested on hand-made numbers.
 
 use rand::{Rng, SeedableRng};
@@ -185,22 +186,106 @@ pub struct Exponent {
 
 /// The bootstrap's RNG is seeded with `seed`, so a report is the same every time it is made.
 pub fn growth_exponent(groups: &[(f64, Vec<f64>)], resamples: usize, seed: u64) -> Option<Exponent> {
-    let means: Vec<(f64, f64)> = groups.iter().filter(|g| !g.1.is_empty()).map(|(x, v)| (*x, mean(v))).collect();
+    let groups: Vec<&(f64, Vec<f64>)> = groups.iter().filter(|g| !g.1.is_empty()).collect();
+    let means: Vec<(f64, f64)> = groups.iter().map(|(x, v)| (*x, mean(v))).collect();
     let (_, estimate) = power_fit(&means)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut draws: Vec<f64> = (0..resamples)
-        .filter_map(|_| {
-            let pts: Vec<(f64, f64)> = groups
-                .iter()
-                .filter(|g| !g.1.is_empty())
-                .map(|(x, v)| (*x, (0..v.len()).map(|_| v[rng.random_range(0..v.len())]).sum::<f64>() / v.len() as f64))
-                .collect();
-            power_fit(&pts).map(|f| f.1)
-        })
-        .collect();
-    draws.sort_by(f64::total_cmp);
+    let sizes = vec![groups.iter().map(|g| g.1.len()).collect()];
+    let ci = stratified_bootstrap(&sizes, resamples, seed, |draw| {
+        let pts: Vec<(f64, f64)> = groups
+            .iter()
+            .zip(&draw[0])
+            .map(|((x, v), idx)| (*x, idx.iter().map(|&i| v[i]).sum::<f64>() / v.len() as f64))
+            .collect();
+        vec![power_fit(&pts).map_or(f64::NAN, |f| f.1)]
+    })[0];
     let min_n = groups.iter().map(|g| g.1.len()).min().unwrap_or(0);
-    Some(Exponent { estimate, ci: (quantile(&draws, 0.025), quantile(&draws, 0.975)), min_n })
+    Some(Exponent { estimate, ci, min_n })
+}
+
+/// The interquartile mean, as rliable's `aggregate_iqm` (scipy's `trim_mean(x, 0.25)`): of the sorted
+/// values, ⌊n/4⌋ are cut from each end and the rest averaged. NaN when nothing is left.
+pub fn iqm(values: &[f64]) -> f64 {
+    let mut s = values.to_vec();
+    s.sort_by(f64::total_cmp);
+    let cut = s.len() / 4;
+    let kept = &s[cut..s.len() - cut];
+    if kept.is_empty() { f64::NAN } else { mean(kept) }
+}
+
+/// The IQM over runs × strata (scenarios): of every run's score together, as rliable flattens them.
+pub fn iqm_strata(strata: &[Vec<f64>]) -> f64 {
+    iqm(&strata.concat())
+}
+
+/// P(X > Y) of one stratum: the Mann–Whitney U of `x` over `y` divided by n_x·n_y, a tie counting ½
+/// (scipy's `mannwhitneyu(x, y).statistic`). NaN when a side is empty.
+pub fn prob_greater(x: &[f64], y: &[f64]) -> f64 {
+    if x.is_empty() || y.is_empty() {
+        return f64::NAN;
+    }
+    let u: f64 = x
+        .iter()
+        .flat_map(|a| {
+            y.iter().map(move |b| match a.partial_cmp(b) {
+                Some(std::cmp::Ordering::Greater) => 1.0,
+                Some(std::cmp::Ordering::Equal) => 0.5,
+                _ => 0.0,
+            })
+        })
+        .sum();
+    u / (x.len() * y.len()) as f64
+}
+
+/// rliable's `probability_of_improvement`: P(X > Y) per stratum, averaged over the strata; `x[s]`
+/// and `y[s]` are the runs of stratum s.
+pub fn prob_improvement(x: &[Vec<f64>], y: &[Vec<f64>]) -> f64 {
+    mean(&x.iter().zip(y).map(|(a, b)| prob_greater(a, b)).collect::<Vec<_>>())
+}
+
+/// rliable's score distribution (`run_score_deviation`): the fraction of all runs scoring above `tau`.
+pub fn fraction_above(strata: &[Vec<f64>], tau: f64) -> f64 {
+    let n: usize = strata.iter().map(Vec::len).sum();
+    strata.iter().flatten().filter(|&&v| v > tau).count() as f64 / n as f64
+}
+
+/// 95 % percentile intervals by rliable's stratified bootstrap: each of `reps` replicates draws,
+/// with replacement, `sizes[k][s]` runs from the `sizes[k][s]` runs of stratum s of sample k, every
+/// sample and stratum independently (one sample: `StratifiedBootstrap`; several, as the two methods
+/// of P(X > Y): `StratifiedIndependentBootstrap`). `stat` gets the drawn indices, `[k][s][i]`, and
+/// returns its values (one per τ, per block, ...); the result is (2.5 %, 97.5 %) quantiles of each
+/// over the replicates, NaN replicates left out. Seeded: the same report every time.
+pub fn stratified_bootstrap(
+    sizes: &[Vec<usize>],
+    reps: usize,
+    seed: u64,
+    mut stat: impl FnMut(&[Vec<Vec<usize>>]) -> Vec<f64>,
+) -> Vec<(f64, f64)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut draw: Vec<Vec<Vec<usize>>> = sizes.iter().map(|k| k.iter().map(|&n| vec![0; n]).collect()).collect();
+    let mut values: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..reps {
+        for sample in &mut draw {
+            for stratum in sample.iter_mut() {
+                let n = stratum.len();
+                stratum.iter_mut().for_each(|i| *i = rng.random_range(0..n));
+            }
+        }
+        let v = stat(&draw);
+        values.resize_with(v.len(), Vec::new);
+        values.iter_mut().zip(v).filter(|(_, x)| !x.is_nan()).for_each(|(col, x)| col.push(x));
+    }
+    values
+        .into_iter()
+        .map(|mut col| {
+            col.sort_by(f64::total_cmp);
+            (quantile(&col, 0.025), quantile(&col, 0.975))
+        })
+        .collect()
+}
+
+/// The runs `idx` picks of every stratum.
+pub fn pick(strata: &[Vec<f64>], idx: &[Vec<usize>]) -> Vec<Vec<f64>> {
+    strata.iter().zip(idx).map(|(v, i)| i.iter().map(|&j| v[j]).collect()).collect()
 }
 
 #[cfg(test)]
@@ -282,6 +367,48 @@ mod tests {
         assert!((e.estimate - 2.0).abs() < 1e-9, "{e:?}");
         assert!(e.ci.0 < 2.0 && e.ci.1 > 2.0 && e.ci.1 - e.ci.0 < 0.3, "{e:?}");
         assert_eq!(growth_exponent(&groups, 2000, 7), Some(e), "seeded, so deterministic");
+    }
+
+    #[test]
+    fn iqm_trims_a_quarter_from_each_end() {
+        // n = 8: 2 cut from each end; n = 5: ⌊1.25⌋ = 1; n = 3: nothing cut.
+        assert_eq!(iqm(&[8.0, 1.0, 7.0, 2.0, 6.0, 3.0, 5.0, 100.0]), (3.0 + 5.0 + 6.0 + 7.0) / 4.0);
+        assert_eq!(iqm(&[0.0, 10.0, 1.0, 2.0, 3.0]), 2.0);
+        assert_eq!(iqm(&[1.0, 2.0, 6.0]), 3.0);
+        assert!(iqm(&[]).is_nan());
+        assert_eq!(iqm_strata(&[vec![0.0, 10.0], vec![1.0, 2.0, 3.0]]), 2.0);
+    }
+
+    #[test]
+    fn probability_of_improvement_by_hand() {
+        // x = (1, 2, 3), y = (2, 2): pairs 1<2 ×2, 2=2 ×2 (½ each), 3>2 ×2 → U = 3 of 6.
+        assert_eq!(prob_greater(&[1.0, 2.0, 3.0], &[2.0, 2.0]), 0.5);
+        assert_eq!(prob_greater(&[3.0, 4.0], &[1.0, 2.0]), 1.0);
+        assert_eq!(prob_greater(&[1.0], &[2.0]) + prob_greater(&[2.0], &[1.0]), 1.0);
+        // Two strata, 1 and 0.25: the mean, not the pooled U.
+        let x = [vec![3.0, 4.0], vec![0.0, 1.0]];
+        let y = [vec![1.0, 2.0], vec![1.0, 2.0]];
+        assert_eq!(prob_improvement(&x, &y), (1.0 + 0.125) / 2.0);
+        assert_eq!(fraction_above(&x, 1.0), 0.5);
+        assert_eq!(fraction_above(&x, 4.0), 0.0);
+    }
+
+    #[test]
+    fn the_stratified_bootstrap_resamples_within_strata_only() {
+        // Stratum 0 all 0, stratum 1 all 1: every replicate's mean is exactly ½.
+        let strata = [vec![0.0; 4], vec![1.0; 6]];
+        let sizes = vec![strata.iter().map(Vec::len).collect()];
+        let ci = stratified_bootstrap(&sizes, 500, 3, |d| vec![mean(&pick(&strata, &d[0]).concat())]);
+        assert_eq!(ci, vec![(0.5, 0.5)]);
+        // A spread stratum: the interval holds the estimate and is seeded.
+        let strata = [vec![0.1, 0.4, 0.5, 0.7, 0.9, 0.2, 0.3, 0.8]];
+        let sizes = vec![vec![8]];
+        let f = |d: &[Vec<Vec<usize>>]| vec![iqm_strata(&pick(&strata, &d[0])), f64::NAN];
+        let ci = stratified_bootstrap(&sizes, 2000, 9, f);
+        let est = iqm_strata(&strata);
+        assert!(ci[0].0 < est && est < ci[0].1 && ci[0].1 - ci[0].0 < 0.6, "{ci:?}");
+        assert!(ci[1].0.is_nan(), "a statistic NaN in every replicate has no interval");
+        assert_eq!(stratified_bootstrap(&sizes, 2000, 9, f), ci);
     }
 
     #[test]
