@@ -305,7 +305,8 @@ fn robust_statistics_equal_the_hand_computation() {
         }
     }
     let out = dir.path("report");
-    let o = s2es(&["report", &root.display().to_string(), "--out", &out.display().to_string(), "--bootstrap-reps", "500"]);
+    let o =
+        s2es(&["report", &root.display().to_string(), "--out", &out.display().to_string(), "--bootstrap-reps", "500"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let read = |name: &str| -> Vec<BTreeMap<String, String>> {
         let mut r = csv::Reader::from_path(out.join(name)).unwrap();

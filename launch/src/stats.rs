@@ -395,11 +395,11 @@ mod tests {
 
     #[test]
     fn the_stratified_bootstrap_resamples_within_strata_only() {
-        // Stratum 0 all 0, stratum 1 all 1: every replicate's mean is exactly ½.
+        // Stratum 0 all 0 (4 runs), stratum 1 all 1 (6): every replicate's mean is exactly 0.6.
         let strata = [vec![0.0; 4], vec![1.0; 6]];
         let sizes = vec![strata.iter().map(Vec::len).collect()];
         let ci = stratified_bootstrap(&sizes, 500, 3, |d| vec![mean(&pick(&strata, &d[0]).concat())]);
-        assert_eq!(ci, vec![(0.5, 0.5)]);
+        assert_eq!(ci, vec![(0.6, 0.6)]);
         // A spread stratum: the interval holds the estimate and is seeded.
         let strata = [vec![0.1, 0.4, 0.5, 0.7, 0.9, 0.2, 0.3, 0.8]];
         let sizes = vec![vec![8]];
@@ -408,7 +408,7 @@ mod tests {
         let est = iqm_strata(&strata);
         assert!(ci[0].0 < est && est < ci[0].1 && ci[0].1 - ci[0].0 < 0.6, "{ci:?}");
         assert!(ci[1].0.is_nan(), "a statistic NaN in every replicate has no interval");
-        assert_eq!(stratified_bootstrap(&sizes, 2000, 9, f), ci);
+        assert_eq!(stratified_bootstrap(&sizes, 2000, 9, f)[0], ci[0], "seeded");
     }
 
     #[test]
