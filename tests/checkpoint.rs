@@ -5,9 +5,9 @@
 mod support;
 use s2es_agent::checkpoint::{checkpoint_path, decode_network, encode_network};
 use s2es_agent::learner::{Experience, Learner, Target};
+use s2es_analysis::trajectory::{greedy_action, layout, load_network, play};
 use s2es_common::config::build::{ConfigBuilder, from_toml};
 use s2es_common::{N_ACTIONS, OBS_LEN, Observation};
-use s2es_launch::trajectory::{greedy_action, layout, load_network, play};
 use s2es_world::minefield::{Params, Sensing};
 use support::*;
 

@@ -55,7 +55,7 @@ fn hostile_run(tag: &str, algo: &str, sets: &[&str], corrupt: &str) -> (String, 
     }
     assert!(!stderr.contains("panicked"), "{corrupt}: a process panicked:\n{stderr}");
     // Every process is gone: cleaning the namespace (as the launcher does) leaves nothing.
-    s2es_common::iox::cleanup_namespace(&namespace(&run));
+    s2es_iox::cleanup_namespace(&namespace(&run));
     assert_no_shm_left(&run);
     let summary = summary(&run);
     assert_eq!(summary["status"], "failed", "{corrupt}");

@@ -221,10 +221,11 @@ fn another_user_can_neither_open_a_root_run_nor_be_blocked_from_its_own() {
     let o = as_nobody(Path::new("/bin/sh"), &sh_args, Path::new("/"));
     let seen = String::from_utf8_lossy(&o.stdout);
     assert!(seen.trim().is_empty(), "uid 65534 reached the root run: {seen}");
-    // Its own run, in a folder anyone can write, is not blocked by root's files.
+    // Its own run, in a folder anyone can write (sticky, as /tmp: a non-sticky one is refused as --out's
+    // parent), is not blocked by root's files.
     let open = dir.path("open");
     std::fs::create_dir_all(&open).unwrap();
-    std::fs::set_permissions(&open, std::os::unix::fs::PermissionsExt::from_mode(0o777)).unwrap();
+    std::fs::set_permissions(&open, std::os::unix::fs::PermissionsExt::from_mode(0o1777)).unwrap();
     let own = open.join("run").display().to_string();
     // The build's own folder may sit where uid 65534 cannot reach (a clone in a 0700 temporary folder).
     let bin = dir.path("bin");

@@ -106,3 +106,28 @@ fn collect_finds_compact_traffic_logs() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no traffic log of agent_1"));
 }
+
+#[test]
+fn collect_never_follows_a_link_nor_copies_names_a_run_does_not_write() {
+    let dir = Scratch::new("collect-links");
+    let run = sweep(&dir, "g", &[]);
+    let (world, tank) = (dir.path("world"), dir.path("tank"));
+    for d in [&world, &tank] {
+        std::fs::create_dir_all(d.join("traffic")).unwrap();
+        std::fs::create_dir_all(d.join("logs")).unwrap();
+        std::fs::copy(run.join("config.toml"), d.join("config.toml")).unwrap();
+    }
+    for i in 0..2 {
+        std::fs::copy(traffic(&run, i, ".gz"), traffic(&tank, i, ".gz")).unwrap();
+    }
+    std::fs::write(tank.join("logs/agent_0.x"), "not a name a run writes").unwrap();
+    let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!world.join("logs/agent_0.x").exists(), "copied a name no run writes");
+    std::os::unix::fs::symlink("/etc/passwd", tank.join("logs/agent_1.log")).unwrap();
+    let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("agent_1.log") && err.contains("a symbolic link"), "{err}");
+    assert!(!world.join("logs/agent_1.log").exists(), "followed the link");
+}

@@ -188,9 +188,9 @@ fn assert_png(path: &Path) -> (u32, u32) {
     assert!(colours.len() > 20, "{}: {} colours", path.display(), colours.len());
     // Nothing is cut at the image's edges: every title, label and legend lies inside.
     let rgb = &buf[..info.buffer_size()];
-    let (x0, x1, y0, y1) = s2es_launch::plot::ink_bounds(w, rgb, 0..h).unwrap();
+    let (x0, x1, y0, y1) = s2es_analysis::plot::ink_bounds(w, rgb, 0..h).unwrap();
     assert!(x0 >= 2 && y0 >= 2 && x1 + 3 <= w && y1 + 3 <= h, "{}: ink at the edge", path.display());
-    let (t0, t1, _, _) = s2es_launch::plot::ink_bounds(w, rgb, 0..40).unwrap();
+    let (t0, t1, _, _) = s2es_analysis::plot::ink_bounds(w, rgb, 0..40).unwrap();
     assert!(t0 >= 12 && t1 + 12 < w, "{}: the title spans x {t0}..{t1} of {w}", path.display());
     (w, h)
 }
@@ -388,7 +388,7 @@ fn claims_are_decided_and_a_missing_algorithm_is_skipped_with_its_reason() {
     let o = s2es(&["report", &dir.s("runs"), "--preamble", &dir.s("preamble.md")]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (header, rows) = read_claims(&dir.path("runs/report/claims.csv"));
-    assert_eq!(header, s2es_launch::claims_report::CSV_HEADER);
+    assert_eq!(header, s2es_analysis::claims_report::CSV_HEADER);
     let here = |r: &&BTreeMap<String, String>| r["scenario"] == "16x16, 3 tanks, 5 mines";
     let find = |cmp: &str| rows.iter().filter(here).find(|r| r["comparison"] == cmp).unwrap_or_else(|| panic!("{cmp}"));
     let higher = find("s2es-q early success > iql early success");

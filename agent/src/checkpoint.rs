@@ -3,6 +3,7 @@
 //! configuration), so a corrupt or foreign file is refused in one line instead of decoding garbage.
 
 use crate::network::Network;
+use s2es_common::digest::fnv1a;
 use std::path::{Path, PathBuf};
 
 /// "S2ES network", format 1.
@@ -49,8 +50,4 @@ pub fn decode_network(bytes: &[u8]) -> Result<Network, String> {
         return Err("a parameter is not finite".into());
     }
     Ok(net)
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }

@@ -11,14 +11,15 @@ use crate::learner::{Decision, Experience, Learner, Target};
 use s2es_common::config::{EtlConfig, Shared};
 use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
-use s2es_common::messages::names;
+use s2es_common::messages::is_sender;
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{RecordError, TrafficRow};
-use s2es_common::transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
+use s2es_common::schedule::Schedule;
 use s2es_common::{
     AgentMsg, Answer, AugmentedExperience, Config, EndKind, Inquiry, Knowledge, KnowledgeKind, Observation,
     PROTOCOL_VERSION, Phase, RegularExperience, Role, WorldMsg, is_valid,
 };
+use s2es_transport::{AgentHandler, AgentLink, KnowledgeBus, TransportError};
 use std::path::{Path, PathBuf};
 
 /// Why an agent stopped.
@@ -89,7 +90,8 @@ pub struct AgentDriver {
     shared: Shared,
     /// eTL settings, when the run advises.
     advice: Option<EtlConfig>,
-    episode_sharing: bool,
+    /// The phases of a step, as the world runs them.
+    schedule: Schedule,
     state: State,
     /// (episode, step) of the step under way: the world's messages must name it.
     at: (u32, u32),
@@ -115,7 +117,7 @@ impl AgentDriver {
             shared: learner.transfer().shared,
             learner,
             advice: cfg.advising().then(|| cfg.etl.clone()),
-            episode_sharing: cfg.episode_sharing(),
+            schedule: Schedule::of(cfg),
             state: State::New,
             at: (0, 0),
             episode_log: Vec::new(),
@@ -307,7 +309,7 @@ impl AgentDriver {
         reply: &mut AgentMsg,
     ) -> Result<Next, AgentError> {
         if episode_over {
-            if !self.episode_sharing {
+            if !self.schedule.episode_sharing {
                 return Ok((State::Idle, true));
             }
             let mut sent = 0;
@@ -359,7 +361,7 @@ impl AgentDriver {
 
     /// The peers' messages the world announced: `announced` in all, `own` of them this tank's.
     fn peers_announced(&self, msg: &WorldMsg, own: u32) -> Result<u32, AgentError> {
-        if names(msg.senders, self.me) != (own > 0) {
+        if is_sender(msg.senders, self.me) != (own > 0) {
             return Err(
                 self.protocol(format!("the world announced the senders {:#x}, but this tank sent {own}", msg.senders))
             );
@@ -455,7 +457,7 @@ impl AgentDriver {
             msg.terminated != 0,
             msg.truncated != 0,
         );
-        if self.episode_sharing {
+        if self.schedule.episode_sharing {
             self.succeeded |= msg.end == EndKind::Success as u8;
             self.episode_log.push(self.regular(msg, &e));
         }
@@ -673,7 +675,7 @@ impl AgentHandler for AgentDriver {
 }
 
 /// The agent process's loop: answer the world until it says stop.
-pub fn serve<L: AgentLink, B: KnowledgeBus>(
+pub fn serve<L: AgentLink + ?Sized, B: KnowledgeBus + ?Sized>(
     driver: &mut AgentDriver,
     link: &mut L,
     bus: &mut B,
@@ -699,7 +701,7 @@ mod tests {
     use s2es_common::NO_ACTION;
     use s2es_common::checks::Limits;
     use s2es_common::config::build::ConfigBuilder;
-    use s2es_common::transport::MemoryBus;
+    use s2es_transport::MemoryBus;
 
     /// A run of `agents` tanks of `algo`, without checkpoints.
     fn config(algo: &str, agents: u32) -> Config {

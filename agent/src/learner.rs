@@ -50,12 +50,7 @@ impl Experience {
     }
 }
 
-/// An action choice and the Q values it was made from (the triggers read them).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Decision {
-    pub action: u8,
-    pub q: QValues,
-}
+pub use crate::network::Decision;
 
 pub struct Learner {
     net: Network,

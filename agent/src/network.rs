@@ -93,6 +93,13 @@ use rand::distr::{Distribution, Uniform};
 use s2es_common::messages::{N_ACTIONS, OBS_LEN, Observation};
 use serde::{Deserialize, Serialize};
 
+/// An action choice and the Q values it was made from (the triggers read them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    pub action: u8,
+    pub q: QValues,
+}
+
 /// Hidden units.
 pub const HIDDEN: usize = 36;
 /// Number of parameters: `36·18 + 36 + 5·36 + 5`.
@@ -535,7 +542,10 @@ impl Network {
 
     /// Forward pass: `Q(o, u)` for every action `u`.
     pub fn q_values(&self, o: &Observation) -> QValues {
-        fastest(#[inline(always)] || self.q_values_in(o))
+        fastest(
+            #[inline(always)]
+            || self.q_values_in(o),
+        )
     }
 
     #[inline(always)]
@@ -555,7 +565,10 @@ impl Network {
     /// `Q(o, u)` of one action, computing only that output; bit-identical to `q_values(o)[action]`.
     /// Panics if `action ≥ N_ACTIONS`.
     pub fn q_value(&self, o: &Observation, action: usize) -> f32 {
-        fastest(#[inline(always)] || self.q_one(o, action))
+        fastest(
+            #[inline(always)]
+            || self.q_one(o, action),
+        )
     }
 
     #[inline(always)]
@@ -570,14 +583,17 @@ impl Network {
         if batch.is_empty() {
             return 0.0;
         }
-        fastest(#[inline(always)] || {
-            let mut sum = 0.0f32;
-            for s in batch {
-                let e = s.y - self.q_one(&s.obs, s.action);
-                sum += 0.5 * e * e;
-            }
-            sum / batch.len() as f32
-        })
+        fastest(
+            #[inline(always)]
+            || {
+                let mut sum = 0.0f32;
+                for s in batch {
+                    let e = s.y - self.q_one(&s.obs, s.action);
+                    sum += 0.5 * e * e;
+                }
+                sum / batch.len() as f32
+            },
+        )
     }
 
     /// Forward and backward pass of one sample, the gradient scaled by `scale`. Panics if the action
@@ -623,7 +639,10 @@ impl Network {
         if batch.is_empty() {
             return Gradient::zeros();
         }
-        let g = fastest(#[inline(always)] || self.accumulate(batch, 1.0 / batch.len() as f32));
+        let g = fastest(
+            #[inline(always)]
+            || self.accumulate(batch, 1.0 / batch.len() as f32),
+        );
         Gradient {
             w1: SMatrix::from_data(nalgebra::ArrayStorage(g.w1)),
             b1: SVector::from_data(nalgebra::ArrayStorage([g.b1])),
@@ -639,7 +658,10 @@ impl Network {
     /// Returns the mean loss measured before the update. An empty batch is a no-op returning 0.
     /// Panics if an action is out of range (before changing anything).
     pub fn sgd_step(&mut self, batch: &[Sample], lr: f32) -> f32 {
-        fastest(#[inline(always)] || self.sgd_step_in(batch, lr))
+        fastest(
+            #[inline(always)]
+            || self.sgd_step_in(batch, lr),
+        )
     }
 
     #[inline(always)]
@@ -1042,12 +1064,22 @@ mod tests {
                 for s in &batch {
                     // The `_in` kernels called here compile for the baseline; inside `with_avx2`, for AVX2.
                     // SAFETY: AVX2 is present (checked above).
-                    let q = unsafe { with_avx2(#[inline(always)] || wide.q_values_in(&s.obs)) };
+                    let q = unsafe {
+                        with_avx2(
+                            #[inline(always)]
+                            || wide.q_values_in(&s.obs),
+                        )
+                    };
                     assert_eq!(bits(q), bits(base.q_values_in(&s.obs)));
                 }
                 let lb = base.sgd_step_in(&batch, 0.5);
                 // SAFETY: as above.
-                let lw = unsafe { with_avx2(#[inline(always)] || wide.sgd_step_in(&batch, 0.5)) };
+                let lw = unsafe {
+                    with_avx2(
+                        #[inline(always)]
+                        || wide.sgd_step_in(&batch, 0.5),
+                    )
+                };
                 assert_eq!(lb.to_bits(), lw.to_bits());
                 let (pb, pw) = (base.params(), wide.params());
                 assert!(pb.iter().zip(&pw).all(|(a, b)| a.to_bits() == b.to_bits()), "step {step}");

@@ -2,14 +2,14 @@
 //! namespace (or connect to the world's Zenoh router), answer the world until it says stop.
 
 use crate::driver::{AgentDriver, AgentError, serve};
+use s2es_common::config::Config;
 use s2es_common::config::ConfigError;
 use s2es_common::config::build::from_run_dir;
-use s2es_common::config::{Config, TransportKind};
 use s2es_common::files;
-use s2es_common::iox::{IoxAgent, IoxConfig, cleanup_namespace, namespace_for, seal_namespace};
+use s2es_common::names::namespace_for;
 use s2es_common::runlock::RunLock;
-use s2es_common::transport::{AgentLink, KnowledgeBus, TransportError};
 use s2es_common::{Role, logging, signals};
+use s2es_transport::{AgentLink, KnowledgeBus, TransportError};
 use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
@@ -22,6 +22,8 @@ pub enum AgentProcessError {
     Transport(#[from] TransportError),
     #[error("{0}")]
     Agent(#[from] AgentError),
+    #[error("{0}")]
+    Lock(#[from] s2es_common::runlock::LockError),
 }
 
 impl AgentProcessError {
@@ -44,6 +46,9 @@ pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), A
     // Spawned by the launcher: keep the run folder locked while this tank writes into it. Started
     // by hand: the world holds the lock.
     let _lock = RunLock::inherited_only(run_dir);
+    // One process per tank: its own lock before any of its records is opened (a second `agent --id`
+    // of a live run is refused here, with nothing of the first touched).
+    let _mine = RunLock::tank(run_dir, id)?;
     let me = Role::Agent(id).to_string();
     logging::init(run_dir, &me);
     // An agent leaves when its world says stop, when the world is gone, or on SIGTERM (at its next
@@ -51,27 +56,21 @@ pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), A
     signals::catch_termination();
     signals::ignore_interrupt();
     let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
-    let result = match cfg.transport.kind {
-        TransportKind::Zenoh => zenoh_tank(&cfg, id, run_dir),
-        _ => (|| {
-            let mut iox = IoxAgent::create(&IoxConfig::from_run(&cfg, namespace.as_str()), id)?;
-            seal_namespace(&namespace);
-            let (link, bus) = iox.split();
+    let result =
+        s2es_link::tank(&cfg, id, run_dir, &namespace).map_err(AgentProcessError::from).and_then(|mut tank| {
+            let (link, bus) = tank.split();
             drive(&cfg, id, run_dir, link, bus)
-        })(),
-    };
+        });
     match &result {
         Ok(()) => tracing::info!("{me} done"),
         Err(e) => tracing::error!("{me}: {e}"),
     }
-    if cfg.transport.kind != TransportKind::Zenoh {
-        cleanup_namespace(&namespace);
-    }
+    s2es_link::clean_up(&cfg, &namespace);
     result
 }
 
 /// Serve the world over either transport, leaving the profile and the line of a failure behind.
-fn drive<L: AgentLink, B: KnowledgeBus>(
+fn drive<L: AgentLink + ?Sized, B: KnowledgeBus + ?Sized>(
     cfg: &Config,
     id: usize,
     run_dir: &Path,
@@ -91,19 +90,4 @@ fn drive<L: AgentLink, B: KnowledgeBus>(
         let _ = std::fs::write(run_dir.join(files::failure(&me)), format!("{e}\n"));
     }
     Ok(served?)
-}
-
-/// A tank of a Zenoh run: a client of the world's router at `transport.zenoh.connect`.
-#[cfg(feature = "zenoh")]
-fn zenoh_tank(cfg: &Config, id: usize, run_dir: &Path) -> Result<(), AgentProcessError> {
-    use s2es_common::iox::KnowledgeServices;
-    use s2es_common::zenoh::{ZenohAgent, ZenohConfig};
-    let mut tank = ZenohAgent::create(&ZenohConfig::from_run(cfg, run_dir), id, KnowledgeServices::of_run(cfg))?;
-    let (link, bus) = tank.split();
-    drive(cfg, id, run_dir, link, bus)
-}
-
-#[cfg(not(feature = "zenoh"))]
-fn zenoh_tank(_: &Config, _: usize, _: &Path) -> Result<(), AgentProcessError> {
-    Err(TransportError::Unusable("this agent binary was built without the zenoh feature".into()).into())
 }

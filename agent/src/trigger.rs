@@ -2,8 +2,7 @@
 //! trigger (Eqs. 9–11), the schedule, SUPER's TD-quantile rule and rate-matched random sharing, as plain
 //! functions of what the tank knows at decision time, and [`Trigger`], the one place that picks the rule.
 
-use crate::learner::Decision;
-use crate::network::QValues;
+use crate::network::{Decision, QValues};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use s2es_common::config::{TD_WARMUP, When, derive_seed};

@@ -296,7 +296,7 @@ impl ZenohSettings {
 
     /// The prefix of a run folder: `s2es/<its iceoryx2 namespace>`, the same for a folder on this host.
     pub fn derived_prefix(run_dir: &std::path::Path) -> String {
-        format!("s2es/{}", crate::iox::namespace_for(run_dir).trim_end_matches('_'))
+        format!("s2es/{}", crate::names::namespace_for(run_dir).trim_end_matches('_'))
     }
 
     fn validate(&self) -> Result<(), ConfigError> {
@@ -335,7 +335,7 @@ fn endpoint(field: &str, e: &str) -> Result<(), ConfigError> {
 impl Default for TransportConfig {
     fn default() -> Self {
         TransportConfig {
-            kind: TransportKind::Processes,
+            kind: TransportKind::Iceoryx,
             wait: WaitMode::Yield,
             timeout_ms: 5000,
             // A live but silent peer is bounded too; 0 (wait forever) only when asked for.
@@ -347,13 +347,29 @@ impl Default for TransportConfig {
     }
 }
 
+/// What carries a run, named for what it is; the words users type stay `processes`, `inproc`, `zenoh`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
 pub enum TransportKind {
-    Processes,
-    Inproc,
+    /// One world and N agent processes on this host over iceoryx2 shared memory.
+    #[serde(rename = "processes")]
+    Iceoryx,
+    /// World and every tank in one process over the in-memory bus.
+    #[serde(rename = "inproc")]
+    InProcess,
     /// One world and N agent processes over Zenoh (TCP): tanks may live on other hosts.
+    #[serde(rename = "zenoh")]
     Zenoh,
+}
+
+impl TransportKind {
+    /// The word users type and records carry (`transport.kind`, `summary.json`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportKind::Iceoryx => "processes",
+            TransportKind::InProcess => "inproc",
+            TransportKind::Zenoh => "zenoh",
+        }
+    }
 }
 
 /// Wait strategies (docs/architecture.md, "iceoryx2").
@@ -528,6 +544,12 @@ pub const MAX_REPLAY_UPDATES: u32 = 64;
 pub const MAX_EPISODE_SEGMENTS_BYTES: u64 = 1 << 30;
 
 impl Config {
+    /// A digest of the resolved configuration (FNV-1a of its TOML): every process of a run announces
+    /// it, so a process that read another `config.toml` than its peers is refused before the run starts.
+    pub fn digest(&self) -> u64 {
+        crate::digest::fnv1a(build::to_toml(self).as_bytes())
+    }
+
     /// The sections of a configuration file, in the order `config.toml` writes them; for help texts
     /// that must name every one.
     pub fn sections() -> Vec<String> {
@@ -582,7 +604,7 @@ impl Config {
     /// `max_steps` transitions for each slot of every peer's queue.
     pub fn episode_segments_bytes(&self) -> u64 {
         let n = self.run.agents as u64;
-        let slots = n * crate::iox::DEFAULT_KNOWLEDGE_PER_PHASE as u64 + 3;
+        let slots = n * crate::names::DEFAULT_KNOWLEDGE_PER_PHASE as u64 + 3;
         n * slots * self.max_steps() as u64 * std::mem::size_of::<crate::messages::RegularExperience>() as u64
     }
 
@@ -593,6 +615,7 @@ impl Config {
     }
 
     /// Every semantic rule; the first broken one is reported.
+    // Long on purpose: one rule after another, each a line or two, in the order docs/model.md lists them.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let r = &self.run;
         if r.agents == 0 {

@@ -8,7 +8,6 @@
 //! record files, plain or compressed, for every command and the Python package.
 
 use crate::config::RecordFormat;
-use crate::records::RecordError;
 use flate2::Compression;
 use flate2::write::GzEncoder;
 use std::fmt::{Display, Write as _};
@@ -17,6 +16,15 @@ use std::io::{self, Read, Write};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+
+/// Why a record could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {source}")]
+pub struct RecordError {
+    pub path: PathBuf,
+    #[source]
+    pub source: io::Error,
+}
 
 /// gzip level of compressed records: the fast level, so that compressing stays a small part of a
 /// step; level 6 makes the traffic logs about 2x smaller again at ~2.5x the CPU time (gzip on
@@ -163,7 +171,8 @@ impl<R: CsvRow> Drop for CsvWriter<R> {
 /// short (its run killed, its copy cut) gives its rows up to the last whole one, as a plain file cut
 /// short does to the row readers; a `.gz` file that is not gzip at all is an error.
 pub fn read(path: &Path) -> io::Result<Vec<u8>> {
-    let raw = std::fs::read(path)?;
+    let limit = crate::bounded::MAX_RECORD_BYTES;
+    let raw = crate::bounded::read_regular(path, limit, "record file")?;
     if path.extension().is_none_or(|e| e != "gz") {
         return Ok(raw);
     }
@@ -173,6 +182,8 @@ pub fn read(path: &Path) -> io::Result<Vec<u8>> {
     loop {
         match decoder.read(&mut buf) {
             Ok(0) => return Ok(out),
+            // A small file that inflates without end (a gzip bomb) is refused like a large one.
+            Ok(_) if out.len() as u64 > limit => return Err(crate::bounded::too_large(limit, "record file")),
             Ok(n) => out.extend_from_slice(&buf[..n]),
             Err(e) if out.is_empty() && e.kind() != io::ErrorKind::UnexpectedEof => {
                 return Err(io::Error::new(io::ErrorKind::InvalidData, format!("not a gzip file ({e})")));

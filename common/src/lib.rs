@@ -1,21 +1,21 @@
-//! What world, agents and launcher must agree on: configuration, message payloads, service names,
-//! record rows, and the transport interface with its in-memory implementation.
+//! The vocabulary world, tanks and launcher share: configuration, message payloads and their checks,
+//! the names of a run, record rows and the run folder. No transport lives here (see `s2es-transport`).
 
 pub mod bounded;
 pub mod checks;
 pub mod config;
 pub mod csvfile;
+pub mod digest;
 pub mod files;
-pub mod iox;
+pub mod kinds;
 pub mod logging;
 pub mod messages;
+pub mod names;
 pub mod profile;
 pub mod records;
 pub mod runlock;
+pub mod schedule;
 pub mod signals;
-pub mod transport;
-#[cfg(feature = "zenoh")]
-pub mod zenoh;
 
 pub use config::{Config, ConfigError, Role};
 pub use messages::*;

@@ -132,7 +132,7 @@ pub struct WorldMsg {
 }
 
 /// Whether bit `id` of a [`WorldMsg::senders`] mask is set (false for ids beyond the mask).
-pub fn names(senders: u64, id: usize) -> bool {
+pub fn is_sender(senders: u64, id: usize) -> bool {
     id < 64 && senders >> id & 1 == 1
 }
 

@@ -7,16 +7,10 @@ use crate::files;
 use crate::messages::KnowledgeKind;
 use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// Why a record could not be written.
-#[derive(Debug, thiserror::Error)]
-#[error("cannot write {path}: {source}")]
-pub struct RecordError {
-    pub path: PathBuf,
-    #[source]
-    pub source: io::Error,
-}
+/// Why a record could not be written (the writer's error, [`csvfile`]).
+pub use crate::csvfile::RecordError;
 
 /// One row of `episodes.csv`, written by the world.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -310,7 +304,7 @@ impl Summary {
             bombs: cfg.run.bombs,
             size: cfg.run.size,
             seed: cfg.run.seed,
-            transport: format!("{:?}", cfg.transport.kind).to_lowercase(),
+            transport: cfg.transport.kind.name().to_string(),
             episodes_planned: cfg.run.episodes,
             episodes_done: t.episodes,
             steps: t.steps,
@@ -343,9 +337,19 @@ impl Summary {
         overwrite_in_place(&path, text.as_bytes()).map_err(|_| RecordError { path, source })
     }
 
+    /// The run's summary, if it has a readable one ([`Summary::load`] says why not).
     pub fn read(dir: &Path) -> Option<Summary> {
-        let text = std::fs::read_to_string(dir.join(files::SUMMARY)).ok()?;
-        serde_json::from_str(&text).ok()
+        Summary::load(dir).ok()
+    }
+
+    /// The run's summary, or the one line that names the file and what is wrong with it
+    /// (`runs/x/seed_3/summary.json: invalid type: string "x", expected u32 at line 5 column 14`).
+    pub fn load(dir: &Path) -> Result<Summary, String> {
+        let path = dir.join(files::SUMMARY);
+        let named = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+        let bytes = crate::bounded::read_regular(&path, crate::bounded::MAX_SUMMARY_BYTES, "summary.json")
+            .map_err(|e| named(&e))?;
+        serde_json::from_slice(&bytes).map_err(|e| named(&e))
     }
 }
 

@@ -20,6 +20,8 @@ pub const INHERITED_FD_ENV: &str = "S2ES_RUN_LOCK_FD";
 pub enum LockError {
     #[error("{0} is in use by a live run (its lock is held); nothing was changed")]
     Busy(String),
+    #[error("a second {who} tried to join {dir}: that run's {who} is live (its lock is held); nothing was changed")]
+    SecondTank { who: String, dir: String },
     #[error("cannot lock run folder {path}: {source}")]
     Io { path: String, source: std::io::Error },
 }
@@ -33,7 +35,19 @@ pub struct RunLock {
 impl RunLock {
     /// Lock `dir` (which must exist) without waiting: a held lock is [`LockError::Busy`].
     pub fn acquire(dir: &Path) -> Result<RunLock, LockError> {
-        let path = dir.join(LOCK_FILE);
+        RunLock::take(dir, LOCK_FILE, || LockError::Busy(dir.display().to_string()))
+    }
+
+    /// Tank `id`'s own lock in `dir` (`.lock.agent_<id>`), taken before the tank opens any record: one
+    /// identity per process, whatever the transport; a second process of the same tank is refused.
+    pub fn tank(dir: &Path, id: usize) -> Result<RunLock, LockError> {
+        let who = crate::names::agent_name(id);
+        let busy = || LockError::SecondTank { who: who.clone(), dir: dir.display().to_string() };
+        RunLock::take(dir, &format!("{LOCK_FILE}.{who}"), busy)
+    }
+
+    fn take(dir: &Path, name: &str, busy: impl FnOnce() -> LockError) -> Result<RunLock, LockError> {
+        let path = dir.join(name);
         let io = |source| LockError::Io { path: path.display().to_string(), source };
         // Read-only suffices for flock, and works on a lock file another user created.
         let file = OpenOptions::new()
@@ -48,7 +62,7 @@ impl RunLock {
         if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
             let e = std::io::Error::last_os_error();
             return Err(match e.raw_os_error() {
-                Some(libc::EWOULDBLOCK) => LockError::Busy(dir.display().to_string()),
+                Some(libc::EWOULDBLOCK) => busy(),
                 _ => io(e),
             });
         }
@@ -106,6 +120,12 @@ mod tests {
         assert!(matches!(RunLock::acquire(&dir), Err(LockError::Busy(_))));
         drop(first);
         assert!(RunLock::acquire(&dir).is_ok());
+        let tank = RunLock::tank(&dir, 1).unwrap();
+        let e = RunLock::tank(&dir, 1).unwrap_err().to_string();
+        assert!(e.starts_with("a second agent_1 tried to join "), "{e}");
+        assert!(RunLock::tank(&dir, 2).is_ok(), "each tank has its own lock");
+        assert!(RunLock::acquire(&dir).is_ok(), "a tank's lock is not the folder's");
+        drop(tank);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -34,9 +34,9 @@ pub struct BenchPlan {
 fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) -> Result<Config, String> {
     let mut b = ConfigBuilder::new();
     let int = |v: u64| Value::Integer(v as i64);
-    let processes = kind != TransportKind::Inproc;
+    let processes = kind != TransportKind::InProcess;
     let probes = if processes { plan.probe_rounds } else { 0 };
-    let kind = format!("{kind:?}").to_lowercase();
+    let kind = kind.name().to_string();
     let wait = format!("{wait:?}").to_lowercase();
     for (key, value) in [
         ("run.algo", Value::String(plan.algo.clone())),
@@ -126,6 +126,7 @@ const HEADER: &str = "| N | wait | steps | rounds/step | in-process µs/step | p
 
 const TANK_ACTIVITIES: [&str; 6] = ["wait", "publish", "drain", "learn", "act", "records"];
 
+// Long on purpose: the bench's tables printed one after another.
 fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
     let repeat = plan.repeat.max(1);
     println!(
@@ -142,7 +143,7 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         let mut base = None;
         for _ in 0..repeat {
             bar.set_message(format!("runs: N={n} in-process"));
-            let b = timed_run(&config(plan, n, TransportKind::Inproc, WaitMode::Yield)?, &inproc_dir)?;
+            let b = timed_run(&config(plan, n, TransportKind::InProcess, WaitMode::Yield)?, &inproc_dir)?;
             bar.inc(1);
             base_us.push(stepping_us(&b));
             base = Some(b);
@@ -152,8 +153,8 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         let base_us = median(&mut base_us);
         let rounds = base.coordination as f64 / (2.0 * n as f64 * base.steps.max(1) as f64);
         let zenoh = plan.transports.contains(&TransportKind::Zenoh).then_some((TransportKind::Zenoh, WaitMode::Yield));
-        let iox = plan.waits.iter().filter(|_| plan.transports.contains(&TransportKind::Processes));
-        for (kind, w) in iox.map(|&w| (TransportKind::Processes, w)).chain(zenoh) {
+        let iox = plan.waits.iter().filter(|_| plan.transports.contains(&TransportKind::Iceoryx));
+        for (kind, w) in iox.map(|&w| (TransportKind::Iceoryx, w)).chain(zenoh) {
             let label = if kind == TransportKind::Zenoh { "zenoh".to_string() } else { format!("{w:?}") };
             let dir = scratch.join(format!("a{n}_{label}"));
             let (mut us, mut wall, mut probe, mut floor) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());

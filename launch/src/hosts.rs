@@ -109,12 +109,11 @@ fn tank_files(dir: &Path, agents: u32) -> Vec<PathBuf> {
                 out.push(checkpoints.join(e.file_name()));
             }
         }
-        if let Ok(entries) = std::fs::read_dir(dir.join(files::LOGS_DIR)) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().into_owned();
-                if name.strip_prefix(&me).is_some_and(|rest| rest.starts_with('.')) {
-                    out.push(Path::new(files::LOGS_DIR).join(name));
-                }
+        // Only the names a tank writes, never any other `agent_<i>.*` a host folder may hold.
+        let logs = [format!("{}/{me}.log", files::LOGS_DIR), format!("{}/{me}.stderr", files::LOGS_DIR)];
+        for rel in logs.into_iter().chain([files::failure(&me), files::profile(&me)]) {
+            if std::fs::symlink_metadata(dir.join(&rel)).is_ok() {
+                out.push(PathBuf::from(rel));
             }
         }
     }
@@ -136,7 +135,9 @@ pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError
         }
         for rel in tank_files(dir, cfg.run.agents) {
             let (src, dst) = (dir.join(&rel), into.join(&rel));
-            let bytes = std::fs::read(&src).map_err(io(&src))?;
+            // A link or a FIFO in a host folder is refused by name, never followed.
+            let bytes = s2es_common::bounded::read_regular(&src, s2es_common::bounded::MAX_RECORD_BYTES, "record file")
+                .map_err(io(&src))?;
             match std::fs::read(&dst) {
                 Ok(have) if have == bytes => continue,
                 // A log is rewritten by every start of the tank; the copy from its own host wins.

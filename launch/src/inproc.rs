@@ -6,7 +6,7 @@ use crate::rundir::{RunDir, RunFailure};
 use s2es_agent::driver::AgentDriver;
 use s2es_common::Config;
 use s2es_common::records::{RunStatus, Summary};
-use s2es_common::transport::InProcess;
+use s2es_transport::InProcess;
 use s2es_world::driver::{WorldDriver, WorldError};
 use std::panic::AssertUnwindSafe;
 use std::time::Instant;

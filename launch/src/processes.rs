@@ -7,10 +7,11 @@ use crate::rundir::{RunDir, RunFailure};
 use crate::tail::EpisodeTail;
 use s2es_common::Config;
 use s2es_common::files;
-use s2es_common::iox::{cleanup_namespace, namespace_for};
+use s2es_common::names::namespace_for;
 use s2es_common::records::{RunStatus, RunTotals, Summary};
 use s2es_common::runlock;
 use s2es_common::signals;
+use s2es_iox::cleanup_namespace;
 use std::os::fd::RawFd;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
@@ -132,22 +133,38 @@ fn spawn(bin: &Path, who: &str, args: &[String], dir: &Path, lock_fd: RawFd) -> 
 
 /// Run to the end; the summary in the folder says how it ended in every case.
 pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, RunFailure> {
-    start(cfg, dir, show_progress).map_err(|e| {
+    let started = Instant::now();
+    let mut launched = launch(cfg, dir).map_err(|e| {
         // A run that could not start says so in its summary too.
         let line = e.to_string();
         let _ = Summary::new(cfg, RunStatus::Failed, Some(line.clone()), &RunTotals::default(), 0.0).write(dir.path());
         RunFailure::Failed(line)
-    })?
+    })?;
+    let (outcome, seen) = supervise(cfg, &launched.run_dir, &mut launched.procs, show_progress);
+    stop_all(&mut launched.procs);
+    cleanup_namespace(&launched.namespace);
+    finish(cfg, &launched.run_dir, &launched.procs, outcome, &seen, started.elapsed().as_secs_f64())
 }
 
-/// Spawn and supervise; the outer error is a run that never started.
-fn start(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Result<Summary, RunFailure>, ProcessRunError> {
+/// Remove the stale shared memory of a crashed earlier run of this folder, before any process of a
+/// new one starts; it reports the nodes still alive (a live run of the folder).
+pub fn clean_stale(run_dir: &Path) -> s2es_iox::CleanupReport {
+    cleanup_namespace(&namespace_for(run_dir))
+}
+
+/// A run's processes, spawned.
+struct Launched {
+    run_dir: PathBuf,
+    namespace: String,
+    procs: Vec<Proc>,
+}
+
+/// Spawn the world and every tank; an error is a run that never started (nothing left running).
+fn launch(cfg: &Config, dir: &RunDir) -> Result<Launched, ProcessRunError> {
     let (world_bin, agent_bin) = binaries()?;
-    let started = Instant::now();
     let run_dir = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
     let namespace = namespace_for(&run_dir);
-    // Stale resources of a crashed earlier run of this folder go first.
-    if cleanup_namespace(&namespace).alive_nodes > 0 {
+    if clean_stale(&run_dir).alive_nodes > 0 {
         return Err(ProcessRunError::InUse(run_dir.display().to_string()));
     }
     signals::catch_termination();
@@ -167,10 +184,7 @@ fn start(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Result<Summa
         cleanup_namespace(&namespace);
         return Err(e);
     }
-    let (outcome, seen) = supervise(cfg, &run_dir, &mut procs, show_progress);
-    stop_all(&mut procs);
-    cleanup_namespace(&namespace);
-    Ok(finish(cfg, &run_dir, &procs, outcome, &seen, started.elapsed().as_secs_f64()))
+    Ok(Launched { run_dir, namespace, procs })
 }
 
 /// What ended the supervision.

@@ -18,6 +18,10 @@ pub enum RunDirError {
     Record(#[from] RecordError),
     #[error("{0}")]
     Lock(#[from] LockError),
+    #[error(
+        "{path} can be written by other users ({why}), who could plant links in it that a run would follow; chmod go-w it, or choose another --out"
+    )]
+    Shared { path: String, why: String },
 }
 
 /// How a started run ended without completing, as the one line the user sees.
@@ -42,7 +46,9 @@ impl RunDir {
         let create = |p: &Path| {
             std::fs::create_dir_all(p).map_err(|source| RunDirError::Create { path: p.display().to_string(), source })
         };
+        refuse_shared(path)?;
         create(path)?;
+        refuse_shared(path)?;
         let lock = RunLock::acquire(path)?;
         let holds_run = [files::EPISODES, files::SUMMARY, files::CONFIG].iter().any(|f| path.join(f).exists());
         if holds_run && !force {
@@ -55,8 +61,16 @@ impl RunDir {
             let _ = std::fs::remove_dir_all(path.join(files::TRAFFIC_DIR));
             let _ = std::fs::remove_dir_all(path.join("checkpoints"));
         }
-        create(&path.join(files::TRAFFIC_DIR))?;
-        create(&path.join(files::LOGS_DIR))?;
+        for sub in [files::TRAFFIC_DIR, files::LOGS_DIR] {
+            create(&path.join(sub))?;
+            // A link planted in place of a subfolder would take the run's records elsewhere.
+            if std::fs::symlink_metadata(path.join(sub)).is_ok_and(|m| !m.is_dir()) {
+                return Err(RunDirError::Shared {
+                    path: path.join(sub).display().to_string(),
+                    why: "it is a link, not a folder".into(),
+                });
+            }
+        }
         let config = path.join(files::CONFIG);
         if let Err(source) = std::fs::write(&config, to_toml(cfg)) {
             // A half-written config.toml would make the folder look like it holds a run.
@@ -75,5 +89,38 @@ impl RunDir {
     /// The lock's fd, for the run's children to inherit.
     pub fn lock_fd(&self) -> std::os::fd::RawFd {
         self.lock.fd()
+    }
+}
+
+/// A run folder (if it exists) and the folder it is in must be writable by this user alone, as ssh
+/// asks of a home folder: else another user could swap in links before the run writes through them.
+/// A sticky folder (`/tmp`) is fine as a parent: there no one removes or renames another's entries.
+fn refuse_shared(path: &Path) -> Result<(), RunDirError> {
+    use std::os::unix::fs::MetadataExt;
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    let check = |p: &Path, parent: bool| -> Result<(), RunDirError> {
+        let Ok(m) = std::fs::symlink_metadata(p) else { return Ok(()) };
+        let others_write = m.mode() & 0o022 != 0;
+        let sticky = m.mode() & 0o1000 != 0;
+        let why = if !parent && m.file_type().is_symlink() {
+            Some("it is a symbolic link".to_string())
+        } else if m.uid() != me && m.uid() != 0 && !parent {
+            Some(format!("it belongs to uid {}", m.uid()))
+        } else if others_write && !(parent && sticky) {
+            Some(format!("mode {:o}", m.mode() & 0o7777))
+        } else {
+            None
+        };
+        match why {
+            Some(why) => Err(RunDirError::Shared { path: p.display().to_string(), why }),
+            None => Ok(()),
+        }
+    };
+    check(&abs, false)?;
+    match abs.parent() {
+        Some(parent) => check(parent, true),
+        None => Ok(()),
     }
 }

@@ -8,7 +8,7 @@ use s2es_common::records::Summary;
 /// Run to the end on `cfg.transport.kind`; `show_progress` draws on a terminal.
 pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, RunFailure> {
     match cfg.transport.kind {
-        TransportKind::Inproc => crate::inproc::run(cfg, dir, show_progress),
-        TransportKind::Processes | TransportKind::Zenoh => crate::processes::run(cfg, dir, show_progress),
+        TransportKind::InProcess => crate::inproc::run(cfg, dir, show_progress),
+        TransportKind::Iceoryx | TransportKind::Zenoh => crate::processes::run(cfg, dir, show_progress),
     }
 }

@@ -3,7 +3,6 @@
 
 use s2es_common::csvfile;
 use s2es_common::records::{EpisodeRow, TrafficRow};
-use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
@@ -66,10 +65,12 @@ impl<R> RowTail<R> {
     }
 
     fn read_plain(&mut self, each: &mut dyn FnMut(&R)) {
-        let Ok(mut f) = File::open(&self.path) else { return };
+        // Only a regular file of the run, and never more than a record file may hold.
+        let Ok(mut f) = s2es_common::bounded::open_regular(&self.path) else { return };
         if f.seek(SeekFrom::Start(self.offset)).is_err() {
             return;
         }
+        let mut f = f.take(s2es_common::bounded::MAX_RECORD_BYTES);
         let start = self.partial.len();
         let Ok(n) = f.read_to_end(&mut self.partial) else {
             self.partial.truncate(start);
@@ -121,7 +122,7 @@ mod tests {
         let header = EpisodeRow::COLUMNS.join(",");
         let rows: Vec<String> = (0..3).map(|e| format!("{e},1,0.5,0,0,0,7,0,0,0,1.000")).collect();
         let text = format!("{header}\n{}\n{}\n{}\n", rows[0], rows[1], rows[2]);
-        let mut f = File::create(&path).unwrap();
+        let mut f = std::fs::File::create(&path).unwrap();
         // Cut in the header, then 3 bytes into row 1, then right after its end, then at the end.
         let cuts = [10, header.len() + rows[0].len() + 5, text.len() - rows[2].len() - 1, text.len()];
         let mut at = 0;

@@ -176,6 +176,8 @@ class MinefieldEnv(ParallelEnv):
                 raise ValueError(f"unknown agent {agent!r}; the agents are tank_0 .. tank_{len(slots) - 1}")
             if a is None:
                 continue
+            if isinstance(a, (bool, np.bool_)):
+                raise TypeError(f"{agent}: an action is an integer 0..4, got bool {a!r}")
             try:
                 a = operator.index(a)
             except TypeError:

@@ -10,6 +10,7 @@ import io
 import json
 import os
 import tomllib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -93,32 +94,74 @@ def _read_csv(path: Path) -> pd.DataFrame:
         return pd.DataFrame()
 
 
+class _BadRun(Exception):
+    """A run folder whose file cannot be read: the file and why, in one line."""
+
+
+def _read_run(d: Path, name: str):
+    def bad(path: Path, why) -> _BadRun:
+        return _BadRun(f"{path}: {why}")
+
+    try:
+        episodes = _with_run(_read_csv(d / EPISODES), name)
+    except (OSError, ValueError, pd.errors.ParserError) as e:
+        raise bad(d / EPISODES, e) from None
+    tdir = d / TRAFFIC_DIR
+    logs = [*tdir.glob("agent_*.csv"), *tdir.glob("agent_*.csv.gz")] if tdir.is_dir() else []
+    agent = lambda p: int(p.name.split(".")[0].split("_")[1])  # noqa: E731
+    traffic = []
+    for f in sorted(logs, key=agent):
+        try:
+            traffic.append(_with_run(_read_csv(f), name, agent=agent(f)))
+        except (OSError, ValueError, pd.errors.ParserError) as e:
+            raise bad(f, e) from None
+    try:
+        with open(d / CONFIG, "rb") as fh:
+            cfg = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise bad(d / CONFIG, f"not TOML: {e}") from None
+    except OSError as e:
+        raise bad(d / CONFIG, e) from None
+    s = {"run": name}
+    if (d / SUMMARY).is_file():
+        try:
+            summary = json.loads((d / SUMMARY).read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise bad(d / SUMMARY, f"not JSON: {e}") from None
+        if not isinstance(summary, dict):
+            raise bad(d / SUMMARY, f"not a JSON object but {type(summary).__name__}")
+        s.update(summary)
+    return episodes, traffic, {"run": name, **_flatten(cfg)}, s
+
+
 def read(folder) -> Records:
     """Reads a run folder, or every run folder under a sweep folder (at any depth, as ``s2es report``
-    does). Raises ``FileNotFoundError`` for a missing folder and ``ValueError`` when it holds no run."""
+    does). Raises ``FileNotFoundError`` for a missing folder and ``ValueError`` when it holds no run, or
+    when its one run cannot be read (naming the file). In a sweep, a run that cannot be read is left
+    out with a warning that names its file, and the others are read."""
     root = Path(folder)
     dirs = run_folders(root)
     if not dirs:
         raise ValueError(f"{root}: no run folder ({CONFIG} + {EPISODES}) in it or under it")
     episodes, traffic, config, summary = [], [], [], []
+    left_out = []
     for d in dirs:
         name = d.name if d == root else d.relative_to(root).as_posix()
-        episodes.append(_with_run(_read_csv(d / EPISODES), name))
-        tdir = d / TRAFFIC_DIR
-        logs = [*tdir.glob("agent_*.csv"), *tdir.glob("agent_*.csv.gz")] if tdir.is_dir() else []
-        agent = lambda p: int(p.name.split(".")[0].split("_")[1])  # noqa: E731
-        for f in sorted(logs, key=agent):
-            traffic.append(_with_run(_read_csv(f), name, agent=agent(f)))
-        with open(d / CONFIG, "rb") as fh:
-            try:
-                cfg = tomllib.load(fh)
-            except tomllib.TOMLDecodeError as e:
-                raise ValueError(f"{d / CONFIG}: not TOML: {e}") from None
-        config.append({"run": name, **_flatten(cfg)})
-        s = {"run": name}
-        if (d / SUMMARY).is_file():
-            s.update(json.loads((d / SUMMARY).read_text()))
+        try:
+            e, t, c, s = _read_run(d, name)
+        except _BadRun as why:
+            if len(dirs) == 1:
+                raise ValueError(str(why)) from None
+            left_out.append(str(why))
+            continue
+        episodes.append(e)
+        traffic.extend(t)
+        config.append(c)
         summary.append(s)
+    if left_out:
+        warnings.warn(f"left out {len(left_out)} of {len(dirs)} runs: " + "; ".join(left_out), stacklevel=2)
+    if not episodes:
+        raise ValueError(f"{root}: no run could be read: " + "; ".join(left_out))
     concat = lambda frames: pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()  # noqa: E731
     return Records(
         episodes=concat(episodes),

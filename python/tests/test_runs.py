@@ -92,6 +92,22 @@ def test_a_failed_run_is_read_with_its_status(run_dir, tmp_path):
     assert isinstance(r.episodes, pd.DataFrame)
 
 
+def test_a_bad_file_is_named_and_a_sweep_reads_the_rest(run_dir, tmp_path):
+    sweep = tmp_path / "sweep"
+    for k in (1, 2, 3):
+        shutil.copytree(run_dir, sweep / f"seed_{k}")
+    (sweep / "seed_2" / "summary.json").write_text('{"status": ')
+    with pytest.raises(ValueError, match=r"seed_2/summary.json: not JSON"):
+        runs.read(sweep / "seed_2")
+    with pytest.warns(UserWarning, match=r"left out 1 of 3 runs: .*seed_2/summary.json: not JSON"):
+        r = runs.read(sweep)
+    assert sorted(set(r.episodes.run)) == ["seed_1", "seed_3"]
+    (sweep / "seed_3" / "config.toml").write_text("[run\n")
+    with pytest.warns(UserWarning, match=r"seed_3/config.toml: not TOML"):
+        r = runs.read(sweep)
+    assert sorted(set(r.episodes.run)) == ["seed_1"]
+
+
 def test_compact_traffic_reads_as_plain(s2es_bin, run_dir, tmp_path):
     out = tmp_path / "gz"
     subprocess.run(

@@ -6,9 +6,10 @@
 
 use s2es_agent::driver::{AgentDriver, serve};
 use s2es_common::config::build::from_run_dir;
-use s2es_common::iox::{IoxAgent, IoxConfig, namespace_for};
-use s2es_common::transport::{AgentLink, KnowledgeBus, TransportError};
+use s2es_common::names::namespace_for;
 use s2es_common::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
+use s2es_iox::{IoxAgent, IoxConfig};
+use s2es_transport::{AgentLink, KnowledgeBus, TransportError};
 use std::path::PathBuf;
 
 /// One field to overwrite, once.

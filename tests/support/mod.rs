@@ -156,7 +156,7 @@ pub fn canonical(run: &Path) -> PathBuf {
 
 /// The iceoryx2 namespace of a run folder, as the launcher, world and agents derive it.
 pub fn namespace(run: &Path) -> String {
-    s2es_common::iox::namespace_for(&canonical(run))
+    s2es_common::names::namespace_for(&canonical(run))
 }
 
 /// What the namespace of `run` holds: `/dev/shm/<ns>*` files and its iceoryx2 root dir.
@@ -170,7 +170,7 @@ pub fn shm_leftovers(run: &Path) -> Vec<PathBuf> {
                 .collect()
         })
         .unwrap_or_default();
-    let root = s2es_common::iox::IoxConfig::new(ns.as_str(), 1).root_dir();
+    let root = s2es_iox::IoxConfig::new(ns.as_str(), 1).root_dir();
     if root.exists() {
         left.push(root);
     }
@@ -251,7 +251,7 @@ pub fn kill_run(run: &Path) {
 pub fn kill_and_clean(run: &Path) {
     kill_run(run);
     wait_until(Duration::from_secs(5), || run_processes(run).is_empty());
-    s2es_common::iox::cleanup_namespace(&namespace(run));
+    s2es_iox::cleanup_namespace(&namespace(run));
 }
 
 /// The complete (newline-terminated) lines of a file, and what follows the last newline.

@@ -8,8 +8,9 @@ use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{EpisodeRow, RecordError, RunTotals};
-use s2es_common::transport::{TransportError, WorldLink};
+use s2es_common::schedule::Schedule;
 use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, WorldMsg, is_valid};
+use s2es_transport::{TransportError, WorldLink};
 use std::path::Path;
 use std::time::Instant;
 
@@ -31,7 +32,7 @@ pub struct WorldDriver {
     params: Params,
     episodes: u32,
     probe_rounds: u32,
-    shares: bool,
+    schedule: Schedule,
     rng: ChaCha8Rng,
     state: State,
     sensed: Vec<Option<Sensing>>,
@@ -42,34 +43,54 @@ pub struct WorldDriver {
     result: StepResult,
     rounds: u64,
     totals: RunTotals,
-    advising: bool,
-    episode_sharing: bool,
     /// The row of the episode under way.
     row: EpisodeRow,
     /// Each tank's action of the step under way (NO_ACTION: none, or not yet).
     chosen: Vec<u8>,
+    /// The step under way (its messages carry it; the minefield's own count moves on when it steps).
+    step: u32,
     /// The next episode already started in the last round of this one: what its tanks sent then.
-    started: Option<Sends>,
+    started: Option<RoundSends>,
     profile: Profile,
 }
 
 /// Knowledge sends of one round, as the rows count them.
 #[derive(Debug, Clone, Copy)]
-struct Sends {
+struct RoundSends {
     communications: u32,
     packets: u64,
     /// Bit i: agent i sent in the round.
     senders: u64,
 }
 
+/// Where the world is within an episode; each stage has one handler (`on_*`) that runs its round, or
+/// the step, and returns the next stage. The order is the [`Schedule`]'s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    /// The Start round (or the episode the last closing round started).
+    Start,
+    /// The tanks answered ready to act; with advising, `.0` counts their inquiries.
+    Ready(Announcement),
+    /// eTL: the Advise and Decide rounds for the inquiries announced.
+    Advise(Announcement),
+    /// The minefield steps; the Outcome round.
+    Step,
+    /// Experience sharing: the Learn round for the experiences sent in the Outcome round.
+    Learn { sent: Announcement, over: bool },
+    /// Episode sharing: the EpisodeEnd round for the episodes sent.
+    EpisodeEnd(Announcement),
+    /// The episode's row is complete.
+    Over,
+}
+
 /// What the next phase's messages announce of the knowledge sent in a round: how many, and by whom.
-#[derive(Debug, Clone, Copy, Default)]
-struct Announced {
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Announcement {
     knowledge: u32,
     senders: u64,
 }
 
-impl Announced {
+impl Announcement {
     fn into_msg(self, mut m: WorldMsg) -> WorldMsg {
         (m.knowledge, m.senders) = (self.knowledge, self.senders);
         m
@@ -86,7 +107,7 @@ impl WorldDriver {
             params,
             episodes: cfg.run.episodes,
             probe_rounds: cfg.transport.probe_rounds,
-            shares: cfg.transfer().shares(),
+            schedule: Schedule::of(cfg),
             rng,
             state,
             sensed: Vec::with_capacity(n),
@@ -97,10 +118,9 @@ impl WorldDriver {
             result: StepResult::default(),
             rounds: 0,
             totals: RunTotals::default(),
-            advising: cfg.advising(),
-            episode_sharing: cfg.episode_sharing(),
             row: EpisodeRow::default(),
             chosen: Vec::with_capacity(n),
+            step: 0,
             started: None,
             profile: Profile::new(cfg.transport.profile),
         }
@@ -172,76 +192,130 @@ impl WorldDriver {
         Ok(())
     }
 
-    /// One episode. Every round that leaves the tanks ready to act (start, outcome without sharing,
-    /// learn) answers with actions, or, with advising, with inquiries first (`advise`).
+    /// One episode, as the state machine of [`Stage`]: every stage runs its round (or the step) and
+    /// names the next, until the episode is over.
     fn episode<L: WorldLink>(&mut self, link: &mut L, episode: u32) -> Result<EpisodeRow, WorldError> {
         // Episode 0 also counts the Hello round, as every tank's traffic row of episode 0 does.
         let rounds_before = if episode == 0 { 0 } else { self.rounds };
         self.row = EpisodeRow { episode, ..EpisodeRow::default() };
-        let mut sent = match self.started.take() {
-            Some(sends) => self.count(sends),
-            None => {
-                if episode > 0 {
-                    self.state = minefield::reset(&self.params, &mut self.rng);
-                }
-                minefield::sense(&self.params, &mut self.state, &mut self.sensed);
-                fill(&mut self.msgs, self.params.agents, |_| WorldMsg::new(Phase::Start, episode, 0));
-                self.put_start();
-                self.round(link)?
-            }
-        };
-        // The round that closes this episode starts the next one.
-        let next = episode + 1 < self.episodes;
-        let last = self.last_phase();
-        loop {
-            let step = self.state.step;
-            self.take_actions();
-            if self.advising && sent.knowledge > 0 {
-                self.advise(link, episode, step, sent)?;
-            }
-            self.collect_actions()?;
-            let t = self.profile.start();
-            minefield::step_into(&self.params, &mut self.state, &self.actions, &mut self.result);
-            minefield::sense(&self.params, &mut self.state, &mut self.sensed);
-            self.sense_timed_out();
-            self.profile.stop(Activity::Step, t);
-            tally(&mut self.row, &self.result);
-            let over = self.result.episode_over;
-            let (result, sensed, timed_out) = (&self.result, &self.sensed, &self.timed_out);
-            fill(&mut self.msgs, self.params.agents, |i| {
-                outcome_msg(episode, step, result, sensed[i].as_ref().or(timed_out[i].as_ref()), i)
-            });
-            sent = self.closing_round(link, over && next && last == Phase::Outcome)?;
-            if self.shares {
-                fill(&mut self.msgs, self.params.agents, |_| {
-                    let mut m = sent.into_msg(WorldMsg::new(Phase::Learn, episode, step));
-                    m.episode_over = over as u8;
-                    m
-                });
-                sent = self.closing_round(link, over && next && last == Phase::Learn)?;
-            }
-            if over {
-                if self.episode_sharing {
-                    fill(&mut self.msgs, self.params.agents, |_| {
-                        sent.into_msg(WorldMsg::new(Phase::EpisodeEnd, episode, step))
-                    });
-                    self.closing_round(link, next && last == Phase::EpisodeEnd)?;
-                }
-                self.row.steps = step + 1;
-                break;
-            }
+        let mut stage = Stage::Start;
+        while stage != Stage::Over {
+            stage = match stage {
+                Stage::Start => self.on_start(link, episode)?,
+                Stage::Ready(sent) => self.on_ready(sent),
+                Stage::Advise(asked) => self.on_advise(link, episode, asked)?,
+                Stage::Step => self.on_step(link, episode)?,
+                Stage::Learn { sent, over } => self.on_learn(link, episode, sent, over)?,
+                Stage::EpisodeEnd(sent) => self.on_episode_end(link, episode, sent)?,
+                Stage::Over => unreachable!("the loop ends at Over"),
+            };
         }
+        self.row.steps = self.step + 1;
         let mut row = std::mem::take(&mut self.row);
         row.success_rate = row.successes as f64 / self.params.agents as f64;
         row.coordination = (self.rounds - rounds_before) * 2 * self.params.agents as u64;
         Ok(row)
     }
 
-    /// The round of `self.msgs`; with `start_next`, it also starts the next episode: the minefield is
-    /// reset, the messages carry each tank's first observation, and what the tanks send in reply
-    /// belongs to the next episode's row.
-    fn closing_round<L: WorldLink>(&mut self, link: &mut L, start_next: bool) -> Result<Announced, WorldError> {
-        if !start_next {
+    /// The episode's Start round: every tank gets its first observation and answers ready to act;
+    /// unless the closing round of the last episode started this one already.
+    fn on_start<L: WorldLink>(&mut self, link: &mut L, episode: u32) -> Result<Stage, WorldError> {
+        if let Some(sends) = self.started.take() {
+            return Ok(Stage::Ready(self.count(sends)));
+        }
+        if episode > 0 {
+            self.state = minefield::reset(&self.params, &mut self.rng);
+        }
+        minefield::sense(&self.params, &mut self.state, &mut self.sensed);
+        fill(&mut self.msgs, self.params.agents, |_| WorldMsg::new(Phase::Start, episode, 0));
+        self.put_start();
+        Ok(Stage::Ready(self.round(link)?))
+    }
+
+    /// The tanks answered with actions (or, with advising, `sent` inquiries): advise first if any asked.
+    fn on_ready(&mut self, sent: Announcement) -> Stage {
+        self.step = self.state.step;
+        self.take_actions();
+        match self.schedule.advising && sent.knowledge > 0 {
+            true => Stage::Advise(sent),
+            false => Stage::Step,
+        }
+    }
+
+    /// The joint action is in: step the minefield, then the Outcome round.
+    fn on_step<L: WorldLink>(&mut self, link: &mut L, episode: u32) -> Result<Stage, WorldError> {
+        self.collect_actions()?;
+        let t = self.profile.start();
+        minefield::step_into(&self.params, &mut self.state, &self.actions, &mut self.result);
+        minefield::sense(&self.params, &mut self.state, &mut self.sensed);
+        self.sense_timed_out();
+        self.profile.stop(Activity::Step, t);
+        tally(&mut self.row, &self.result);
+        let (over, step) = (self.result.episode_over, self.step);
+        let (result, sensed, timed_out) = (&self.result, &self.sensed, &self.timed_out);
+        fill(&mut self.msgs, self.params.agents, |i| {
+            outcome_msg(episode, step, result, sensed[i].as_ref().or(timed_out[i].as_ref()), i)
+        });
+        let sent = self.closing_round(link, episode, over, Phase::Outcome)?;
+        Ok(match self.schedule.shares {
+            true => Stage::Learn { sent, over },
+            false => self.after_step(sent, over),
+        })
+    }
+
+    /// Experience sharing: every tank learns from the `sent` experiences of the Outcome round.
+    fn on_learn<L: WorldLink>(
+        &mut self,
+        link: &mut L,
+        episode: u32,
+        sent: Announcement,
+        over: bool,
+    ) -> Result<Stage, WorldError> {
+        let step = self.step;
+        fill(&mut self.msgs, self.params.agents, |_| {
+            let mut m = sent.into_msg(WorldMsg::new(Phase::Learn, episode, step));
+            m.episode_over = over as u8;
+            m
+        });
+        let sent = self.closing_round(link, episode, over, Phase::Learn)?;
+        Ok(self.after_step(sent, over))
+    }
+
+    /// Episode sharing: the episode is over; every tank learns from the `sent` episodes.
+    fn on_episode_end<L: WorldLink>(
+        &mut self,
+        link: &mut L,
+        episode: u32,
+        sent: Announcement,
+    ) -> Result<Stage, WorldError> {
+        let step = self.step;
+        fill(&mut self.msgs, self.params.agents, |_| sent.into_msg(WorldMsg::new(Phase::EpisodeEnd, episode, step)));
+        self.closing_round(link, episode, true, Phase::EpisodeEnd)?;
+        Ok(Stage::Over)
+    }
+
+    /// After a step's last round: the next step, or the episode's end (with its EpisodeEnd round).
+    fn after_step(&self, sent: Announcement, over: bool) -> Stage {
+        match (over, self.schedule.episode_sharing) {
+            (false, _) => Stage::Ready(sent),
+            (true, true) => Stage::EpisodeEnd(sent),
+            (true, false) => Stage::Over,
+        }
+    }
+
+    /// The round of `self.msgs`, of `phase`. When it is the episode's closing round (the episode is
+    /// `over`, `phase` is the schedule's closing phase, and another episode follows), it also starts
+    /// the next episode: the minefield is reset, the messages carry each tank's first observation, and
+    /// what the tanks send in reply belongs to the next episode's row.
+    fn closing_round<L: WorldLink>(
+        &mut self,
+        link: &mut L,
+        episode: u32,
+        over: bool,
+        phase: Phase,
+    ) -> Result<Announcement, WorldError> {
+        let starts_next = over && episode + 1 < self.episodes && phase == self.schedule.closing();
+        if !starts_next {
             return self.round(link);
         }
         self.state = minefield::reset(&self.params, &mut self.rng);
@@ -249,17 +323,7 @@ impl WorldDriver {
         self.put_start();
         self.msgs.iter_mut().for_each(|m| m.starts_next = 1);
         self.started = Some(self.exchange(link)?);
-        Ok(Announced::default())
-    }
-
-    /// The phase whose round ends an episode: episode end (episode sharing), else learn (experience
-    /// sharing), else the outcome.
-    fn last_phase(&self) -> Phase {
-        match (self.episode_sharing, self.shares) {
-            (true, _) => Phase::EpisodeEnd,
-            (false, true) => Phase::Learn,
-            (false, false) => Phase::Outcome,
-        }
+        Ok(Announcement::default())
     }
 
     /// Each tank's first observation of the episode into its message of the round.
@@ -279,22 +343,32 @@ impl WorldDriver {
         self.chosen.extend(self.replies.iter().map(|r| r.action));
     }
 
-    /// eTL: `asked` inquiries are out; let every tank answer, then every asker decide.
-    fn advise<L: WorldLink>(
+    /// eTL: `asked` inquiries are out; every tank answers (Advise), then every asker decides (Decide).
+    fn on_advise<L: WorldLink>(
         &mut self,
         link: &mut L,
         episode: u32,
-        step: u32,
-        asked: Announced,
-    ) -> Result<(), WorldError> {
+        asked: Announcement,
+    ) -> Result<Stage, WorldError> {
+        let step = self.step;
         self.broadcast(link, |_| asked.into_msg(WorldMsg::new(Phase::Advise, episode, step)))?;
+        // An answer goes only to a tank that asked in this step (and never to its own sender).
+        for (j, r) in self.replies.iter().enumerate() {
+            let stray = r.answered & !(asked.senders & !(1u64 << j));
+            if stray != 0 {
+                return Err(WorldError::Protocol {
+                    who: Role::Agent(j).to_string(),
+                    what: format!("answered agent_{}, which did not ask", stray.trailing_zeros()),
+                });
+            }
+        }
         // Each asker learns how many answers are addressed to it, and from whom.
         let replies = &self.replies;
         fill(&mut self.msgs, self.params.agents, |i| {
             let senders = (replies.iter().enumerate())
                 .filter(|(_, r)| r.answered & (1 << i) != 0)
                 .fold(0u64, |m, (j, _)| m | 1 << j);
-            let answers = Announced { knowledge: senders.count_ones(), senders };
+            let answers = Announcement { knowledge: senders.count_ones(), senders };
             answers.into_msg(WorldMsg::new(Phase::Decide, episode, step))
         });
         self.round(link)?;
@@ -303,7 +377,7 @@ impl WorldDriver {
                 *chosen = r.action;
             }
         }
-        Ok(())
+        Ok(Stage::Step)
     }
 
     /// o′ of the tanks that timed out in this step (they are off the field, so `sense` skips them).
@@ -339,20 +413,20 @@ impl WorldDriver {
         &mut self,
         link: &mut L,
         make: impl Fn(usize) -> WorldMsg,
-    ) -> Result<Announced, WorldError> {
+    ) -> Result<Announcement, WorldError> {
         fill(&mut self.msgs, self.params.agents, make);
         self.round(link)
     }
 
     /// One barrier round of the messages in `self.msgs`; returns the knowledge sends the agents made
     /// in it, which also count into the episode's row.
-    fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<Announced, WorldError> {
+    fn round<L: WorldLink>(&mut self, link: &mut L) -> Result<Announcement, WorldError> {
         let sends = self.exchange(link)?;
         Ok(self.count(sends))
     }
 
     /// One barrier round of `self.msgs`: the knowledge sends the agents made in it.
-    fn exchange<L: WorldLink>(&mut self, link: &mut L) -> Result<Sends, WorldError> {
+    fn exchange<L: WorldLink>(&mut self, link: &mut L) -> Result<RoundSends, WorldError> {
         let t = self.profile.start();
         link.round(&self.msgs, &mut self.replies)?;
         self.profile.stop(Activity::Wait, t);
@@ -366,7 +440,7 @@ impl WorldDriver {
                 what: format!("sent {} knowledge messages in one phase, at most 1 is allowed", r.communications),
             });
         }
-        Ok(Sends {
+        Ok(RoundSends {
             communications: self.replies.iter().map(|r| r.communications).sum(),
             packets: self.replies.iter().map(|r| r.packets as u64).sum(),
             senders: (self.replies.iter().enumerate())
@@ -376,10 +450,10 @@ impl WorldDriver {
     }
 
     /// Count `sends` into the episode's row; returns what the next phase announces of them.
-    fn count(&mut self, sends: Sends) -> Announced {
+    fn count(&mut self, sends: RoundSends) -> Announcement {
         self.row.communications += sends.communications as u64;
         self.row.packets += sends.packets;
-        Announced { knowledge: sends.communications, senders: sends.senders }
+        Announcement { knowledge: sends.communications, senders: sends.senders }
     }
 }
 
@@ -430,26 +504,66 @@ fn tally(row: &mut EpisodeRow, result: &StepResult) {
 mod tests {
     use super::*;
 
-    /// Tanks that answer every phase correctly, except that agent 0 claims two experiences in the
-    /// share phase.
-    struct Boaster;
+    /// Tanks that answer every round in one process: `script(i, msg, valid, reply)` fills tank i's
+    /// reply (`valid`: the actions its state allows now), which starts as a bare answer.
+    struct Scripted(fn(usize, &WorldMsg, u8, &mut AgentMsg));
 
-    impl WorldLink for Boaster {
+    impl WorldLink for Scripted {
         fn round(&mut self, msgs: &[WorldMsg], replies: &mut Vec<AgentMsg>) -> Result<(), TransportError> {
             replies.clear();
             for (i, m) in msgs.iter().enumerate() {
                 let mut r = AgentMsg::reply_to(i, m);
                 let valid = if m.starts_next != 0 || m.phase == Phase::Start as u8 { m.first_valid } else { m.valid };
-                match m.phase() {
-                    Some(Phase::Hello) => r.version = PROTOCOL_VERSION,
-                    Some(Phase::Outcome) => r.communications = if i == 0 { 2 } else { 1 },
-                    _ if valid != 0 => r.action = valid.trailing_zeros() as u8,
-                    _ => {}
+                if m.phase() == Some(Phase::Hello) {
+                    r.version = PROTOCOL_VERSION;
                 }
+                (self.0)(i, m, valid, &mut r);
                 replies.push(r);
             }
             Ok(())
         }
+    }
+
+    /// Acts on the first valid action wherever a tank may act.
+    fn act(m: &WorldMsg, valid: u8, r: &mut AgentMsg) {
+        if valid != 0 && !matches!(m.phase(), Some(Phase::Hello | Phase::Advise | Phase::Stop)) {
+            r.action = valid.trailing_zeros() as u8;
+        }
+    }
+
+    fn run_with(cfg: &Config, tanks: Scripted) -> WorldError {
+        let dir = std::env::temp_dir().join(format!(
+            "s2es-world-scripted-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut tanks = tanks;
+        let err = WorldDriver::new(cfg).run(&mut tanks, &dir, &mut |_| true).expect_err("the run is stopped");
+        std::fs::remove_dir_all(&dir).ok();
+        err
+    }
+
+    #[test]
+    fn an_answer_to_a_tank_that_did_not_ask_is_refused_naming_its_sender() {
+        let mut cfg = Config::default();
+        cfg.run.algo = s2es_common::config::Algorithm::Etl;
+        cfg.run.agents = 3;
+        cfg.run.episodes = 1;
+        // Agent 0 asks in every step (its inquiry counted, no action); agent 1 also answers agent 2.
+        let err = run_with(
+            &cfg,
+            Scripted(|i, m, valid, r| match (i, m.phase()) {
+                (0, Some(Phase::Start | Phase::Outcome)) => r.communications = 1,
+                (_, Some(Phase::Advise)) if i != 0 => {
+                    r.answered = if i == 1 { 0b101 } else { 0b001 };
+                    r.communications = r.answered.count_ones();
+                }
+                (0, Some(Phase::Decide)) | (_, Some(Phase::Start | Phase::Outcome)) => act(m, valid, r),
+                _ => {}
+            }),
+        );
+        assert_eq!(err.to_string(), "agent_1: answered agent_2, which did not ask");
     }
 
     #[test]
@@ -457,10 +571,14 @@ mod tests {
         let mut cfg = Config::default();
         cfg.run.algo = s2es_common::config::Algorithm::EsAexpSyncAll;
         cfg.run.episodes = 1;
-        let dir = std::env::temp_dir().join(format!("s2es-world-boaster-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let err = WorldDriver::new(&cfg).run(&mut Boaster, &dir, &mut |_| true).expect_err("agent_0 boasts");
+        // Every tank shares its experience in the outcome round; agent 0 claims two.
+        let err = run_with(
+            &cfg,
+            Scripted(|i, m, valid, r| match m.phase() {
+                Some(Phase::Outcome) => r.communications = if i == 0 { 2 } else { 1 },
+                _ => act(m, valid, r),
+            }),
+        );
         assert_eq!(err.to_string(), "agent_0: sent 2 knowledge messages in one phase, at most 1 is allowed");
-        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -4,14 +4,13 @@
 
 use crate::driver::{WorldDriver, WorldError};
 use s2es_common::config::ConfigError;
-use s2es_common::config::TransportKind;
 use s2es_common::files;
-use s2es_common::iox::{IoxConfig, IoxWorld, cleanup_namespace, namespace_for, seal_namespace};
+use s2es_common::names::namespace_for;
 use s2es_common::records::{RecordError, RunStatus, Summary};
 use s2es_common::runlock::{LockError, RunLock};
 use s2es_common::signals::Launcher;
-use s2es_common::transport::{TransportError, WorldLink};
 use s2es_common::{config::build::from_run_dir, logging, signals};
+use s2es_transport::{TransportError, WorldLink};
 use std::path::Path;
 use std::time::{Instant, SystemTime};
 
@@ -65,16 +64,10 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
         }
         ran
     };
-    let result = match cfg.transport.kind {
-        TransportKind::Zenoh => zenoh_world(&cfg, run_dir).map_err(WorldError::from).and_then(|mut l| drive(&mut *l)),
-        _ => IoxWorld::create(&IoxConfig::from_run(&cfg, namespace.as_str())).map_err(WorldError::from).and_then(
-            |mut link| {
-                seal_namespace(&namespace);
-                drive(&mut link)
-            },
-        ),
-    }
-    .map_err(WorldProcessError::from);
+    let result = s2es_link::world(&cfg, run_dir, &namespace)
+        .map_err(WorldError::from)
+        .and_then(|mut link| drive(&mut *link))
+        .map_err(WorldProcessError::from);
     // A launcher that died is the cause of whatever followed (a stop, tanks leaving).
     let result = match (result, launcher.gone()) {
         (Err(e), Some(gone)) => Err(WorldProcessError::LauncherGone(format!("{gone}; the world stopped: {e}"))),
@@ -87,25 +80,12 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     };
     let summary = Summary::new(&cfg, status, error, world.totals(), started.elapsed().as_secs_f64());
     let written = summary.write(run_dir);
-    let cleaned = (cfg.transport.kind != TransportKind::Zenoh).then(|| cleanup_namespace(&namespace));
-    tracing::info!(?status, ?cleaned, "world done");
+    s2es_link::clean_up(&cfg, &namespace);
+    tracing::info!(?status, "world done");
     // The run's own failure first; a summary that could not be written after it.
     result?;
     written?;
     Ok(summary)
-}
-
-/// The world's end of a Zenoh run: a router listening on `transport.zenoh.listen`, once every tank
-/// is connected.
-#[cfg(feature = "zenoh")]
-fn zenoh_world(cfg: &s2es_common::Config, run_dir: &Path) -> Result<Box<dyn WorldLink>, TransportError> {
-    use s2es_common::zenoh::{ZenohConfig, ZenohWorld};
-    Ok(Box::new(ZenohWorld::create(&ZenohConfig::from_run(cfg, run_dir))?))
-}
-
-#[cfg(not(feature = "zenoh"))]
-fn zenoh_world(_: &s2es_common::Config, _: &Path) -> Result<Box<dyn WorldLink>, TransportError> {
-    Err(TransportError::Unusable("this world binary was built without the zenoh feature".into()))
 }
 
 /// The line that says why the run failed, when a tank is gone: the first tank that stopped the run on

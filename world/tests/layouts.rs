@@ -49,6 +49,7 @@ fn absent_settings_take_the_spec_defaults() {
 type Expect = fn(&LayoutError) -> bool;
 
 #[test]
+// Long on purpose: a table of bad layouts, one case a few lines.
 fn bad_layouts_are_refused_in_one_line() {
     let a = |x, y| tank(x, y, 0, "active");
     let c = |x, y| tank(x, y, 0, "crashed");

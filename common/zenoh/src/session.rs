@@ -1,0 +1,151 @@
+//! A process's Zenoh session of a run: its configuration ([`ZenohConfig`], derived alike by every
+//! process), the session (the world's router, or a tank's client of it), and the keys, subscribers
+//! and publishers its ports are made of.
+
+use std::path::Path;
+use std::time::Duration;
+
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
+use zenoh::sample::{Locality, Sample};
+use zenoh::{Session, Wait};
+
+use s2es_common::checks::Limits;
+use s2es_common::config::{Config, ZenohSettings};
+use s2es_common::messages::PROTOCOL_VERSION;
+use s2es_transport::TransportError;
+
+/// One blocking wait for a sample (a sample that comes ends it at once); between two, a waiting side
+/// looks at the clock and, every `LIVENESS_EVERY`, at its peers' tokens.
+pub(crate) const WAIT_SLICE: Duration = Duration::from_millis(50);
+/// Zenoh's lease bounds, ms: a lease is the timeout within these. (Half the timeout declared live
+/// but starved processes dead on a machine under a load of 40: a lease is a time bound, not a pid.)
+pub(crate) const LEASE_MS: (u64, u64) = (250, 60_000);
+
+/// The role names of the tokens and errors: `world`, `agent_<i>`.
+pub const WORLD: &str = s2es_common::names::WORLD;
+
+/// How the Zenoh transport of one run is set up; every process of the run derives the same.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZenohConfig {
+    /// Key-expression prefix of the run (`transport.zenoh.prefix`, or the one derived from the run folder).
+    pub prefix: String,
+    pub agents: usize,
+    /// The world's endpoint.
+    pub listen: String,
+    /// What tanks connect to.
+    pub connect: String,
+    /// Bound on the silence of a peer not known alive, and the Zenoh lease.
+    pub timeout: Duration,
+    /// A live but silent peer fails the wait after this; `None`: wait as long as it takes.
+    pub stall: Option<Duration>,
+    pub limits: Limits,
+    /// The protocol version this process speaks (always [`PROTOCOL_VERSION`] outside tests).
+    pub version: u32,
+    /// The digest of the run configuration this process read ([`Config::digest`]); every process of a
+    /// run must have read the same.
+    pub config: u64,
+}
+
+impl ZenohConfig {
+    pub fn from_run(cfg: &Config, run_dir: &Path) -> ZenohConfig {
+        let z = &cfg.transport.zenoh;
+        ZenohConfig {
+            prefix: if z.prefix.is_empty() { ZenohSettings::derived_prefix(run_dir) } else { z.prefix.clone() },
+            agents: cfg.run.agents as usize,
+            listen: z.listen.clone(),
+            connect: z.connect_endpoint(),
+            timeout: Duration::from_millis(cfg.transport.timeout_ms),
+            stall: (cfg.transport.stall_ms > 0).then(|| Duration::from_millis(cfg.transport.stall_ms)),
+            limits: Limits::of_run(cfg),
+            version: PROTOCOL_VERSION,
+            config: cfg.digest(),
+        }
+    }
+
+    pub(crate) fn checks(&self) -> Limits {
+        Limits { agents: self.agents, ..self.limits }
+    }
+
+    pub(crate) fn key(&self, rest: &str) -> String {
+        format!("{}/{rest}", self.prefix)
+    }
+
+    pub(crate) fn lease_ms(&self) -> u64 {
+        (self.timeout.as_millis() as u64).clamp(LEASE_MS.0, LEASE_MS.1)
+    }
+}
+
+pub(crate) fn middleware(what: impl std::fmt::Display) -> TransportError {
+    TransportError::Middleware(format!("zenoh: {what}"))
+}
+
+/// A Zenoh session: the world's router, or a tank's client. A setting Zenoh refuses, an
+/// endpoint it cannot listen on and a world it cannot reach within the timeout are all
+/// [`TransportError::Unusable`]: nothing ran yet.
+pub(crate) fn open_session(cfg: &ZenohConfig, world: bool) -> Result<Session, TransportError> {
+    let mut z = zenoh::Config::default();
+    let mode = if world { "router" } else { "client" };
+    let (listen, connect) =
+        if world { (vec![cfg.listen.clone()], vec![]) } else { (vec![], vec![cfg.connect.clone()]) };
+    let json = |v: &Vec<String>| serde_json::to_string(v).unwrap_or_default();
+    let settings = [
+        ("mode", format!("{mode:?}")),
+        ("listen/endpoints", json(&listen)),
+        ("connect/endpoints", json(&connect)),
+        ("connect/timeout_ms", cfg.timeout.as_millis().to_string()),
+        ("connect/exit_on_failure", "true".into()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("scouting/gossip/enabled", "false".into()),
+        ("transport/link/tx/lease", cfg.lease_ms().to_string()),
+        ("transport/link/tx/keep_alive", "4".into()),
+    ];
+    for (key, value) in settings {
+        z.insert_json5(key, &value).map_err(|e| TransportError::Unusable(format!("zenoh {key} = {value}: {e}")))?;
+    }
+    zenoh::open(z).wait().map_err(|e| {
+        let what = if world {
+            format!("the world cannot listen on {}", cfg.listen)
+        } else {
+            format!("cannot reach the world at {} within {} ms", cfg.connect, cfg.timeout.as_millis())
+        };
+        TransportError::Unusable(format!("{what}: {}", one_line(&e.to_string())))
+    })
+}
+
+pub(crate) fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+pub(crate) type Inbox = Subscriber<FifoChannelHandler<Sample>>;
+
+pub(crate) fn subscribe(session: &Session, key: String, capacity: usize) -> Result<Inbox, TransportError> {
+    session
+        .declare_subscriber(key.clone())
+        .with(FifoChannel::new(capacity))
+        .wait()
+        .map_err(|e| middleware(format!("cannot subscribe to {key}: {e}")))
+}
+
+/// Reliable (the default), blocking instead of dropping on congestion, sent at once, and to other
+/// processes only (an agent's own subscriber matches its own broadcast key).
+pub(crate) fn publisher(session: &Session, key: String) -> Result<Publisher<'static>, TransportError> {
+    session
+        .declare_publisher(key.clone())
+        .congestion_control(CongestionControl::Block)
+        .express(true)
+        .allowed_destination(Locality::Remote)
+        .wait()
+        .map_err(|e| middleware(format!("cannot publish on {key}: {e}")))
+}
+
+pub(crate) fn put(p: &Publisher<'_>, frame: &[u8]) -> Result<(), TransportError> {
+    p.put(frame.to_vec()).wait().map_err(|e| middleware(format!("put on {}: {e}", p.key_expr())))
+}
+
+/// The agent id a key's last chunk names (`agent_<j>`), if it is one of the run's.
+pub(crate) fn sender_of(key: &str, agents: usize) -> Option<usize> {
+    let id = key.rsplit('/').next()?.strip_prefix("agent_")?;
+    id.parse::<usize>().ok().filter(|&j| j < agents && id == j.to_string())
+}

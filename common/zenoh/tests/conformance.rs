@@ -1,0 +1,45 @@
+//! The transport contract's conformance suite over Zenoh: world and tanks as threads of this test,
+//! each with its own session and TCP link over loopback, as separate processes would have.
+
+use s2es_common::checks::Limits;
+use s2es_common::kinds::KnowledgeServices;
+use s2es_common::messages::PROTOCOL_VERSION;
+use s2es_transport::conformance::{Harness, Tank, play_over};
+use s2es_transport::{Bounds, TransportError, WorldLink};
+use s2es_zenoh::{ZenohAgent, ZenohConfig, ZenohWorld};
+use std::sync::atomic::AtomicBool;
+
+struct Zenoh(ZenohConfig);
+
+impl Harness for Zenoh {
+    const NAME: &'static str = "Zenoh";
+    const SEPARATE: bool = true;
+
+    fn new(agents: usize, bounds: Bounds) -> Zenoh {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos();
+        Zenoh(ZenohConfig {
+            prefix: format!("s2es/conformance_{}_{nanos}", std::process::id()),
+            agents,
+            listen: format!("tcp/127.0.0.1:{port}"),
+            connect: format!("tcp/127.0.0.1:{port}"),
+            timeout: bounds.timeout,
+            stall: bounds.stall,
+            limits: Limits::for_agents(agents),
+            version: PROTOCOL_VERSION,
+            config: 0,
+        })
+    }
+
+    fn world(&self, _: Vec<Tank>) -> Result<Box<dyn WorldLink + '_>, TransportError> {
+        Ok(Box::new(ZenohWorld::create(&self.0)?))
+    }
+
+    fn play(&self, id: usize, tank: Tank, release: &AtomicBool) -> Result<(), TransportError> {
+        let mut end = ZenohAgent::create(&self.0, id, KnowledgeServices::experience())?;
+        let (link, bus) = end.split();
+        play_over(id, tank, link, bus, release)
+    }
+}
+
+s2es_transport::conformance_tests!(Zenoh);

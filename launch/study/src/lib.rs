@@ -1,0 +1,7 @@
+//! The study: the experiments' grids of runs, sweeps that resume and shard, and Slurm job arrays.
+
+pub mod experiment;
+pub mod grid;
+pub mod runconfig;
+pub mod slurm;
+pub mod sweep;

@@ -1,0 +1,447 @@
+//! A sweep: many runs, `jobs` at a time, each run an `s2es run` child of its own (so a run's world and
+//! agent processes count as one job, and a crash of one run never takes the sweep down). Runs whose
+//! `summary.json` says complete are skipped, so an interrupted sweep resumes where it stopped.
+
+use crate::experiment::RunSpec;
+use crate::runconfig::{GRID_KEYS, SweepOptions, config_for, run_flags};
+use s2es_common::config::{Config, ConfigError};
+use s2es_common::files;
+use s2es_common::records::{RunStatus, Summary};
+use s2es_common::signals;
+use s2es_launch::child;
+use s2es_launch::exit::{EXIT_FAILED, EXIT_INTERRUPTED, usage};
+use s2es_launch::tail::EpisodeTail;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+/// A mistake found before any run starts (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error(
+        "{path} holds a complete run that differs from this sweep's ({what}); use another --out, or remove that folder"
+    )]
+    Mismatch { path: String, what: String },
+    #[error("cannot find the s2es binary: {0}")]
+    Exe(std::io::Error),
+}
+
+/// How a sweep ended.
+#[derive(Debug, Default)]
+pub struct SweepOutcome {
+    /// Runs of this sweep (or shard).
+    pub total: usize,
+    /// Already complete before the sweep started.
+    pub skipped: usize,
+    /// Completed by this sweep.
+    pub done: usize,
+    /// Started and not completed: the run and the one line saying why.
+    pub failed: Vec<(RunSpec, String)>,
+    /// Not started because this build does not know the algorithm: (algorithm, runs).
+    pub unknown: Vec<(String, usize)>,
+    /// Stopped by a termination signal before every run was done.
+    pub interrupted: bool,
+    /// Runs never started because of the interruption.
+    pub not_started: usize,
+}
+
+/// Whether the folder holds a complete run of exactly this spec and settings (`cfg`, the run's
+/// configuration); a complete run of another spec is an error (never overwritten, never mixed in).
+fn is_complete(dir: &Path, run: &RunSpec, cfg: &Config) -> Result<bool, SweepError> {
+    let Some(s) = Summary::read(dir) else { return Ok(false) };
+    if s.status != RunStatus::Complete {
+        return Ok(false);
+    }
+    let want = (run.algo.as_str(), run.scenario.agents, run.scenario.bombs, run.scenario.size, run.seed, run.episodes);
+    let have = (s.algo.as_str(), s.agents, s.bombs, s.size, s.seed, s.episodes_planned);
+    if want != have {
+        return Err(SweepError::Mismatch {
+            path: dir.display().to_string(),
+            what: format!(
+                "it has {} {}x{} tanks={} mines={} seed={} episodes={}, the sweep wants episodes={}",
+                s.algo, s.size, s.size, s.agents, s.bombs, s.seed, s.episodes_planned, run.episodes
+            ),
+        });
+    }
+    let settings = |c: &Config| crate::grid::method_label("", &crate::grid::settings_of(c));
+    match s2es_common::config::build::from_run_dir(dir) {
+        Ok(have) if settings(&have) == settings(cfg) => Ok(true),
+        Ok(have) => Err(SweepError::Mismatch {
+            path: dir.display().to_string(),
+            what: format!("its settings are [{} ], the sweep's [{} ]", settings(&have), settings(cfg)),
+        }),
+        Err(e) => Err(SweepError::Mismatch { path: dir.display().to_string(), what: e.to_string() }),
+    }
+}
+
+/// One run in flight.
+struct Job {
+    run: RunSpec,
+    dir: PathBuf,
+    child: Child,
+    tail: EpisodeTail,
+    /// Episode rows its world has written so far.
+    episodes: u64,
+}
+
+/// Run every run of `runs` that is not complete yet, `opts.jobs` at a time.
+// Long on purpose: the scheduler is one loop (start jobs, reap them, report, stop on a signal) whose
+// state would otherwise be passed between a handful of functions.
+pub fn run(runs: &[RunSpec], opts: &SweepOptions) -> Result<SweepOutcome, SweepError> {
+    let exe = std::env::current_exe().map_err(SweepError::Exe)?;
+    let mut outcome = SweepOutcome { total: runs.len(), ..Default::default() };
+    // Everything that can be checked before the first run: configurations and earlier records.
+    let mut unknown: Vec<(String, usize)> = Vec::new();
+    let mut pending: Vec<RunSpec> = Vec::new();
+    for run in runs {
+        let cfg = match config_for(run, opts) {
+            Ok(cfg) => cfg,
+            Err(e) if e.field == "run.algo" => {
+                match unknown.iter_mut().find(|(a, _)| *a == run.algo) {
+                    Some((_, n)) => *n += 1,
+                    None => {
+                        eprintln!(
+                            "warning: skipping algorithm `{}`: this build does not know it ({})",
+                            run.algo, e.reason
+                        );
+                        unknown.push((run.algo.clone(), 1));
+                    }
+                }
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        if is_complete(&opts.out.join(run.rel_dir()), run, &cfg)? {
+            outcome.skipped += 1;
+        } else {
+            pending.push(run.clone());
+        }
+    }
+    outcome.unknown = unknown;
+    // Seed by seed, so a partial sweep already compares every algorithm; the costliest runs of a
+    // seed first, so the last jobs of a wave are short.
+    pending.sort_by(|a, b| a.seed.cmp(&b.seed).then(b.cost().total_cmp(&a.cost())));
+    let jobs = opts.jobs.max(1);
+    println!(
+        "skipped {} complete runs; {} to run, {} at a time, records in {}",
+        outcome.skipped,
+        pending.len(),
+        jobs.min(pending.len().max(1)),
+        opts.out.display()
+    );
+    signals::catch_termination();
+    // Progress in tank-episodes, the runs' cost, so a long run moves the bar as much as it takes.
+    let bar = s2es_launch::progress::bar(pending.iter().map(RunSpec::cost).sum::<f64>() as u64, true);
+    let mut done_cost = 0.0;
+    let mut queue = pending.into_iter();
+    let mut running: Vec<Job> = Vec::new();
+    let mut stop_sent = false;
+    loop {
+        let stopping = signals::stop_requested();
+        while !stopping && running.len() < jobs {
+            let Some(run) = queue.next() else { break };
+            match start(&exe, &run, opts) {
+                Ok(job) => running.push(job),
+                Err(e) => {
+                    bar.suspend(|| eprintln!("FAILED {run}: {e}"));
+                    done_cost += run.cost();
+                    outcome.failed.push((run, e));
+                }
+            }
+        }
+        if stopping && !stop_sent {
+            // A Ctrl-C on the terminal reached the children already; a SIGTERM to the sweep did not.
+            for job in &mut running {
+                child::signal(&mut job.child, libc::SIGINT);
+            }
+            stop_sent = true;
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        let mut i = 0;
+        while i < running.len() {
+            match running[i].child.try_wait() {
+                Ok(Some(status)) => {
+                    let job = running.swap_remove(i);
+                    let summary = Summary::read(&job.dir);
+                    done_cost += job.run.cost();
+                    match summary {
+                        Some(s) if s.status == RunStatus::Complete && status.success() => outcome.done += 1,
+                        s => {
+                            let why = s
+                                .and_then(|s| s.error)
+                                .or_else(|| {
+                                    child::last_line(&job.dir.join(files::LOGS_DIR).join(SWEEP_STDERR))
+                                        .map(|l| l.trim_start_matches("error: ").to_string())
+                                })
+                                .unwrap_or_else(|| format!("s2es run ended with {status}"));
+                            if !stopping {
+                                bar.suspend(|| eprintln!("FAILED {}: {why}", job.run));
+                            }
+                            outcome.failed.push((job.run, why));
+                        }
+                    }
+                }
+                Ok(None) => i += 1,
+                Err(_) => i += 1,
+            }
+        }
+        let partial: f64 = running
+            .iter_mut()
+            .map(|j| {
+                let n = &mut j.episodes;
+                j.tail.read(&mut |_| *n += 1);
+                j.run.cost() * (j.episodes as f64 / j.run.episodes.max(1) as f64).min(1.0)
+            })
+            .sum();
+        bar.set_position((done_cost + partial) as u64);
+        bar.set_message(format!(
+            "tank-episodes; runs: {} done, {} running, {} failed, {} skipped;",
+            outcome.done,
+            running.len(),
+            outcome.failed.len(),
+            outcome.skipped
+        ));
+    }
+    bar.finish_and_clear();
+    outcome.not_started = queue.count();
+    outcome.interrupted = signals::stop_requested();
+    if outcome.interrupted {
+        // Runs stopped by the signal are resumed, not failures.
+        let stopped = outcome.failed.len();
+        outcome.not_started += stopped;
+        outcome.failed.clear();
+    }
+    Ok(outcome)
+}
+
+/// Where a run's `s2es run` child writes its stderr.
+pub const SWEEP_STDERR: &str = "sweep.stderr";
+
+fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> Result<Job, String> {
+    let dir = opts.out.join(run.rel_dir());
+    let logs = dir.join(files::LOGS_DIR);
+    std::fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("run");
+    for (_, flag, value) in run_flags(run, opts) {
+        cmd.arg(flag).arg(value);
+    }
+    if let Some(c) = &opts.config {
+        cmd.arg("--config").arg(c);
+    }
+    for (key, value) in &run.settings {
+        cmd.arg("--set").arg(format!("{key}={value}"));
+    }
+    for s in &opts.sets {
+        cmd.arg("--set").arg(s);
+    }
+    // The sweep's default of the records' format, after a --config file and --set had their say
+    // (last, since `s2es run` ranks --set above its --config).
+    let traffic = config_for(run, opts).map_err(|e| e.to_string())?.records.traffic;
+    cmd.arg("--set").arg(format!("records.traffic={}", traffic.name()));
+    // --force: whatever an earlier, unfinished attempt left in the folder goes.
+    cmd.arg("--out").arg(&dir).arg("--force");
+    let child = child::spawn_logged(&mut cmd, "s2es run", &logs.join(SWEEP_STDERR)).map_err(|e| e.to_string())?;
+    Ok(Job { run: run.clone(), tail: EpisodeTail::new(dir.join(files::EPISODES)), dir, child, episodes: 0 })
+}
+
+/// `1h02m`, `3m05s`, `12s`.
+pub fn format_secs(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    match s {
+        0..60 => format!("{s}s"),
+        60..3600 => format!("{}m{:02}s", s / 60, s % 60),
+        _ => format!("{}h{:02}m", s / 3600, s % 3600 / 60),
+    }
+}
+
+/// The one summary paragraph of a sweep, for stdout.
+pub fn describe(o: &SweepOutcome, out: &Path, elapsed_s: f64) -> String {
+    let mut s = format!(
+        "{} runs: {} skipped (complete before), {} done, {} failed",
+        o.total,
+        o.skipped,
+        o.done,
+        o.failed.len()
+    );
+    if o.interrupted {
+        s.push_str(&format!(", {} not finished (interrupted; run the same command again to resume)", o.not_started));
+    }
+    let unknown: usize = o.unknown.iter().map(|(_, n)| n).sum();
+    if unknown > 0 {
+        let names: BTreeSet<&str> = o.unknown.iter().map(|(a, _)| a.as_str()).collect();
+        s.push_str(&format!(
+            ", {unknown} not run (algorithms this build does not know: {})",
+            names.into_iter().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    s.push_str(&format!("; {}\n", format_secs(elapsed_s)));
+    for (run, why) in &o.failed {
+        s.push_str(&format!("  failed: {run}: {why}\n"));
+    }
+    s.push_str(&format!("records: {}   (figures and tables: s2es report {})", out.display(), out.display()));
+    s
+}
+
+/// `s2es experiment`: the grid of one experiment of docs/model.md §9, or a grid of any settings.
+#[derive(clap::Args)]
+pub struct ExperimentArgs {
+    /// comparison, ablations or scalability (docs/model.md §9), or grid (--algo, --scenario, --vary).
+    experiment: String,
+    /// Seeds per algorithm and scenario (seed_1 … seed_K).
+    #[arg(long, default_value_t = 50)]
+    runs: u32,
+    /// Instead of --runs: these seeds, as ranges and single seeds, e.g. 11-20 or 1,3,5 or 1-3,10
+    /// (folders stay seed_<k>; extends or replicates a sweep without rerunning its other seeds).
+    #[arg(long, value_name = "A-B|K[,…]", conflicts_with = "runs", allow_hyphen_values = true)]
+    seeds: Option<String>,
+    /// Training episodes per run (default: the paper's, 30 000, or 15 000 for scalability).
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Runs at a time (a run's world and agent processes count as one; default: number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Only the k-th of m disjoint parts of the sweep, e.g. 3/8 (for a cluster job array).
+    #[arg(long, value_name = "k/m")]
+    shard: Option<String>,
+    /// `processes` (one process per tank, iceoryx2) or `inproc`.
+    #[arg(long, default_value = "processes")]
+    transport: String,
+    #[arg(long, value_name = "FILE", help = s2es_launch::args::config_help(
+        "A TOML configuration file applied to every run (the grid's settings take precedence)"
+    ))]
+    config: Option<PathBuf>,
+    /// Override one configuration key in every run, e.g. --set transport.wait=hybrid (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// The sweep folder: one run folder per algorithm, scenario and seed below it.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    grid: crate::grid::GridArgs,
+    #[command(flatten)]
+    slurm: crate::slurm::SlurmArgs,
+}
+
+/// Exit codes: 0 every run complete, 1 some run failed, 2 bad arguments, 130 interrupted.
+// Long on purpose: the command line of `s2es experiment` read in order, each step a few lines.
+pub fn experiment_main(args: ExperimentArgs) -> i32 {
+    let shard = match args.shard.as_deref().map(crate::experiment::Shard::parse).transpose() {
+        Ok(s) => s.unwrap_or(crate::experiment::Shard::WHOLE),
+        Err(e) => return usage(e),
+    };
+    if args.runs == 0 {
+        return usage("--runs must be at least 1");
+    }
+    let seeds = match args.seeds.as_deref().map(crate::experiment::Seeds::parse).transpose() {
+        Ok(s) => s.unwrap_or_else(|| crate::experiment::Seeds::first(args.runs)),
+        Err(e) => return usage(e),
+    };
+    if args.jobs == Some(0) {
+        return usage("--jobs must be at least 1");
+    }
+    if args.episodes == Some(0) {
+        return usage("--episodes must be at least 1");
+    }
+    // The grid names each run folder; an override of a grid key would make the name lie.
+    if let Some(s) =
+        args.sets.iter().find(|s| GRID_KEYS.iter().any(|(k, _)| *k == s.split('=').next().unwrap_or("").trim()))
+    {
+        return usage(format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
+    }
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let opts = SweepOptions {
+        out: args.out.clone(),
+        jobs,
+        transport: args.transport.clone(),
+        config: args.config.clone(),
+        sets: args.sets.clone(),
+    };
+    let (all, episodes, what) = if args.experiment == crate::grid::NAME {
+        match crate::grid::plan(&args.grid, &seeds, args.episodes, &opts) {
+            Ok(p) => p,
+            Err(e) => return usage(&e),
+        }
+    } else {
+        if let Some(flag) = args.grid.given() {
+            return usage(&format!("{flag} is a flag of `s2es experiment grid` only"));
+        }
+        let exp = match crate::experiment::Experiment::parse(&args.experiment) {
+            Ok(e) => e,
+            Err(e) => return usage(&format!("{e}, or grid")),
+        };
+        let episodes = args.episodes.unwrap_or(exp.default_episodes());
+        let what = format!(
+            "{} algorithms x {} scenarios x {} seeds, {episodes} episodes each",
+            exp.algorithms().len(),
+            exp.scenarios().len(),
+            seeds.len()
+        );
+        (exp.runs(&seeds, episodes), episodes, what)
+    };
+    if let Some(script) = &args.slurm.slurm {
+        let mut argv = vec![args.experiment.clone()];
+        match &args.seeds {
+            Some(s) => argv.extend(["--seeds".into(), s.clone()]),
+            None => argv.extend(["--runs".into(), args.runs.to_string()]),
+        }
+        argv.extend(["--episodes".into(), episodes.to_string(), "--transport".into(), args.transport.clone()]);
+        argv.extend(args.grid.argv());
+        if let Some(c) = &args.config {
+            argv.extend(["--config".into(), crate::slurm::absolute(c).display().to_string()]);
+        }
+        for s in &args.sets {
+            argv.extend(["--set".into(), s.clone()]);
+        }
+        if args.shard.is_some() {
+            return usage(&"--shard with --slurm: the script gives every array task its own shard");
+        }
+        return match crate::slurm::Job::new(&all, argv, &args.out, &args.transport).write(script, &args.slurm) {
+            Ok(text) => {
+                println!("{text}");
+                0
+            }
+            Err(e) => usage(&e),
+        };
+    }
+    let n_all = all.len();
+    let runs = shard.select(all);
+    println!(
+        "experiment {}: {} runs{} ({what}, {})",
+        args.experiment,
+        runs.len(),
+        if shard == crate::experiment::Shard::WHOLE { String::new() } else { format!(" in shard {shard} of {n_all}") },
+        args.transport
+    );
+    let started = Instant::now();
+    match run(&runs, &opts) {
+        Ok(o) => {
+            println!("{}", describe(&o, &args.out, started.elapsed().as_secs_f64()));
+            if o.interrupted {
+                EXIT_INTERRUPTED
+            } else if o.failed.is_empty() {
+                0
+            } else {
+                EXIT_FAILED
+            }
+        }
+        Err(e) => usage(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_read_as_hours_minutes_seconds() {
+        assert_eq!(format_secs(3725.0), "1h02m");
+        assert_eq!(format_secs(185.0), "3m05s");
+    }
+}
