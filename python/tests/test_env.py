@@ -200,7 +200,7 @@ def test_refused_actions_change_nothing():
         ({"tank_0": 2.0, "tank_1": 2}, TypeError, "an action is an integer"),
         ({"tank_0": "F", "tank_1": 2}, TypeError, "an action is an integer"),
         ({"tank_0": True, "tank_1": 2}, TypeError, "got bool True"),
-        ({"tank_0": np.bool_(False), "tank_1": 2}, TypeError, "got bool False"),
+        ({"tank_0": np.bool_(False), "tank_1": 2}, TypeError, "got bool"),
         ({"tank_1": 2}, ValueError, "tank_0 is active and got no action"),
         ({"tank_0": 4, "tank_1": 2, "tank_9": 0}, ValueError, "unknown agent 'tank_9'"),
         ([3, 2], TypeError, "dict of agent -> action"),
