@@ -108,3 +108,38 @@ fn a_bandwidth_outside_zero_one_is_one_line_and_exit_2() {
         assert!(err.contains(want), "{set}: {err}");
     }
 }
+
+/// `records.shares`: each tank counts what it shared by how the transition ended, on every transport
+/// alike; the count is its traffic log's, and the other records do not move.
+#[test]
+fn shares_are_counted_by_end_and_change_no_record() {
+    let dir = Scratch::new("content-shares");
+    let base = args("td-quantile", "augmented", "synchronized");
+    let base: Vec<&str> = base.iter().map(String::as_str).collect();
+    let plain = run_with(&dir, "plain", "inproc", &base, RUN_LIMIT);
+    let mut a = base.clone();
+    a.extend(["--set", "records.shares=true"]);
+    let counted = run_with(&dir, "counted", "inproc", &a, RUN_LIMIT);
+    let procs = run_with(&dir, "counted-processes", "processes", &a, RUN_LIMIT);
+    assert_same_records(&plain, &counted, 3);
+    assert_same_records(&plain, &procs, 3);
+    let mut ended = 0;
+    for i in 0..3 {
+        assert!(!plain.join(format!("logs/agent_{i}.shares.json")).exists(), "off by default");
+        let read = |run: &std::path::Path| -> serde_json::Value {
+            let p = run.join(format!("logs/agent_{i}.shares.json"));
+            serde_json::from_str(&std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())))
+                .unwrap()
+        };
+        let (c, p) = (read(&counted), read(&procs));
+        assert_eq!(c, p, "agent_{i}: the same counts in one process and on processes");
+        let n = |k: &str| c[k].as_u64().unwrap_or_else(|| panic!("agent_{i}: no count {k} in {c}"));
+        let sent: f64 =
+            column(&csv_without_timing(&counted.join(format!("traffic/agent_{i}.csv"))), "augmented_sent").iter().sum();
+        assert_eq!(n("shared") as f64, sent, "agent_{i}: shares.json counts what the traffic log sent");
+        let by_end = n("success") + n("mine") + n("collision") + n("timeout");
+        assert!(by_end <= n("shared"), "agent_{i}: {c}");
+        ended += by_end;
+    }
+    assert!(ended > 0, "150 episodes of 3 tanks share some transition that ends an episode");
+}

@@ -227,7 +227,10 @@ fn a_run_folder_holds_what_the_readme_lists() {
     let mut seen = vec![false; records.len()];
     for transport in ["inproc", "processes"] {
         let out = dir.s(transport);
-        let args = ["run", "--transport", transport, "--agents", "2", "--episodes", "3", "--out", &out];
+        // `records.shares` adds the one file the README lists that a default run does not write.
+        let args =
+            ["run", "--transport", transport, "--agents", "2", "--episodes", "3", "--set", "records.shares=true"];
+        let args = [&args[..], &["--out", &out]].concat();
         let o = s2es_within(&args, Duration::from_secs(60));
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let written = files_under(&dir.path(transport));

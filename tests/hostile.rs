@@ -113,6 +113,13 @@ fn every_malformed_message_stops_the_run_naming_sender_kind_and_field() {
         ("etl", &etl, "inquiry.obs=NaN", "rejected an inquiry from agent_2: obs[0] is NaN"),
         ("etl", &etl, "answer.action=9", "rejected an answer from agent_2: action is 9, not an action"),
         ("etl", &etl, "answer.q=inf", "rejected an answer from agent_2: q is inf"),
+        (
+            "episode-sharing",
+            &[],
+            "episode.sender=0",
+            // Episodes too go on their sender's own service: tank 2 cannot pass one off as tank 0's.
+            "from agent_2: sender is 0 on agent_2's own service",
+        ),
         ("iql", &[], "reply.action=9", "world rejected a reply from agent_2: action is 9, not an action"),
         ("iql", &[], "reply.action=250", "world rejected a reply from agent_2: action is 250, not an action"),
     ];

@@ -115,3 +115,22 @@ fn iql_and_s2es_q_learn_to_cross_the_minefield() {
         }
     }
 }
+
+/// What `s2es collect` checks holds for every algorithm's honest records: each tank's traffic log holds
+/// the world's episodes, the tanks' sends and packets add up to the world's, and every delivery is
+/// received (`records::check_traffic`); a count moved by one is caught.
+#[test]
+fn every_algorithm_s_traffic_agrees_with_the_world() {
+    use s2es_common::records::{EpisodeRow, TrafficRow, check_traffic};
+    let dir = Scratch::new("traffic-check");
+    for algo in s2es_common::config::Algorithm::ALL.map(|a| a.name()) {
+        let run = run_inproc(&dir, algo, &["--algo", algo, "--agents", "3", "--bombs", "5", "--episodes", "80"]);
+        let read = |p: &str| s2es_common::csvfile::read(&run.join(p)).unwrap();
+        let episodes = EpisodeRow::read_all(&read("episodes.csv"));
+        let mut logs: Vec<Vec<TrafficRow>> =
+            (0..3).map(|i| TrafficRow::read_all(&read(&format!("traffic/agent_{i}.csv")))).collect();
+        assert_eq!(check_traffic(&episodes, &logs, true), Ok(()), "{algo}");
+        logs[2][40].kinds[0].received += 1;
+        assert!(check_traffic(&episodes, &logs, true).unwrap_err().starts_with("episode 40: "), "{algo}");
+    }
+}

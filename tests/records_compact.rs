@@ -14,6 +14,18 @@ fn traffic(run: &Path, i: usize, suffix: &str) -> std::path::PathBuf {
     run.join(format!("traffic/agent_{i}.csv{suffix}"))
 }
 
+/// A host folder of `run` as `s2es run --prepare-only` leaves it, with the world's records if `world`.
+fn host(run: &Path, dir: &Path, world: bool) {
+    std::fs::create_dir_all(dir.join("traffic")).unwrap();
+    std::fs::create_dir_all(dir.join("logs")).unwrap();
+    std::fs::copy(run.join("config.toml"), dir.join("config.toml")).unwrap();
+    if world {
+        let episodes = csvfile::existing(&run.join("episodes.csv")).expect("the run's episodes");
+        std::fs::copy(&episodes, dir.join(episodes.file_name().unwrap())).unwrap();
+        std::fs::copy(run.join("summary.json"), dir.join("summary.json")).unwrap();
+    }
+}
+
 #[test]
 fn compact_traffic_decodes_to_the_plain_bytes_on_both_transports() {
     let dir = Scratch::new("compact");
@@ -63,8 +75,14 @@ fn sweeps_write_compact_traffic_unless_told_otherwise() {
     let dir = Scratch::new("compact-sweep");
     let gz = sweep(&dir, "default", &[]);
     assert!(traffic(&gz, 0, ".gz").is_file() && !traffic(&gz, 0, "").exists());
-    let plain = sweep(&dir, "set", &["--set", "records.traffic=csv"]);
+    assert!(gz.join("episodes.csv.gz").is_file() && !gz.join("episodes.csv").exists(), "episodes compact too");
+    let plain = sweep(&dir, "set", &["--set", "records.traffic=csv", "--set", "records.episodes=csv"]);
     assert!(traffic(&plain, 1, "").is_file() && !traffic(&plain, 1, ".gz").exists());
+    assert!(plain.join("episodes.csv").is_file() && !plain.join("episodes.csv.gz").exists());
+    assert_eq!(
+        csvfile::read(&gz.join("episodes.csv.gz")).unwrap().len(),
+        std::fs::read(plain.join("episodes.csv")).unwrap().len()
+    );
     let file = dir.path("plain.toml");
     std::fs::write(&file, "[records]\ntraffic = \"csv\"\n").unwrap();
     let from_file = sweep(&dir, "config", &["--config", &file.display().to_string()]);
@@ -88,10 +106,8 @@ fn collect_finds_compact_traffic_logs() {
     let run = sweep(&dir, "g", &[]);
     // The world's host with none of the tanks' files, and a tank host with all of them.
     let (world, tank) = (dir.path("world"), dir.path("tank"));
-    for d in [&world, &tank] {
-        std::fs::create_dir_all(d.join("traffic")).unwrap();
-        std::fs::copy(run.join("config.toml"), d.join("config.toml")).unwrap();
-    }
+    host(&run, &world, true);
+    host(&run, &tank, false);
     for i in 0..2 {
         std::fs::copy(traffic(&run, i, ".gz"), traffic(&tank, i, ".gz")).unwrap();
     }
@@ -112,11 +128,8 @@ fn collect_never_follows_a_link_nor_copies_names_a_run_does_not_write() {
     let dir = Scratch::new("collect-links");
     let run = sweep(&dir, "g", &[]);
     let (world, tank) = (dir.path("world"), dir.path("tank"));
-    for d in [&world, &tank] {
-        std::fs::create_dir_all(d.join("traffic")).unwrap();
-        std::fs::create_dir_all(d.join("logs")).unwrap();
-        std::fs::copy(run.join("config.toml"), d.join("config.toml")).unwrap();
-    }
+    host(&run, &world, true);
+    host(&run, &tank, false);
     for i in 0..2 {
         std::fs::copy(traffic(&run, i, ".gz"), traffic(&tank, i, ".gz")).unwrap();
     }
@@ -130,4 +143,46 @@ fn collect_never_follows_a_link_nor_copies_names_a_run_does_not_write() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("agent_1.log") && err.contains("a symbolic link"), "{err}");
     assert!(!world.join("logs/agent_1.log").exists(), "followed the link");
+}
+
+/// A traffic log that disagrees with the world's episode rows (a count edited, a row deleted) is refused
+/// in one line naming the episode, and nothing of it is collected.
+#[test]
+fn collect_refuses_traffic_that_disagrees_with_the_world() {
+    let dir = Scratch::new("collect-check");
+    let run = sweep(&dir, "g", &[]);
+    let logs: Vec<String> =
+        (0..2).map(|i| String::from_utf8(csvfile::read(&traffic(&run, i, ".gz")).unwrap()).unwrap()).collect();
+    let col = logs[0].lines().next().unwrap().split(',').position(|c| c == "augmented_sent").unwrap();
+    let edited = |text: &str, row: usize, keep: bool| -> String {
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        if keep {
+            let mut cells: Vec<String> = lines[row].split(',').map(String::from).collect();
+            cells[col] = "1".into();
+            lines[row] = cells.join(",");
+        } else {
+            lines.remove(row);
+        }
+        lines.join("\n") + "\n"
+    };
+    for (case, log1, want) in [
+        ("edited", edited(&logs[1], 3, true), "episode 2: the tanks' logs send 1 times"),
+        ("cut", edited(&logs[1], 5, false), "agent_1: 4 episode rows, the world's episodes 5"),
+    ] {
+        let (world, tank) = (dir.path(&format!("{case}-world")), dir.path(&format!("{case}-tank")));
+        host(&run, &world, true);
+        host(&run, &tank, false);
+        std::fs::write(traffic(&tank, 0, ""), &logs[0]).unwrap();
+        std::fs::write(traffic(&tank, 1, ""), log1).unwrap();
+        let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{case}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{case}: {err}");
+        assert!(err.contains(want) && err.contains("nothing collected"), "{case}: {err}");
+        assert!(!traffic(&world, 0, "").exists() && !traffic(&world, 1, "").exists(), "{case}: collected");
+        // The logs as the tanks wrote them are collected.
+        std::fs::write(traffic(&tank, 1, ""), &logs[1]).unwrap();
+        let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
+        assert!(o.status.success(), "{case}: {}", String::from_utf8_lossy(&o.stderr));
+    }
 }

@@ -85,14 +85,14 @@ fn a_sweep_writes_the_grid_and_resumes_skipping_exactly_the_complete_runs() {
         let text = std::fs::read_to_string(&p).unwrap().replace("\"complete\"", &format!("\"{status}\""));
         std::fs::write(&p, text).unwrap();
     }
-    let before = std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap();
+    let before = std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv.gz")).unwrap();
     let again = sweep(&out, "20", &[]);
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
     assert_eq!(skipped(&again), all.len() - 3, "{}", stdout(&again));
     assert!(stdout(&again).contains("3 to run"), "{}", stdout(&again));
     assert_eq!(complete(&out), all);
     assert_eq!(
-        std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv")).unwrap(),
+        std::fs::read(out.join("s2es-q__16x16_a3_b5/seed_1/episodes.csv.gz")).unwrap(),
         before,
         "a complete run is left alone"
     );

@@ -8,6 +8,7 @@
 
 use crate::checkpoint::{checkpoint_dir, encode_network};
 use crate::learner::{Decision, Experience, Learner, Target};
+use s2es_common::bounded;
 use s2es_common::config::{EtlConfig, Shared};
 use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
@@ -68,6 +69,11 @@ pub struct Sharing {
 }
 
 impl State {
+    /// Within an episode: a round that leaves it for Idle closes the episode's traffic row.
+    fn in_episode(&self) -> bool {
+        !matches!(self, State::New | State::Idle | State::Stopped)
+    }
+
     fn name(&self) -> &'static str {
         match self {
             State::New => "new",
@@ -80,9 +86,6 @@ impl State {
         }
     }
 }
-
-/// A handler's result: the next state, and whether the episode's traffic row closes with this round.
-type Next = (State, bool);
 
 pub struct AgentDriver {
     me: usize,
@@ -104,7 +107,22 @@ pub struct AgentDriver {
     log: CsvWriter<TrafficRow>,
     /// This tank's checkpoint folder and the episodes after which it saves its network.
     checkpoints: (PathBuf, Vec<u32>),
+    /// `records.shares`: the experiences this tank shared, by the end of their transition; written
+    /// to `logs/agent_<me>.shares.json` when it is told to stop.
+    shares: Option<(PathBuf, Shares)>,
     pub profile: Profile,
+}
+
+/// Experiences a tank shared, by how the shared transition ended.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Shares {
+    pub shared: u64,
+    /// Reached the target.
+    pub success: u64,
+    pub mine: u64,
+    pub collision: u64,
+    /// Cut by the step limit (truncated, not terminal).
+    pub timeout: u64,
 }
 
 impl AgentDriver {
@@ -127,6 +145,10 @@ impl AgentDriver {
             row: TrafficRow::default(),
             log,
             checkpoints: (checkpoint_dir(run_dir, me), cfg.checkpoint_episodes()),
+            shares: cfg
+                .records
+                .shares
+                .then(|| (run_dir.join(files::shares(&Role::Agent(me).to_string())), Shares::default())),
             profile: Profile::new(cfg.transport.profile),
         })
     }
@@ -143,7 +165,8 @@ impl AgentDriver {
         Role::Agent(self.me).to_string()
     }
 
-    /// Handle one world message: the whole behaviour of a tank in one phase.
+    /// Handle one world message: the whole behaviour of a tank in one phase, every phase through the
+    /// one table of [`AgentDriver::handle`].
     pub fn on_message<B: KnowledgeBus + ?Sized>(
         &mut self,
         msg: &WorldMsg,
@@ -153,12 +176,14 @@ impl AgentDriver {
         let phase = msg.phase().ok_or_else(|| self.protocol(format!("unknown phase {}", msg.phase)))?;
         // On an error the tank stays stopped: the run is over.
         let state = std::mem::replace(&mut self.state, State::Stopped);
+        let closes = state.in_episode();
+        let mut next = self.handle(state, phase, msg, bus, &mut reply)?;
         if phase == Phase::Probe {
-            // Timing only: answered at once and counted nowhere.
-            self.state = self.accept_only(state == State::Idle, state, phase)?;
+            // Timing only: counted nowhere.
+            self.state = next;
             return Ok(reply);
         }
-        let (mut next, close) = self.handle(state, phase, msg, bus, &mut reply)?;
+        let close = closes && next == State::Idle;
         self.row.coord_received += 1;
         self.row.coord_bytes_received += size_of::<WorldMsg>() as u64;
         self.row.coord_sent += 1;
@@ -171,14 +196,10 @@ impl AgentDriver {
             self.profile.stop(Activity::Records, t);
         }
         if msg.starts_next != 0 {
-            if !close {
-                return Err(self.protocol(format!(
-                    "episode {} starts before episode {} is over",
-                    msg.episode as u64 + 1,
-                    msg.episode
-                )));
-            }
-            next = self.start(msg.episode + 1, msg, bus, &mut reply)?;
+            // The closing round starts the next episode too: Idle's Start on the same message (any
+            // other state refuses it: the episode is not over).
+            let start = WorldMsg { episode: msg.episode + 1, ..*msg };
+            next = self.handle(next, Phase::Start, &start, bus, &mut reply)?;
         }
         self.state = next;
         Ok(reply)
@@ -192,36 +213,41 @@ impl AgentDriver {
         msg: &WorldMsg,
         bus: &mut B,
         reply: &mut AgentMsg,
-    ) -> Result<Next, AgentError> {
-        if !matches!(phase, Phase::Hello | Phase::Start | Phase::Stop) {
+    ) -> Result<State, AgentError> {
+        if !matches!(phase, Phase::Hello | Phase::Start | Phase::Probe | Phase::Stop) {
             self.check_stamp(state, msg)?;
         }
         match (state, phase) {
             (State::Stopped, _) => Err(self.refused(state, phase)),
             (_, Phase::Stop) => {
                 self.log.flush()?;
-                Ok((State::Stopped, false))
+                if let Some((path, shares)) = &self.shares {
+                    let json = serde_json::to_string(shares).expect("counts serialize");
+                    bounded::write_file(path, json).map_err(|source| RecordError { path: path.clone(), source })?;
+                }
+                Ok(State::Stopped)
             }
             (State::New, Phase::Hello) => {
                 reply.version = PROTOCOL_VERSION;
                 self.save_checkpoint(0)?;
-                Ok((State::Idle, false))
+                Ok(State::Idle)
             }
-            (State::Idle, Phase::Start) => Ok((self.start(msg.episode, msg, bus, reply)?, false)),
+            (State::Idle, Phase::Probe) => Ok(State::Idle),
+            (State::Idle, Phase::Start) => self.start(msg.episode, msg, bus, reply),
             (State::Acted(pending), Phase::Outcome) => self.outcome(pending, msg, bus, reply),
             (State::Acted(_) | State::Asked { .. }, Phase::Advise) => {
                 self.answer(msg, own_sends(&state), bus, reply)?;
-                Ok((state, false))
+                Ok(state)
             }
             (State::Acted(_), Phase::Decide) => {
                 // Nobody answers a tank that did not ask: the world must announce none.
                 self.drain_checked(msg, KnowledgeKind::Answer, msg.knowledge, Some(msg.step), bus)?;
-                Ok((state, false))
+                Ok(state)
             }
             (State::Asked { obs, valid }, Phase::Decide) => {
                 let d = self.decide_with_advice(msg, obs, valid, bus)?;
                 reply.action = d.action;
-                Ok((State::Acted(Some((obs, d))), false))
+                Ok(State::Acted(Some((obs, d))))
             }
             (State::Shared(s), Phase::Learn) => {
                 self.learn_with_peers(msg, s, bus)?;
@@ -229,14 +255,10 @@ impl AgentDriver {
             }
             (State::Ended { sent }, Phase::EpisodeEnd) => {
                 self.replay_episodes(msg, sent, bus)?;
-                Ok((State::Idle, true))
+                Ok(State::Idle)
             }
             _ => Err(self.refused(state, phase)),
         }
-    }
-
-    fn accept_only(&self, ok: bool, state: State, phase: Phase) -> Result<State, AgentError> {
-        if ok { Ok(state) } else { Err(self.refused(state, phase)) }
     }
 
     fn refused(&self, state: State, phase: Phase) -> AgentError {
@@ -269,7 +291,7 @@ impl AgentDriver {
         let path = dir.join(format!("episode_{episodes}.bin"));
         let tmp = dir.join(format!(".episode_{episodes}.bin.tmp"));
         std::fs::create_dir_all(dir)
-            .and_then(|_| std::fs::write(&tmp, encode_network(self.learner.network())))
+            .and_then(|_| bounded::write_file(&tmp, encode_network(self.learner.network())))
             .and_then(|_| std::fs::rename(&tmp, &path))
             .map_err(|source| RecordError { path, source })
     }
@@ -294,7 +316,7 @@ impl AgentDriver {
         self.succeeded = false;
         self.episode_log.clear();
         let first = (msg.first_active != 0).then_some((msg.first_obs, msg.first_valid));
-        Ok(self.ready(episode, 0, first, false, bus, reply)?.0)
+        self.ready(episode, 0, first, false, bus, reply)
     }
 
     /// The tank is ready for step `step`: act on `next`, or ask for advice first (eTL), or, once the
@@ -307,10 +329,10 @@ impl AgentDriver {
         episode_over: bool,
         bus: &mut B,
         reply: &mut AgentMsg,
-    ) -> Result<Next, AgentError> {
+    ) -> Result<State, AgentError> {
         if episode_over {
             if !self.schedule.episode_sharing {
-                return Ok((State::Idle, true));
+                return Ok(State::Idle);
             }
             let mut sent = 0;
             if self.succeeded {
@@ -321,10 +343,10 @@ impl AgentDriver {
                 sent = 1;
             }
             // The row closes once the shared episodes are replayed.
-            return Ok((State::Ended { sent }, false));
+            return Ok(State::Ended { sent });
         }
         self.at = (episode, step);
-        let Some((obs, valid)) = next else { return Ok((State::Acted(None), false)) };
+        let Some((obs, valid)) = next else { return Ok(State::Acted(None)) };
         if let Some(p_ask) = self.advice.as_ref().map(|a| a.p_ask)
             && self.learner.chance(p_ask)
         {
@@ -333,13 +355,13 @@ impl AgentDriver {
             self.publish(&inquiry, bus)?;
             reply.communications = 1;
             reply.packets = 1;
-            return Ok((State::Asked { obs, valid }, false));
+            return Ok(State::Asked { obs, valid });
         }
         let t = self.profile.start();
         let d = self.learner.decide(&obs, valid, episode);
         self.profile.stop(Activity::Act, t);
         reply.action = d.action;
-        Ok((State::Acted(Some((obs, d))), false))
+        Ok(State::Acted(Some((obs, d))))
     }
 
     /// Publish to every peer and count it.
@@ -427,7 +449,7 @@ impl AgentDriver {
         msg: &WorldMsg,
         bus: &mut B,
         reply: &mut AgentMsg,
-    ) -> Result<Next, AgentError> {
+    ) -> Result<State, AgentError> {
         let next = (msg.active != 0).then_some((msg.obs, msg.valid));
         let episode_over = msg.episode_over != 0;
         let own = pending.map(|(obs, d)| (self.own_experience(msg, &obs, &d), d));
@@ -443,7 +465,7 @@ impl AgentDriver {
         };
         reply.communications = sent;
         reply.packets = sent;
-        Ok((State::Shared(Sharing { own: own.map(|(e, _)| e), sent, next, episode_over }), false))
+        Ok(State::Shared(Sharing { own: own.map(|(e, _)| e), sent, next, episode_over }))
     }
 
     /// This tank's experience of the step: its transition, with y fixed now when shared augmented
@@ -517,6 +539,16 @@ impl AgentDriver {
             _ => unreachable!("own experiences take the form of what is shared"),
         };
         self.publish(&knowledge, bus)?;
+        if let Some((_, c)) = &mut self.shares {
+            c.shared += 1;
+            match EndKind::from_u8(msg.end) {
+                Some(EndKind::Success) => c.success += 1,
+                Some(EndKind::Mine) => c.mine += 1,
+                Some(EndKind::Collision) => c.collision += 1,
+                Some(EndKind::Timeout) => c.timeout += 1,
+                _ => {}
+            }
+        }
         Ok(1)
     }
 
@@ -811,7 +843,7 @@ mod tests {
 
     /// A closing round that starts the next episode does what a closing round and a Start round do
     /// one after the other: the same first action, the same network, the same traffic rows but for
-    /// the one coordination message saved; and it is refused before the episode is over.
+    /// the one coordination message saved; and the table refuses it before the episode is over.
     #[test]
     fn a_closing_round_that_starts_the_next_episode_equals_a_separate_start() {
         let cfg = config("iql", 1);
@@ -853,7 +885,7 @@ mod tests {
         let mut early = world_msg(Phase::Outcome, 0, Some(obs[1]));
         early.starts_next = 1;
         let e = tank.on_message(&early, &mut bus.port(0)).unwrap_err().to_string();
-        assert!(e.contains("starts before episode 0 is over"), "{e}");
+        assert!(e.contains("a Start message while acted"), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
 

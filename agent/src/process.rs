@@ -82,12 +82,12 @@ fn drive<L: AgentLink + ?Sized, B: KnowledgeBus + ?Sized>(
     let served = serve(&mut driver, link, bus);
     if driver.profile.is_on() {
         let json = serde_json::to_string(&driver.profile.seconds()).unwrap_or_default();
-        let _ = std::fs::write(run_dir.join(files::profile(&me)), json);
+        let _ = s2es_common::bounded::write_file(&run_dir.join(files::profile(&me)), json);
     }
     if let Err(e) = &served {
         // Written while this tank's node is still alive: once the world sees it gone, the
         // cause is on disk for the world to name.
-        let _ = std::fs::write(run_dir.join(files::failure(&me)), format!("{e}\n"));
+        let _ = s2es_common::bounded::write_file(&run_dir.join(files::failure(&me)), format!("{e}\n"));
     }
     Ok(served?)
 }

@@ -30,6 +30,29 @@ pub fn too_large(limit: u64, what: &str) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidData, format!("larger than {}, the most a {what} may hold", size_text(limit)))
 }
 
+/// A run folder's file `path`, created (or truncated) to write without following a link at its last
+/// component: a link planted where a record goes would take the write elsewhere (issue 21).
+pub fn create_file(path: &Path) -> io::Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)
+        .map_err(|e| match e.raw_os_error() {
+            Some(libc::ELOOP) => {
+                io::Error::new(io::ErrorKind::InvalidInput, "a symbolic link stands where the file goes")
+            }
+            _ => e,
+        })
+}
+
+/// [`create_file`] holding `bytes`.
+pub fn write_file(path: &Path, bytes: impl AsRef<[u8]>) -> io::Result<()> {
+    use std::io::Write;
+    create_file(path)?.write_all(bytes.as_ref())
+}
+
 /// A run folder's file `path`, opened to read without following a link at its last component and
 /// without blocking (a FIFO), and only if it is a regular file.
 pub fn open_regular(path: &Path) -> io::Result<std::fs::File> {
@@ -78,6 +101,26 @@ pub fn read_to_string(path: &Path, limit: u64, what: &str) -> io::Result<String>
 
 #[cfg(test)]
 mod tests {
+    /// A link planted where a record goes is refused, and what it points to is left as it was.
+    #[test]
+    fn a_record_is_never_written_through_a_link() {
+        let dir = std::env::temp_dir().join(format!("s2es-bounded-write-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let victim = dir.join("victim");
+        std::fs::write(&victim, "mine").unwrap();
+        let planted = dir.join("episodes.csv");
+        let _ = std::fs::remove_file(&planted);
+        std::os::unix::fs::symlink(&victim, &planted).unwrap();
+        let e = super::write_file(&planted, "episode\n").unwrap_err();
+        assert_eq!(e.to_string(), "a symbolic link stands where the file goes");
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "mine");
+        let plain = dir.join("summary.json");
+        super::write_file(&plain, "{}").unwrap();
+        super::write_file(&plain, "[]").unwrap();
+        assert_eq!(std::fs::read_to_string(&plain).unwrap(), "[]", "a file of the run is truncated and rewritten");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
     #[test]
     fn an_endless_file_is_refused() {
         let e = super::read_to_string(std::path::Path::new("/dev/zero"), 1024, "test file").unwrap_err();

@@ -35,9 +35,15 @@ pub struct Config {
 pub struct RecordsConfig {
     /// `traffic/agent_<i>.csv`, or gzip-compressed as `traffic/agent_<i>.csv.gz`.
     pub traffic: RecordFormat,
+    /// `episodes.csv`, or gzip-compressed as `episodes.csv.gz`.
+    pub episodes: RecordFormat,
+    /// Each tank also writes `logs/agent_<i>.shares.json`: how many experiences it shared, by how the
+    /// shared transition ended (what a `transfer.when` rule picks). Off: the records as ever.
+    pub shares: bool,
 }
 
-/// A CSV record file as it is, or gzip-compressed (about 18x smaller for the traffic logs).
+/// A CSV record file as it is, or gzip-compressed (about 18x smaller for the traffic logs, 4-5x for
+/// `episodes.csv`, whose elapsed-time column compresses poorly).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum RecordFormat {
     #[default]
@@ -372,6 +378,17 @@ impl TransportKind {
     }
 }
 
+impl std::str::FromStr for TransportKind {
+    type Err = String;
+    /// By the word users type (`TransportKind::name`).
+    fn from_str(s: &str) -> Result<TransportKind, String> {
+        [TransportKind::Iceoryx, TransportKind::InProcess, TransportKind::Zenoh]
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("`{s}` is not a transport (processes, inproc, zenoh)"))
+    }
+}
+
 /// Wait strategies (docs/architecture.md, "iceoryx2").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -543,6 +560,11 @@ pub const MAX_REPLAY_UPDATES: u32 = 64;
 /// `max_steps` transitions into every peer's queue), so a run that cannot allocate it is refused.
 pub const MAX_EPISODE_SEGMENTS_BYTES: u64 = 1 << 30;
 
+/// The spec's episode length on a grid of side `size`: 30 steps, or 50 from side 25 on.
+pub fn default_max_steps(size: u32) -> u32 {
+    if size >= 25 { 50 } else { 30 }
+}
+
 impl Config {
     /// A digest of the resolved configuration (FNV-1a of its TOML): every process of a run announces
     /// it, so a process that read another `config.toml` than its peers is refused before the run starts.
@@ -584,8 +606,7 @@ impl Config {
     /// `max_steps` with the spec default applied.
     pub fn max_steps(&self) -> u32 {
         match self.run.max_steps {
-            0 if self.run.size >= 25 => 50,
-            0 => 30,
+            0 => default_max_steps(self.run.size),
             m => m,
         }
     }
@@ -798,6 +819,19 @@ pub mod build {
     use super::*;
     use crate::bounded::{self, MAX_CONFIG_BYTES};
     use toml::{Table, Value};
+
+    /// The one table of the `s2es run` flags that set a configuration key, in the order `s2es run`
+    /// applies them: each key and its flag. A sweep sets every one of them in each of its runs.
+    pub const RUN_FLAGS: [(&str, &str); 8] = [
+        ("run.algo", "--algo"),
+        ("run.agents", "--agents"),
+        ("run.bombs", "--bombs"),
+        ("run.size", "--size"),
+        ("run.max_steps", "--max-steps"),
+        ("run.episodes", "--episodes"),
+        ("run.seed", "--seed"),
+        ("transport.kind", "--transport"),
+    ];
 
     /// Starts from the defaults.
     pub struct ConfigBuilder {
@@ -1047,14 +1081,17 @@ mod tests {
 
     #[test]
     fn resolved_config_round_trips() {
-        let c = with(&["run.algo=es-exp-er", "transfer.b=100", "run.seed=7", "records.traffic=csv.gz"]).unwrap();
+        let sets =
+            ["run.algo=es-exp-er", "transfer.b=100", "run.seed=7", "records.traffic=csv.gz", "records.episodes=csv.gz"];
+        let c = with(&sets).unwrap();
         let back = from_toml(&to_toml(&c), "config.toml").unwrap();
         assert_eq!(c, back);
-        assert_eq!(back.records.traffic, RecordFormat::CsvGz);
-        // A config.toml written before the setting existed reads as plain CSV.
-        let old = to_toml(&c).replace("[records]\ntraffic = \"csv.gz\"\n", "");
+        assert_eq!((back.records.traffic, back.records.episodes), (RecordFormat::CsvGz, RecordFormat::CsvGz));
+        // A config.toml written before the settings existed reads as plain CSV.
+        let old = to_toml(&c).replace("[records]\ntraffic = \"csv.gz\"\nepisodes = \"csv.gz\"\nshares = false\n", "");
         assert!(!old.contains("[records]"), "{old}");
-        assert_eq!(from_toml(&old, "config.toml").unwrap().records.traffic, RecordFormat::Csv);
+        let old = from_toml(&old, "config.toml").unwrap().records;
+        assert_eq!((old.traffic, old.episodes), (RecordFormat::Csv, RecordFormat::Csv));
         assert_eq!(c.transfer().learned, Learned::Replay);
     }
 

@@ -82,7 +82,7 @@ impl<R: CsvRow> CsvWriter<R> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(wrap)?;
         }
-        let file = File::create(&path).map_err(wrap)?;
+        let file = crate::bounded::create_file(&path).map_err(wrap)?;
         let mut w = CsvWriter {
             path: path.clone(),
             file,
@@ -171,8 +171,13 @@ impl<R: CsvRow> Drop for CsvWriter<R> {
 /// short (its run killed, its copy cut) gives its rows up to the last whole one, as a plain file cut
 /// short does to the row readers; a `.gz` file that is not gzip at all is an error.
 pub fn read(path: &Path) -> io::Result<Vec<u8>> {
+    decode(path, crate::bounded::read_regular(path, crate::bounded::MAX_RECORD_BYTES, "record file")?)
+}
+
+/// The rows of the record file `path` whose bytes are `raw` (read already): as they are, or
+/// decompressed by its name (`.gz`), as [`read`] gives them.
+pub fn decode(path: &Path, raw: Vec<u8>) -> io::Result<Vec<u8>> {
     let limit = crate::bounded::MAX_RECORD_BYTES;
-    let raw = crate::bounded::read_regular(path, limit, "record file")?;
     if path.extension().is_none_or(|e| e != "gz") {
         return Ok(raw);
     }

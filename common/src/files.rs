@@ -15,6 +15,10 @@ pub fn traffic(agent: usize) -> String {
 pub fn failure(role: &str) -> String {
     format!("{LOGS_DIR}/{role}.failure")
 }
+/// What a tank shared, by how each shared transition ended, when `records.shares` is on.
+pub fn shares(role: &str) -> String {
+    format!("{LOGS_DIR}/{role}.shares.json")
+}
 /// A tank's seconds per activity, when `transport.profile` is on.
 pub fn profile(role: &str) -> String {
     format!("{LOGS_DIR}/{role}.profile.json")

@@ -215,6 +215,44 @@ impl CsvRow for TrafficRow {
     }
 }
 
+/// Whether the tanks' traffic logs (tank i's at i) agree with the world's episode rows and with one
+/// another, episode by episode: each log holds the world's episodes in order; the tanks' sends and
+/// packets add up to the world's `communications` and `packets`; and each kind's deliveries are what
+/// the others logged as received. `complete`: the run ended complete, so every log holds exactly the
+/// world's episodes (else a log may stop short, or hold the episode under way when the run stopped).
+pub fn check_traffic(episodes: &[EpisodeRow], logs: &[Vec<TrafficRow>], complete: bool) -> Result<(), String> {
+    for (i, log) in logs.iter().enumerate() {
+        if complete && log.len() != episodes.len() {
+            return Err(format!("agent_{i}: {} episode rows, the world's episodes {}", log.len(), episodes.len()));
+        }
+        if let Some((k, r)) = log.iter().enumerate().find(|(k, r)| r.episode as usize != *k) {
+            return Err(format!("agent_{i}: row {} is episode {}, not {k}", k + 1, r.episode));
+        }
+    }
+    let common = logs.iter().map(Vec::len).chain([episodes.len()]).min().unwrap_or(0);
+    for (e, w) in episodes.iter().enumerate().take(common) {
+        let total =
+            |f: fn(&KindCounts) -> u64| -> u64 { logs.iter().map(|l| l[e].kinds.iter().map(f).sum::<u64>()).sum() };
+        let (sent, packets) = (total(|k| k.sent), total(|k| k.packets));
+        if (sent, packets) != (w.communications, w.packets) {
+            return Err(format!(
+                "episode {e}: the tanks' logs send {sent} times with {packets} packets, the world counted {} and {}",
+                w.communications, w.packets
+            ));
+        }
+        for (k, (_, name)) in KINDS.iter().enumerate() {
+            let deliveries: u64 = logs.iter().map(|l| l[e].kinds[k].deliveries).sum();
+            let received: u64 = logs.iter().map(|l| l[e].kinds[k].received).sum();
+            if deliveries != received {
+                return Err(format!(
+                    "episode {e}: {name}: the senders' logs deliver {deliveries}, the receivers' logs received {received}"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Run outcome as `summary.json` states it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -223,6 +261,26 @@ pub enum RunStatus {
     Running,
     Complete,
     Failed,
+}
+
+/// One minefield of the study: grid side, tanks, mines. What runs are grouped by and the sweeps plan;
+/// the episode length is a run setting beside it (`run.max_steps`, by default a function of the side).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Scenario {
+    pub size: u32,
+    pub agents: u32,
+    pub bombs: u32,
+}
+
+impl Scenario {
+    /// `16x16, 3 tanks, 5 mines`, as figure titles write it.
+    pub fn title(&self) -> String {
+        format!("{0}x{0}, {1} tanks, {2} mines", self.size, self.agents, self.bombs)
+    }
+    /// `<grid>x<grid>_a<agents>_b<bombs>`, as run folder and figure file names write it.
+    pub fn label(&self) -> String {
+        format!("{0}x{0}_a{1}_b{2}", self.size, self.agents, self.bombs)
+    }
 }
 
 /// `summary.json`: totals, wall time, exit status.
@@ -291,6 +349,11 @@ impl RunTotals {
 }
 
 impl Summary {
+    /// The minefield the run was made on.
+    pub fn scenario(&self) -> Scenario {
+        Scenario { size: self.size, agents: self.agents, bombs: self.bombs }
+    }
+
     /// The summary of a run configured by `cfg` from what the world counted.
     pub fn new(cfg: &Config, status: RunStatus, error: Option<String>, t: &RunTotals, wall_s: f64) -> Summary {
         let per_episode = |v: u64| if t.episodes == 0 { 0.0 } else { v as f64 / t.episodes as f64 };
@@ -330,7 +393,7 @@ impl Summary {
         let tmp = dir.join(".summary.json.tmp");
         let text = serde_json::to_string_pretty(self).expect("summary serializes") + "\n";
         // Written aside and renamed, so a reader never sees half a summary.
-        let aside = std::fs::write(&tmp, &text).and_then(|_| std::fs::rename(&tmp, &path));
+        let aside = crate::bounded::write_file(&tmp, &text).and_then(|_| std::fs::rename(&tmp, &path));
         let Err(source) = aside else { return Ok(()) };
         let _ = std::fs::remove_file(&tmp);
         // A full disk has no room for a second copy, but the old summary's blocks take the new one.
@@ -355,7 +418,8 @@ impl Summary {
 
 /// Replace an existing file's bytes without allocating new blocks where the old ones suffice.
 fn overwrite_in_place(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    let mut f = std::fs::OpenOptions::new().write(true).open(path)?;
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut f = std::fs::OpenOptions::new().write(true).custom_flags(libc::O_NOFOLLOW).open(path)?;
     f.write_all(bytes)?;
     f.set_len(bytes.len() as u64)?;
     f.sync_data()

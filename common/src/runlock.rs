@@ -7,7 +7,7 @@
 
 use std::fs::{File, OpenOptions};
 use std::os::fd::{AsRawFd, FromRawFd, RawFd};
-use std::os::unix::fs::MetadataExt;
+use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
 use std::path::Path;
 
 /// The lock file inside a run folder; never removed (a new file would be a new, free lock).
@@ -50,13 +50,15 @@ impl RunLock {
         let path = dir.join(name);
         let io = |source| LockError::Io { path: path.display().to_string(), source };
         // Read-only suffices for flock, and works on a lock file another user created.
+        // Never through a link planted in the lock's place.
         let file = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
+            .custom_flags(libc::O_NOFOLLOW)
             .open(&path)
-            .or_else(|_| File::open(&path))
+            .or_else(|_| OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW).open(&path))
             .map_err(io)?;
         // SAFETY: flock on an fd we own; no memory is involved.
         if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {

@@ -16,7 +16,7 @@ dip: rise-then-drop per group, on blocks of --block episodes: the largest fall o
   group that has no replay.
     python3 docs/results/analysis.py dip SWEEP_DIR --defaults D/config.toml
 """
-import argparse, csv, json, math, os, tomllib
+import argparse, csv, gzip, json, math, os, tomllib
 
 def betacf(a, b, x):
     qab, qap, qam, c, d = a + b, a + 1, a - 1, 1.0, 1 - (a + b) * x / (a + 1)
@@ -75,7 +75,9 @@ def runs(root):
         s = json.load(open(os.path.join(d, "summary.json")))
         if s.get("status") != "complete": continue
         cfg = tomllib.load(open(os.path.join(d, "config.toml"), "rb"))
-        rows = [float(r["success_rate"]) for r in csv.DictReader(open(os.path.join(d, "episodes.csv")))]
+        plain = os.path.join(d, "episodes.csv")  # or compressed, as a sweep writes it by default
+        f = open(plain, newline="") if os.path.isfile(plain) else gzip.open(plain + ".gz", "rt", newline="")
+        rows = [float(r["success_rate"]) for r in csv.DictReader(f)]
         yield label(cfg, s["algo"]), s["packets_per_episode"], rows
 
 def window(rows):

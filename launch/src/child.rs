@@ -1,7 +1,6 @@
 //! The launcher's children (a sweep's `s2es run`s, a run's world and tanks): how each starts with its
 //! stderr in a file of the run folder, how it is signalled, and what its stderr's last line says.
 
-use std::fs::File;
 use std::os::fd::AsRawFd;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -21,8 +20,8 @@ pub enum SpawnError {
 
 /// Start `cmd` (named `who` in errors) with no stdin, no stdout, and its stderr into `stderr`.
 pub fn spawn_logged(cmd: &mut Command, who: &str, stderr: &Path) -> Result<Child, SpawnError> {
-    let err_log =
-        File::create(stderr).map_err(|source| SpawnError::StderrFile { path: stderr.display().to_string(), source })?;
+    let err_log = s2es_common::bounded::create_file(stderr)
+        .map_err(|source| SpawnError::StderrFile { path: stderr.display().to_string(), source })?;
     // SAFETY: fallocate on an fd we own; failure (e.g. no space) only loses the reservation.
     unsafe { libc::fallocate(err_log.as_raw_fd(), libc::FALLOC_FL_KEEP_SIZE, 0, STDERR_RESERVE) };
     cmd.stdin(Stdio::null())

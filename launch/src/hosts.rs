@@ -5,7 +5,8 @@
 use crate::exit::{failed, usage};
 use clap::Args;
 use s2es_common::Config;
-use s2es_common::config::ZenohSettings;
+use s2es_common::config::{RecordFormat, ZenohSettings};
+use s2es_common::records::{EpisodeRow, RunStatus, Summary, TrafficRow, check_traffic};
 use s2es_common::{csvfile, files};
 use std::path::{Path, PathBuf};
 
@@ -88,6 +89,10 @@ pub enum CollectError {
     Conflict { path: String },
     #[error("cannot copy {path}: {source}")]
     Io { path: String, source: std::io::Error },
+    #[error("cannot read the world's {path} (collect into the world's run folder): {source}")]
+    World { path: String, source: std::io::Error },
+    #[error("the traffic logs do not agree with the world's records of {into}, nothing collected: {why}")]
+    Disagree { into: String, why: String },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CollectError + '_ {
@@ -111,7 +116,7 @@ fn tank_files(dir: &Path, agents: u32) -> Vec<PathBuf> {
         }
         // Only the names a tank writes, never any other `agent_<i>.*` a host folder may hold.
         let logs = [format!("{}/{me}.log", files::LOGS_DIR), format!("{}/{me}.stderr", files::LOGS_DIR)];
-        for rel in logs.into_iter().chain([files::failure(&me), files::profile(&me)]) {
+        for rel in logs.into_iter().chain([files::failure(&me), files::profile(&me), files::shares(&me)]) {
             if std::fs::symlink_metadata(dir.join(&rel)).is_ok() {
                 out.push(PathBuf::from(rel));
             }
@@ -121,7 +126,9 @@ fn tank_files(dir: &Path, agents: u32) -> Vec<PathBuf> {
 }
 
 /// Copy every tank's records of each `from` folder into `into`; a file that is there already must be
-/// the same. Returns the tanks whose traffic log is still missing afterwards.
+/// the same, and once every tank's traffic log is there, the logs must agree with the world's episode
+/// rows ([`check_traffic`]): nothing is written otherwise. Returns the tanks whose traffic log is still
+/// missing afterwards.
 pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError> {
     let config = |d: &Path| {
         std::fs::read_to_string(d.join(files::CONFIG)).map_err(|_| CollectError::NotARun(d.display().to_string()))
@@ -129,30 +136,61 @@ pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError
     let ours = config(into)?;
     let cfg = s2es_common::config::build::from_toml(&ours, files::CONFIG)
         .map_err(|_| CollectError::NotARun(into.display().to_string()))?;
+    let read = |src: &Path| {
+        // A link or a FIFO in a host folder is refused by name, never followed.
+        s2es_common::bounded::read_regular(src, s2es_common::bounded::MAX_RECORD_BYTES, "record file").map_err(io(src))
+    };
+    // What would be written, read whole first: a log that disagrees leaves the run folder as it was.
+    let mut copies: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     for dir in from {
         if config(dir)? != ours {
             return Err(CollectError::OtherRun { from: dir.display().to_string(), into: into.display().to_string() });
         }
         for rel in tank_files(dir, cfg.run.agents) {
             let (src, dst) = (dir.join(&rel), into.join(&rel));
-            // A link or a FIFO in a host folder is refused by name, never followed.
-            let bytes = s2es_common::bounded::read_regular(&src, s2es_common::bounded::MAX_RECORD_BYTES, "record file")
-                .map_err(io(&src))?;
-            match std::fs::read(&dst) {
-                Ok(have) if have == bytes => continue,
+            let bytes = read(&src)?;
+            let have =
+                copies.iter().find(|(p, _)| *p == dst).map(|(_, b)| b.clone()).or_else(|| std::fs::read(&dst).ok());
+            match have {
+                Some(have) if have == bytes => continue,
                 // A log is rewritten by every start of the tank; the copy from its own host wins.
-                Ok(_) if !rel.starts_with(files::LOGS_DIR) => {
+                Some(_) if !rel.starts_with(files::LOGS_DIR) => {
                     return Err(CollectError::Conflict { path: src.display().to_string() });
                 }
-                _ => {}
+                _ => copies.push((dst, bytes)),
             }
-            if let Some(parent) = dst.parent() {
-                std::fs::create_dir_all(parent).map_err(io(parent))?;
-            }
-            std::fs::write(&dst, bytes).map_err(io(&dst))?;
         }
     }
-    Ok((0..cfg.run.agents as usize).filter(|&i| csvfile::existing(&into.join(files::traffic(i))).is_none()).collect())
+    let traffic = |i: usize| -> Option<Result<Vec<u8>, CollectError>> {
+        let base = into.join(files::traffic(i));
+        let copied =
+            copies.iter().find(|(p, _)| [RecordFormat::Csv, RecordFormat::CsvGz].iter().any(|f| *p == f.path(&base)));
+        match copied {
+            Some((p, bytes)) => Some(csvfile::decode(p, bytes.clone()).map_err(io(p))),
+            None => csvfile::existing(&base).map(|p| csvfile::read(&p).map_err(io(&p))),
+        }
+    };
+    let logs: Vec<Option<Result<Vec<u8>, CollectError>>> = (0..cfg.run.agents as usize).map(traffic).collect();
+    let missing: Vec<usize> = (0..logs.len()).filter(|&i| logs[i].is_none()).collect();
+    if missing.is_empty() {
+        let logs: Vec<Vec<TrafficRow>> =
+            logs.into_iter().flatten().map(|l| l.map(|b| TrafficRow::read_all(&b))).collect::<Result<_, _>>()?;
+        let plain = into.join(files::EPISODES);
+        let world = csvfile::existing(&plain).unwrap_or(plain);
+        let bytes = csvfile::read(&world)
+            .map_err(|source| CollectError::World { path: world.display().to_string(), source })?;
+        let episodes = EpisodeRow::read_all(&bytes);
+        let complete = Summary::read(into).is_some_and(|s| s.status == RunStatus::Complete);
+        check_traffic(&episodes, &logs, complete)
+            .map_err(|why| CollectError::Disagree { into: into.display().to_string(), why })?;
+    }
+    for (dst, bytes) in copies {
+        if let Some(parent) = dst.parent() {
+            std::fs::create_dir_all(parent).map_err(io(parent))?;
+        }
+        s2es_common::bounded::write_file(&dst, bytes).map_err(io(&dst))?;
+    }
+    Ok(missing)
 }
 
 pub fn collect_main(args: CollectArgs) -> i32 {

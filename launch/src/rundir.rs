@@ -2,6 +2,7 @@
 //! marked `running` until the run ends, so an interrupted run never looks complete.
 
 use s2es_common::Config;
+use s2es_common::config::RecordFormat;
 use s2es_common::config::build::to_toml;
 use s2es_common::files;
 use s2es_common::records::{RecordError, RunStatus, Summary};
@@ -50,13 +51,15 @@ impl RunDir {
         create(path)?;
         refuse_shared(path)?;
         let lock = RunLock::acquire(path)?;
-        let holds_run = [files::EPISODES, files::SUMMARY, files::CONFIG].iter().any(|f| path.join(f).exists());
+        let episodes = [RecordFormat::Csv, RecordFormat::CsvGz].map(|f| f.path(&path.join(files::EPISODES)));
+        let holds_run =
+            episodes.iter().chain(&[path.join(files::SUMMARY), path.join(files::CONFIG)]).any(|f| f.exists());
         if holds_run && !force {
             return Err(RunDirError::Occupied(path.display().to_string()));
         }
         if holds_run {
-            for f in [files::EPISODES, files::SUMMARY] {
-                let _ = std::fs::remove_file(path.join(f));
+            for f in episodes.iter().chain(&[path.join(files::SUMMARY)]) {
+                let _ = std::fs::remove_file(f);
             }
             let _ = std::fs::remove_dir_all(path.join(files::TRAFFIC_DIR));
             let _ = std::fs::remove_dir_all(path.join("checkpoints"));
@@ -72,7 +75,7 @@ impl RunDir {
             }
         }
         let config = path.join(files::CONFIG);
-        if let Err(source) = std::fs::write(&config, to_toml(cfg)) {
+        if let Err(source) = s2es_common::bounded::write_file(&config, to_toml(cfg)) {
             // A half-written config.toml would make the folder look like it holds a run.
             let _ = std::fs::remove_file(&config);
             return Err(RecordError { path: config, source }.into());

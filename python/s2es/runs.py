@@ -20,6 +20,7 @@ from s2es import _native
 
 CONFIG = "config.toml"
 EPISODES = "episodes.csv"
+EPISODES_GZ = "episodes.csv.gz"
 SUMMARY = "summary.json"
 TRAFFIC_DIR = "traffic"
 
@@ -28,7 +29,8 @@ TRAFFIC_DIR = "traffic"
 class Records:
     """Every run found under one folder, one frame per kind of record.
 
-    - ``episodes``: ``episodes.csv`` rows (one per episode), with ``run``.
+    - ``episodes``: ``episodes.csv`` rows (one per episode), with ``run``; ``records.episodes =
+      "csv.gz"`` (a sweep's default) writes them compressed as ``episodes.csv.gz``, read the same.
     - ``traffic``: ``traffic/agent_<i>.csv`` rows (one per episode per tank), with ``run`` and ``agent``;
       a run of ``records.traffic = "csv.gz"`` has them compressed as ``agent_<i>.csv.gz``, read the same.
     - ``config``: one row per run, the resolved ``config.toml`` as ``section.key`` columns.
@@ -46,8 +48,13 @@ class Records:
     summary: pd.DataFrame
 
 
+def _episodes(d: Path) -> Path:
+    """The folder's episode rows as the run wrote them: plain, else compressed."""
+    return d / EPISODES if (d / EPISODES).is_file() or not (d / EPISODES_GZ).is_file() else d / EPISODES_GZ
+
+
 def _is_run(d: Path) -> bool:
-    return (d / CONFIG).is_file() and (d / EPISODES).is_file()
+    return (d / CONFIG).is_file() and _episodes(d).is_file()
 
 
 def run_folders(root) -> list[Path]:
@@ -103,9 +110,9 @@ def _read_run(d: Path, name: str):
         return _BadRun(f"{path}: {why}")
 
     try:
-        episodes = _with_run(_read_csv(d / EPISODES), name)
+        episodes = _with_run(_read_csv(_episodes(d)), name)
     except (OSError, ValueError, pd.errors.ParserError) as e:
-        raise bad(d / EPISODES, e) from None
+        raise bad(_episodes(d), e) from None
     tdir = d / TRAFFIC_DIR
     logs = [*tdir.glob("agent_*.csv"), *tdir.glob("agent_*.csv.gz")] if tdir.is_dir() else []
     agent = lambda p: int(p.name.split(".")[0].split("_")[1])  # noqa: E731

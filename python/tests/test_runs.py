@@ -125,3 +125,17 @@ def test_compact_traffic_reads_as_plain(s2es_bin, run_dir, tmp_path):
         gzip.decompress(raw[:-8])
     cut = runs.read(out).traffic
     assert len(cut[cut.agent == 0]) == 20
+
+
+def test_compact_episodes_read_as_plain(s2es_bin, run_dir, tmp_path):
+    out = tmp_path / "gz-episodes"
+    subprocess.run(
+        [s2es_bin, "run", "--transport", "inproc", "--algo", "s2es-q", "--agents", "2", "--bombs", "2",
+         "--episodes", "20", "--seed", "1", "--set", "records.episodes=csv.gz", "--out", out],
+        check=True, capture_output=True,
+    )
+    assert (out / "episodes.csv.gz").is_file() and not (out / "episodes.csv").exists()
+    plain, compact = runs.read(run_dir).episodes, runs.read(out).episodes
+    without_timing = lambda f: f.drop(columns=["run", "elapsed_ms"])  # noqa: E731
+    assert without_timing(compact).equals(without_timing(plain))
+    assert runs.run_folders(tmp_path) == [out]

@@ -69,6 +69,7 @@ impl Corruption {
             (Knowledge::Answer(m), "action") => m.action = i() as u8,
             (Knowledge::Answer(m), "q") => m.q = f,
             (Knowledge::Episode(e), "reward") => e[0].reward = f,
+            (Knowledge::Episode(e), "sender") => e.iter_mut().for_each(|m| m.sender = i() as u32),
             _ => panic!("fake-tank cannot corrupt {}.{}", self.kind, self.field),
         }
         k

@@ -4,6 +4,7 @@
 use crate::minefield::{self, Params, Sensing, State, StepResult};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use s2es_common::config::RecordFormat;
 use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
 use s2es_common::profile::{Activity, Profile};
@@ -32,6 +33,8 @@ pub struct WorldDriver {
     params: Params,
     episodes: u32,
     probe_rounds: u32,
+    /// How `episodes.csv` is stored (`records.episodes`).
+    episodes_format: RecordFormat,
     schedule: Schedule,
     rng: ChaCha8Rng,
     state: State,
@@ -107,6 +110,7 @@ impl WorldDriver {
             params,
             episodes: cfg.run.episodes,
             probe_rounds: cfg.transport.probe_rounds,
+            episodes_format: cfg.records.episodes,
             schedule: Schedule::of(cfg),
             rng,
             state,
@@ -126,7 +130,7 @@ impl WorldDriver {
         }
     }
 
-    /// Run every episode, writing `episodes.csv` under `run_dir`. `progress` sees each row and
+    /// Run every episode, writing `episodes.csv` (or `.csv.gz`) under `run_dir`. `progress` sees each row and
     /// returns false to stop early (a termination signal): the agents are still told to stop.
     pub fn run<L: WorldLink>(
         &mut self,
@@ -134,7 +138,7 @@ impl WorldDriver {
         run_dir: &Path,
         progress: &mut dyn FnMut(&EpisodeRow) -> bool,
     ) -> Result<(), WorldError> {
-        let mut out = CsvWriter::<EpisodeRow>::create(&run_dir.join(files::EPISODES))?;
+        let mut out = CsvWriter::<EpisodeRow>::create_as(&run_dir.join(files::EPISODES), self.episodes_format)?;
         self.hello(link)?;
         self.probe(link)?;
         let started = Instant::now();

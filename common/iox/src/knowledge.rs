@@ -10,7 +10,7 @@
 //! | `knowledge/augmented/agent_<j>`, `knowledge/regular/agent_<j>` | one experience | agent j → every other agent |
 //! | `knowledge/inquiry/agent_<j>` | eTL inquiry | agent j → every other agent |
 //! | `knowledge/answers/agent_<i>` | eTL answer | every other agent → agent i only |
-//! | `knowledge/episodes` | slice of ≤ max_steps regular experiences | every agent → every agent (once an episode) |
+//! | `knowledge/episodes/agent_<j>` | slice of ≤ max_steps regular experiences | agent j → every other agent (once an episode) |
 
 use crate::namespace::IoxConfig;
 use crate::service::{
@@ -28,7 +28,6 @@ use s2es_common::messages::{
 use s2es_common::names::agent_name;
 use s2es_transport::TransportError;
 use std::fmt::Debug;
-use std::time::Duration;
 
 /// Agent `i`'s own service of a kind: agent i alone publishes (experiences, inquiries) or alone
 /// subscribes (answers).
@@ -36,22 +35,20 @@ pub fn agent_service(kind: KnowledgeKind, i: usize) -> String {
     format!("{}/agent_{i}", kind.spec().service)
 }
 
-/// How a kind's services are laid out; every kind but the episodes has one service per agent.
+/// How a kind's services are laid out: one service per agent either way, so that a message is on its
+/// sender's own service (broadcasts) or its receiver's (answers).
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Layout {
     /// `Route::Broadcast`, one service per sender (1 → N − 1).
     PerSender,
     /// `Route::ToAsker`, one service per receiver (N − 1 → 1).
     PerReceiver,
-    /// One N × N service: episodes go once an episode, so its receive scans cost little.
-    Shared,
 }
 
 fn layout(kind: KnowledgeKind) -> Layout {
-    match (kind, kind.spec().route) {
-        (KnowledgeKind::Episode, _) => Layout::Shared,
-        (_, Route::ToAsker) => Layout::PerReceiver,
-        (_, Route::Broadcast) => Layout::PerSender,
+    match kind.spec().route {
+        Route::ToAsker => Layout::PerReceiver,
+        Route::Broadcast => Layout::PerSender,
     }
 }
 
@@ -155,58 +152,84 @@ impl<T: Payload> KindPorts for Broadcast<T> {
     }
 }
 
-/// The one-slice-per-episode service.
-fn open_episodes(node: &Node<Ipc>, size: Size, version: u32) -> Result<PubSub<[RegularExperience]>, TransportError> {
-    open_pubsub_of!([RegularExperience], node, KnowledgeKind::Episode.spec().service, size, version)
+/// Agent j's episode service, of one slice sample per shared episode.
+fn open_episodes(
+    node: &Node<Ipc>,
+    name: &str,
+    size: Size,
+    version: u32,
+) -> Result<PubSub<[RegularExperience]>, TransportError> {
+    open_pubsub_of!([RegularExperience], node, name, size, version)
 }
 
-/// The episode service takes one slice sample per shared episode.
+/// Episodes as experiences go (`Broadcast`), on slices: this agent publishes on its own service and
+/// reads each peer's, so an episode comes from the agent whose service it is on.
 struct EpisodePorts {
+    id: usize,
     publisher: Pub<[RegularExperience]>,
-    subscriber: Sub<[RegularExperience]>,
-    _service: PubSub<[RegularExperience]>,
+    /// (sender id, subscriber on its service), in id order.
+    peers: Vec<(usize, Sub<[RegularExperience]>)>,
+    _services: Vec<PubSub<[RegularExperience]>>,
 }
 
 impl EpisodePorts {
-    fn open(
-        node: &Node<Ipc>,
-        size: Size,
-        max_len: usize,
-        version: u32,
-        timeout: Duration,
-    ) -> Result<Self, TransportError> {
-        let name = KnowledgeKind::Episode.spec().service;
-        let service = open_episodes(node, size, version)?;
-        let publisher = service
-            .publisher_builder()
-            .initial_max_slice_len(max_len.max(1))
-            .max_loaned_samples(1)
-            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(retry_for(timeout))
-            .create()
-            .map_err(|e| middleware(format!("cannot create a publisher on {name}: {e:?}")))?;
-        let subscriber = service
-            .subscriber_builder()
-            .buffer_size(size.buffer)
-            .create()
-            .map_err(|e| middleware(format!("cannot create a subscriber on {name}: {e:?}")))?;
-        Ok(EpisodePorts { publisher, subscriber, _service: service })
+    fn open(node: &Node<Ipc>, cfg: &IoxConfig, id: usize, version: u32) -> Result<Self, TransportError> {
+        let size = per_sender_size(cfg.agents, cfg.knowledge_per_phase);
+        let (mut publisher, mut peers, mut services) = (None, Vec::new(), Vec::new());
+        for j in 0..cfg.agents {
+            let name = agent_service(KnowledgeKind::Episode, j);
+            let service = open_episodes(node, &name, size, version)?;
+            if j == id {
+                let p = service
+                    .publisher_builder()
+                    .initial_max_slice_len(cfg.services.max_episode_len.max(1))
+                    .max_loaned_samples(1)
+                    .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                    .set_backpressure_handler(retry_for(cfg.timeout))
+                    .create()
+                    .map_err(|e| middleware(format!("cannot create a publisher on {name}: {e:?}")))?;
+                publisher = Some(p);
+            } else {
+                let sub = service
+                    .subscriber_builder()
+                    .buffer_size(size.buffer)
+                    .create()
+                    .map_err(|e| middleware(format!("cannot create a subscriber on {name}: {e:?}")))?;
+                peers.push((j, sub));
+            }
+            services.push(service);
+        }
+        let publisher = publisher.ok_or_else(|| middleware(format!("agent id {id} is out of range")))?;
+        Ok(EpisodePorts { id, publisher, peers, _services: services })
     }
 }
 
 impl KindPorts for EpisodePorts {
     fn publish(&self, k: &Knowledge, _: usize) -> usize {
         let Knowledge::Episode(e) = k else { return 0 };
-        // The shared service also delivers to this agent's own subscriber.
         let reached = self.publisher.loan_slice_uninit(e.len()).ok().and_then(|s| s.write_from_slice(e).send().ok());
-        reached.unwrap_or(0).saturating_sub(1)
+        reached.unwrap_or(0)
     }
-    fn drain(&self, _: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        let own = self.publisher.id();
-        while let Some(s) = self.subscriber.receive().map_err(|e| middleware(format!("receive on episodes: {e:?}")))? {
-            if s.header().publisher_id() != own {
-                out.push(Knowledge::Episode(s.to_vec()));
+    /// One episode per announced peer at most, as [`Broadcast::drain`] takes experiences.
+    fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+        for (j, sub) in self.peers.iter().filter(|(j, _)| is_sender(from, *j)) {
+            let name = agent_service(KnowledgeKind::Episode, *j);
+            let Some(s) = sub.receive().map_err(|e| middleware(format!("receive on {name}: {e:?}")))? else {
+                continue;
+            };
+            let k = Knowledge::Episode(s.to_vec());
+            if k.sender() != *j {
+                return Err(TransportError::Rejected {
+                    receiver: agent_name(self.id),
+                    sender: agent_name(*j),
+                    kind: k.kind().label(),
+                    reason: Rejection {
+                        field: "sender".into(),
+                        why: format!("is {} on agent_{j}'s own service", k.sender()),
+                    },
+                });
             }
+            out.push(k);
         }
         Ok(())
     }
@@ -270,13 +293,7 @@ fn open_ports(
         KnowledgeKind::Regular => Box::new(Broadcast::<RegularExperience>::open(node, kind, cfg, id, version)?),
         KnowledgeKind::Inquiry => Box::new(Broadcast::<Inquiry>::open(node, kind, cfg, id, version)?),
         KnowledgeKind::Answer => Box::new(ToAsker::<Answer>::open(node, cfg, id, version)?),
-        KnowledgeKind::Episode => Box::new(EpisodePorts::open(
-            node,
-            knowledge_size(cfg.agents, cfg.knowledge_per_phase),
-            cfg.services.max_episode_len,
-            version,
-            cfg.timeout,
-        )?),
+        KnowledgeKind::Episode => Box::new(EpisodePorts::open(node, cfg, id, version)?),
     })
 }
 
@@ -433,19 +450,15 @@ pub(super) fn open_counted(
         let (size, publishers, subscribers) = match layout(kind) {
             Layout::PerSender => (per_sender_size(agents, per_phase), 1, agents - 1),
             Layout::PerReceiver => (to_asker_size(agents, per_phase), agents - 1, 1),
-            Layout::Shared => (knowledge_size(agents, per_phase), agents, agents),
         };
-        let names: Vec<String> = match layout(kind) {
-            Layout::Shared => vec![kind.spec().service.to_string()],
-            _ => (0..agents).map(|j| agent_service(kind, j)).collect(),
-        };
-        for name in &names {
+        for name in (0..agents).map(|j| agent_service(kind, j)) {
+            let name = name.as_str();
             let service: Box<dyn PortCount> = match kind {
                 KnowledgeKind::Augmented => Box::new(open_pubsub::<AugmentedExperience>(node, name, size, version)?),
                 KnowledgeKind::Regular => Box::new(open_pubsub::<RegularExperience>(node, name, size, version)?),
                 KnowledgeKind::Inquiry => Box::new(open_pubsub::<Inquiry>(node, name, size, version)?),
                 KnowledgeKind::Answer => Box::new(open_pubsub::<Answer>(node, name, size, version)?),
-                KnowledgeKind::Episode => Box::new(open_episodes(node, size, version)?),
+                KnowledgeKind::Episode => Box::new(open_episodes(node, name, size, version)?),
             };
             all.push(CountedService { service, publishers, subscribers });
         }
@@ -453,13 +466,8 @@ pub(super) fn open_counted(
     Ok(all)
 }
 
-/// Knowledge ports one agent owns in a run with these services: on a kind with a service per agent,
-/// one port on each agent's service (N); on the shared episode service, a publisher and a subscriber.
+/// Knowledge ports one agent owns in a run with these services: one port on each agent's service of
+/// every kind (N a kind).
 pub(super) fn ports_per_agent(s: KnowledgeServices, agents: usize) -> usize {
-    s.kinds()
-        .map(|k| match layout(k) {
-            Layout::PerSender | Layout::PerReceiver => agents,
-            Layout::Shared => 2,
-        })
-        .sum()
+    s.kinds().count() * agents
 }

@@ -63,11 +63,12 @@ impl IoxConfig {
 
     /// The transport settings of a run configuration (`run.agents`, `transport.wait`, `transport.timeout_ms`).
     pub fn from_run(config: &s2es_common::config::Config, namespace: impl Into<String>) -> IoxConfig {
+        let Bounds { timeout, stall } = Bounds::of_run(config);
         IoxConfig {
             wait: config.transport.wait,
-            timeout: Duration::from_millis(config.transport.timeout_ms),
+            timeout,
             services: KnowledgeServices::of_run(config),
-            stall: (config.transport.stall_ms > 0).then(|| Duration::from_millis(config.transport.stall_ms)),
+            stall,
             limits: Limits::of_run(config),
             config: config.digest(),
             ..IoxConfig::new(namespace, config.run.agents as usize)

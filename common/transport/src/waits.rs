@@ -25,6 +25,17 @@ pub struct Bounds {
     pub stall: Option<Duration>,
 }
 
+impl Bounds {
+    /// As a run's configuration sets them (`stall_ms` 0: no stall bound).
+    pub fn of_run(cfg: &s2es_common::config::Config) -> Bounds {
+        let t = &cfg.transport;
+        Bounds {
+            timeout: Duration::from_millis(t.timeout_ms),
+            stall: (t.stall_ms > 0).then(|| Duration::from_millis(t.stall_ms)),
+        }
+    }
+}
+
 /// What a backend does for the world, in the calls the shared waits make; the waits themselves are
 /// [`wait_ready`] and [`world_round`].
 pub trait WorldBackend {

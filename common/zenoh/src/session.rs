@@ -14,7 +14,7 @@ use zenoh::{Session, Wait};
 use s2es_common::checks::Limits;
 use s2es_common::config::{Config, ZenohSettings};
 use s2es_common::messages::PROTOCOL_VERSION;
-use s2es_transport::TransportError;
+use s2es_transport::{Bounds, TransportError};
 
 /// One blocking wait for a sample (a sample that comes ends it at once); between two, a waiting side
 /// looks at the clock and, every `LIVENESS_EVERY`, at its peers' tokens.
@@ -51,13 +51,14 @@ pub struct ZenohConfig {
 impl ZenohConfig {
     pub fn from_run(cfg: &Config, run_dir: &Path) -> ZenohConfig {
         let z = &cfg.transport.zenoh;
+        let Bounds { timeout, stall } = Bounds::of_run(cfg);
         ZenohConfig {
             prefix: if z.prefix.is_empty() { ZenohSettings::derived_prefix(run_dir) } else { z.prefix.clone() },
             agents: cfg.run.agents as usize,
             listen: z.listen.clone(),
             connect: z.connect_endpoint(),
-            timeout: Duration::from_millis(cfg.transport.timeout_ms),
-            stall: (cfg.transport.stall_ms > 0).then(|| Duration::from_millis(cfg.transport.stall_ms)),
+            timeout,
+            stall,
             limits: Limits::of_run(cfg),
             version: PROTOCOL_VERSION,
             config: cfg.digest(),

@@ -2,7 +2,7 @@
 //! measures it compares ([`Measure`]), and the verdict rules. The claims themselves, in the paper's
 //! words, are listed in `paper_claims.rs`; the statistics are in `stats.rs`.
 
-use crate::runs::{GroupKey, RunRecord, ScenarioKey};
+use crate::runs::{GroupKey, RunRecord, Scenario};
 use crate::stats::{self, Difference};
 use s2es_common::records::EpisodeRow;
 use std::collections::BTreeMap;
@@ -74,7 +74,7 @@ impl Measure {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arm {
     pub algo: &'static str,
-    pub scenario: ScenarioKey,
+    pub scenario: Scenario,
     pub measure: Measure,
 }
 
@@ -201,7 +201,7 @@ pub fn peak_window(runs: &[&RunRecord]) -> Option<(u32, u32)> {
 }
 
 impl Records<'_> {
-    pub fn runs(&self, algo: &str, scenario: ScenarioKey) -> Option<&Vec<&RunRecord>> {
+    pub fn runs(&self, algo: &str, scenario: Scenario) -> Option<&Vec<&RunRecord>> {
         self.groups.get(&GroupKey { scenario, algo: algo.to_string() })
     }
 
@@ -244,7 +244,7 @@ fn finite(v: Vec<f64>) -> Vec<f64> {
     v.into_iter().filter(|x| x.is_finite()).collect()
 }
 
-fn missing(algo: &str, sc: ScenarioKey) -> String {
+fn missing(algo: &str, sc: Scenario) -> String {
     format!("no complete runs of {algo} on {}", sc.title())
 }
 
@@ -432,10 +432,10 @@ mod tests {
     use super::*;
     use s2es_common::records::Summary;
 
-    const SC: ScenarioKey = ScenarioKey { size: 16, agents: 3, bombs: 5 };
+    const SC: Scenario = Scenario { size: 16, agents: 3, bombs: 5 };
 
     /// A complete run of 100 episodes with success `rate` throughout and `comms` per episode.
-    fn run(algo: &str, sc: ScenarioKey, seed: u64, rate: f64, comms: f64, wall_s: f64) -> RunRecord {
+    fn run(algo: &str, sc: Scenario, seed: u64, rate: f64, comms: f64, wall_s: f64) -> RunRecord {
         let episodes: Vec<EpisodeRow> = (0..100)
             .map(|e| EpisodeRow { episode: e, success_rate: rate, communications: comms as u64, ..Default::default() })
             .collect();
@@ -526,7 +526,7 @@ mod tests {
         let mut rs = Vec::new();
         for n in [5u32, 10, 15, 20, 25, 30] {
             for seed in 1..=3u64 {
-                let sc = ScenarioKey { size: 25, agents: n, bombs: 10 };
+                let sc = Scenario { size: 25, agents: n, bombs: 10 };
                 let noise = 1.0 + 0.05 * (seed as f64 - 2.0);
                 rs.push(run("etl", sc, seed, 0.5, (n * n) as f64 * noise, 1.0));
             }

@@ -5,7 +5,7 @@
 
 use crate::claims::{converged, early, peak_window, success, window_mean};
 use crate::plot::{Drawn, FONT, Figure, PlotError, algo_color, caption_size, draw_title, legend, significant};
-use crate::runs::{GroupKey, RunRecord, ScenarioKey};
+use crate::runs::{GroupKey, RunRecord, Scenario};
 use crate::stats::{Stat, stat};
 use plotters::coord::Shift;
 use plotters::coord::combinators::IntoLogRange;
@@ -34,7 +34,7 @@ pub struct FrontierPoint {
 const CHOICES: [&str; 3] = ["transfer.shared", "transfer.learned", "transfer.when"];
 
 /// The points of one scenario, in the groups' order.
-pub fn points(groups: &BTreeMap<GroupKey, Vec<&RunRecord>>, scenario: ScenarioKey) -> Vec<FrontierPoint> {
+pub fn points(groups: &BTreeMap<GroupKey, Vec<&RunRecord>>, scenario: Scenario) -> Vec<FrontierPoint> {
     groups
         .iter()
         .filter(|(k, rs)| k.scenario == scenario && !rs.is_empty())
@@ -236,7 +236,7 @@ fn with_ci(s: &Stat, digits: usize) -> String {
 
 /// The markdown table of one scenario's points: every number with its 95 % CI over seeds, and
 /// whether the point is on the front of either panel.
-pub fn table(scenario: &ScenarioKey, points: &[FrontierPoint]) -> String {
+pub fn table(scenario: &Scenario, points: &[FrontierPoint]) -> String {
     let on = |f: fn(&FrontierPoint) -> f64| {
         let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.packets.mean, f(p))).collect();
         pareto(&xy)
@@ -312,7 +312,7 @@ mod tests {
             points: pts.clone(),
         };
         crate::plot::tests::assert_fits(&fig, TITLE_H, "frontier");
-        let sc = ScenarioKey { size: 16, agents: 5, bombs: 10 };
+        let sc = Scenario { size: 16, agents: 5, bombs: 10 };
         let t = table(&sc, &pts);
         let row = |m: &str| t.lines().find(|l| l.contains(m)).unwrap().to_string();
         assert!(row("| iql | defaults |").ends_with("| early, converged |"), "{t}");
@@ -347,7 +347,7 @@ mod tests {
             families.iter().map(|m| algo_color(m)).map(|c| (c.0, c.1, c.2)).collect();
         assert_eq!(colors.len(), 5, "each family its own colour: {families:?}");
         // One table row per bandwidth, named by its setting.
-        let t = table(&ScenarioKey { size: 16, agents: 3, bombs: 5 }, &pts);
+        let t = table(&Scenario { size: 16, agents: 3, bombs: 5 }, &pts);
         for b in ["0.01", "0.1", "0.5"] {
             assert_eq!(t.matches(&format!("| bandwidth={b} |")).count(), 2, "{t}");
         }

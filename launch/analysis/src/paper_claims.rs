@@ -2,19 +2,15 @@
 //! scenario of the experiment it was made in (the scenarios of `experiment.rs`).
 
 use crate::claims::{Arm, Claim, Measure, Test, Want};
-use crate::runs::ScenarioKey;
+use crate::runs::Scenario;
 use Measure::*;
-use s2es_study::experiment::{Experiment, Scenario};
+use s2es_study::experiment::Experiment;
 
 const S2ES: [&str; 2] = ["s2es-q", "s2es-h"];
 const OTHERS: [&str; 3] = ["iql", "etl", "episode-sharing"];
 const TRANSFER_OTHERS: [&str; 2] = ["etl", "episode-sharing"];
 
-fn key(s: Scenario) -> ScenarioKey {
-    ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs }
-}
-
-fn arm(algo: &'static str, scenario: ScenarioKey, measure: Measure) -> Arm {
+fn arm(algo: &'static str, scenario: Scenario, measure: Measure) -> Arm {
     Arm { algo, scenario, measure }
 }
 
@@ -38,14 +34,14 @@ fn less_spread(experiment: &'static str, words: &'static str, a: Arm, b: Arm) ->
 pub fn all() -> Vec<Claim> {
     let mut c = Vec::new();
     for s in Experiment::Comparison.scenarios() {
-        c.extend(comparison(key(s)));
+        c.extend(comparison(s));
     }
-    c.extend(ablations(key(Experiment::Ablations.scenarios()[0])));
-    c.extend(scalability(&Experiment::Scalability.scenarios().into_iter().map(key).collect::<Vec<_>>()));
+    c.extend(ablations(Experiment::Ablations.scenarios()[0]));
+    c.extend(scalability(&Experiment::Scalability.scenarios()));
     c
 }
 
-fn comparison(sc: ScenarioKey) -> Vec<Claim> {
+fn comparison(sc: Scenario) -> Vec<Claim> {
     const E: &str = "comparison";
     let mut c = Vec::new();
     for m in [EarlySuccess, ConvergedSuccess] {
@@ -110,7 +106,7 @@ fn comparison(sc: ScenarioKey) -> Vec<Claim> {
     c
 }
 
-fn ablations(sc: ScenarioKey) -> Vec<Claim> {
+fn ablations(sc: Scenario) -> Vec<Claim> {
     const E: &str = "ablations";
     let mut c = vec![
         greater(
@@ -179,7 +175,7 @@ fn ablations(sc: ScenarioKey) -> Vec<Claim> {
     c
 }
 
-fn scalability(scenarios: &[ScenarioKey]) -> Vec<Claim> {
+fn scalability(scenarios: &[Scenario]) -> Vec<Claim> {
     const E: &str = "scalability";
     let mut c = Vec::new();
     for &sc in scenarios {

@@ -10,7 +10,7 @@
 
 use crate::plot::{BoxGroup, BoxPanel, CurveFigure, Panel, PowerPanel, ScalingFigure, Series, algo_color, save_both};
 use crate::runs::{
-    CurvePoint, GroupKey, Metric, ReportError, RunRecord, ScenarioKey, curve, find_runs, group, transport_growth,
+    CurvePoint, GroupKey, Metric, ReportError, RunRecord, Scenario, curve, find_runs, group, transport_growth,
 };
 use crate::stats::{power_fit, stat};
 use plotters::prelude::SeriesLabelPosition;
@@ -162,7 +162,7 @@ struct Input<'a> {
     block: u32,
     runs: &'a [RunRecord],
     groups: &'a BTreeMap<GroupKey, Vec<&'a RunRecord>>,
-    scenarios: BTreeSet<ScenarioKey>,
+    scenarios: BTreeSet<Scenario>,
     incomplete: &'a [(PathBuf, String)],
 }
 
@@ -219,7 +219,7 @@ fn write_curves(r: &Input<'_>) -> Result<Curves, ReportError> {
 fn write_curve_figures(r: &Input<'_>, curves: &Curves) -> Result<Figures, ReportError> {
     let (groups, scenarios, out, block) = (r.groups, &r.scenarios, r.out, r.block);
     let mut figures: Figures = Vec::new();
-    let algos_of = |sc: &ScenarioKey, only: Option<&[&str]>| {
+    let algos_of = |sc: &Scenario, only: Option<&[&str]>| {
         let mut a: Vec<String> = groups
             .keys()
             .filter(|k| k.scenario == *sc && only.is_none_or(|o| o.contains(&k.algo.as_str())))
@@ -228,7 +228,7 @@ fn write_curve_figures(r: &Input<'_>, curves: &Curves) -> Result<Figures, Report
         a.sort_by_key(|a| algo_rank(a));
         a
     };
-    let series = |sc: &ScenarioKey, algo: &str, metric: &str| {
+    let series = |sc: &Scenario, algo: &str, metric: &str| {
         let c = &curves[&GroupKey { scenario: *sc, algo: algo.to_string() }][metric];
         let n = c.iter().map(|p| p.stat.n).max().unwrap_or(0);
         Series {
@@ -364,8 +364,7 @@ fn write_scalability(r: &Input<'_>) -> Result<(Figures, String, String), ReportE
             let mut t_pts = Vec::new();
             let mut c_pts = Vec::new();
             for &n in ns {
-                let key =
-                    GroupKey { scenario: ScenarioKey { size: *size, agents: n, bombs: *bombs }, algo: algo.clone() };
+                let key = GroupKey { scenario: Scenario { size: *size, agents: n, bombs: *bombs }, algo: algo.clone() };
                 let Some(rs) = groups.get(&key) else { continue };
                 groups_n.push(BoxGroup {
                     x: n as f64,

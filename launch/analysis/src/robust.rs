@@ -7,7 +7,7 @@
 
 use crate::claims::{converged, success};
 use crate::plot::{CurveFigure, Panel, Series, algo_color, palette, save_both};
-use crate::runs::{GroupKey, RunRecord, ScenarioKey, block_means};
+use crate::runs::{GroupKey, RunRecord, Scenario, block_means};
 use crate::stats::{fraction_above, iqm, iqm_strata, pick, prob_improvement, stratified_bootstrap};
 use plotters::prelude::SeriesLabelPosition;
 use std::collections::{BTreeMap, BTreeSet};
@@ -36,7 +36,7 @@ pub fn taus() -> Vec<f64> {
 #[derive(Debug, Clone)]
 pub struct Method<'a> {
     pub name: String,
-    pub scenarios: Vec<ScenarioKey>,
+    pub scenarios: Vec<Scenario>,
     pub runs: Vec<Vec<&'a RunRecord>>,
 }
 
@@ -51,7 +51,7 @@ impl Method<'_> {
     }
 
     /// The same method restricted to `scenarios` (those it has).
-    fn on(&self, scenarios: &[ScenarioKey]) -> Method<'_> {
+    fn on(&self, scenarios: &[Scenario]) -> Method<'_> {
         let keep: Vec<usize> = (0..self.scenarios.len()).filter(|&i| scenarios.contains(&self.scenarios[i])).collect();
         Method {
             name: self.name.clone(),
@@ -104,7 +104,7 @@ pub struct Pair {
 }
 
 pub fn pair(x: &Method, y: &Method, b: Bootstrap) -> Option<Pair> {
-    let common: Vec<ScenarioKey> = x.scenarios.iter().copied().filter(|s| y.scenarios.contains(s)).collect();
+    let common: Vec<Scenario> = x.scenarios.iter().copied().filter(|s| y.scenarios.contains(s)).collect();
     if common.is_empty() {
         return None;
     }
@@ -287,7 +287,7 @@ pub fn write(
     }
     wr(&out.join("profiles.csv"), &prof_csv)?;
     wr(&out.join("iqm_curves.csv"), &curve_csv)?;
-    let scen: BTreeSet<ScenarioKey> = ms.iter().flat_map(|m| m.scenarios.iter().copied()).collect();
+    let scen: BTreeSet<Scenario> = ms.iter().flat_map(|m| m.scenarios.iter().copied()).collect();
     let over = format!("{} scenario{}", scen.len(), if scen.len() == 1 { "" } else { "s" });
     // One panel over every scenario, success on a 0..1 axis: both figures.
     let one_panel = |title: String, x: &str, y: &str, legend, series| CurveFigure {

@@ -6,6 +6,7 @@
 use crate::plot::PlotError;
 use crate::stats::{Stat, power_fit, stat};
 use s2es_common::files;
+pub use s2es_common::records::Scenario;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -35,26 +36,9 @@ pub struct RunRecord {
 /// Algorithm with its settings, and scenario: what the runs of a group share.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct GroupKey {
-    pub scenario: ScenarioKey,
+    pub scenario: Scenario,
     /// The algorithm, followed by its settings if any (`grid::method_label`): `s2es-q a=0.005`.
     pub algo: String,
-}
-
-/// Grid side, tanks, mines.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct ScenarioKey {
-    pub size: u32,
-    pub agents: u32,
-    pub bombs: u32,
-}
-
-impl ScenarioKey {
-    pub fn title(&self) -> String {
-        format!("{0}x{0}, {1} tanks, {2} mines", self.size, self.agents, self.bombs)
-    }
-    pub fn label(&self) -> String {
-        format!("{0}x{0}_a{1}_b{2}", self.size, self.agents, self.bombs)
-    }
 }
 
 /// What a curve shows per episode.
@@ -183,7 +167,8 @@ pub fn read_run(dir: &Path) -> Result<RunRead, ReportError> {
         return quiet(summary.error.map_or(why.clone(), |e| format!("{why}: {e}")));
     }
     // A damaged or planted record file names itself and leaves its run out, not the whole report.
-    let path = dir.join(files::EPISODES);
+    let plain = dir.join(files::EPISODES);
+    let path = s2es_common::csvfile::existing(&plain).unwrap_or(plain);
     let bytes = match s2es_common::csvfile::read(&path) {
         Ok(b) => b,
         Err(e) => return loud(format!("{}: {e}", path.display())),
@@ -232,10 +217,7 @@ pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
     let mut g: BTreeMap<GroupKey, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         let s = &r.summary;
-        let key = GroupKey {
-            scenario: ScenarioKey { size: s.size, agents: s.agents, bombs: s.bombs },
-            algo: s2es_study::grid::method_label(&s.algo, &r.settings),
-        };
+        let key = GroupKey { scenario: s.scenario(), algo: s2es_study::grid::method_label(&s.algo, &r.settings) };
         let members = g.entry(key).or_default();
         if !members.iter().any(|m| m.summary.seed == s.seed && m.summary.transport != s.transport) {
             members.push(r);

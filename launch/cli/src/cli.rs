@@ -3,7 +3,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use s2es_common::Config;
-use s2es_common::config::build::ConfigBuilder;
+use s2es_common::config::build::{ConfigBuilder, RUN_FLAGS};
 use s2es_common::config::{ConfigError, MAX_AGENTS, TransportKind};
 use s2es_common::records::{RunStatus, Summary};
 use s2es_launch::args::{ShowArgs, algo_help, config_help, with_default};
@@ -143,17 +143,18 @@ fn config_from(args: &RunArgs) -> Result<Config, ConfigError> {
         b.merge_file(path)?;
     }
     let int = |v: u64| Value::Integer(v as i64);
-    let flags = [
-        ("run.algo", args.algo.clone().map(Value::String)),
-        ("run.agents", args.agents.map(|v| int(v as u64))),
-        ("run.bombs", args.bombs.map(|v| int(v as u64))),
-        ("run.size", args.size.map(|v| int(v as u64))),
-        ("run.max_steps", args.max_steps.map(|v| int(v as u64))),
-        ("run.episodes", args.episodes.map(|v| int(v as u64))),
-        ("run.seed", args.seed.map(int)),
-        ("transport.kind", args.transport.clone().map(Value::String)),
+    // In the order of the one flag ↔ key table, which the sweeps' `s2es run` children read too.
+    let values = [
+        args.algo.clone().map(Value::String),
+        args.agents.map(|v| int(v as u64)),
+        args.bombs.map(|v| int(v as u64)),
+        args.size.map(|v| int(v as u64)),
+        args.max_steps.map(|v| int(v as u64)),
+        args.episodes.map(|v| int(v as u64)),
+        args.seed.map(int),
+        args.transport.clone().map(Value::String),
     ];
-    for (key, value) in flags {
+    for ((key, _flag), value) in RUN_FLAGS.iter().zip(values) {
         if let Some(v) = value {
             b.set_value(key, v)?;
         }

@@ -1,6 +1,8 @@
 //! The experiments of docs/model.md §9 as grids of runs, where each run lives (docs/architecture.md, "Records"),
 //! and the fixed partition of a grid into shards (docs/architecture.md, "The study").
 
+use s2es_common::config::default_max_steps;
+pub use s2es_common::records::Scenario;
 use std::fmt;
 use std::path::PathBuf;
 
@@ -12,27 +14,13 @@ pub enum Experiment {
     Scalability,
 }
 
-/// One minefield setting: grid side, steps per episode, tanks, mines.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct Scenario {
-    pub size: u32,
-    pub max_steps: u32,
-    pub agents: u32,
-    pub bombs: u32,
-}
-
-impl Scenario {
-    /// `<grid>x<grid>_a<agents>_b<bombs>`, as in run folder names.
-    pub fn label(&self) -> String {
-        format!("{0}x{0}_a{1}_b{2}", self.size, self.agents, self.bombs)
-    }
-}
-
 /// One run of a sweep: an algorithm on a scenario with one seed, and a grid's settings.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RunSpec {
     pub algo: String,
     pub scenario: Scenario,
+    /// Steps before an episode is cut (`run.max_steps`, resolved).
+    pub max_steps: u32,
     pub seed: u64,
     pub episodes: u32,
     /// `s2es experiment grid`'s configuration keys and values (canonical, sorted by key); empty for
@@ -104,13 +92,11 @@ impl Experiment {
 
     /// The scenarios (docs/model.md §9).
     pub fn scenarios(self) -> Vec<Scenario> {
-        let small = |agents, bombs| Scenario { size: 16, max_steps: 30, agents, bombs };
+        let small = |agents, bombs| Scenario { size: 16, agents, bombs };
         match self {
             Experiment::Comparison => vec![small(3, 5), small(5, 10), small(10, 5), small(15, 3)],
             Experiment::Ablations => vec![small(5, 10)],
-            Experiment::Scalability => {
-                (1..=6).map(|k| Scenario { size: 25, max_steps: 50, agents: 5 * k, bombs: 10 }).collect()
-            }
+            Experiment::Scalability => (1..=6).map(|k| Scenario { size: 25, agents: 5 * k, bombs: 10 }).collect(),
         }
     }
 
@@ -121,7 +107,15 @@ impl Experiment {
         for algo in self.algorithms() {
             for scenario in self.scenarios() {
                 for &seed in seeds.list() {
-                    runs.push(RunSpec { algo: algo.to_string(), scenario, seed, episodes, settings: Vec::new() });
+                    let max_steps = default_max_steps(scenario.size);
+                    runs.push(RunSpec {
+                        algo: algo.to_string(),
+                        scenario,
+                        max_steps,
+                        seed,
+                        episodes,
+                        settings: Vec::new(),
+                    });
                 }
             }
         }
@@ -253,7 +247,7 @@ mod tests {
         assert_eq!(Experiment::Ablations.runs(&Seeds::first(50), 1).len(), 8 * 50);
         let s = Experiment::Scalability.runs(&Seeds::first(2), 15_000);
         assert_eq!(s.len(), 2 * 6 * 2);
-        assert!(s.iter().all(|r| r.scenario.size == 25 && r.scenario.max_steps == 50 && r.scenario.bombs == 10));
+        assert!(s.iter().all(|r| r.scenario.size == 25 && r.max_steps == 50 && r.scenario.bombs == 10));
         let dirs: HashSet<_> = c.iter().map(RunSpec::rel_dir).collect();
         assert_eq!(dirs.len(), c.len(), "one folder per run");
         assert_eq!(c[0].rel_dir(), PathBuf::from("episode-sharing__16x16_a3_b5/seed_1"));

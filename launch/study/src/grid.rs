@@ -5,7 +5,7 @@
 use crate::experiment::{RunSpec, Scenario, Seeds};
 use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
-use s2es_common::config::{ConfigError, RunConfig};
+use s2es_common::config::{ConfigError, RunConfig, default_max_steps};
 use toml::{Table, Value};
 
 /// Sections a grid may vary: what changes the learning, not the run's identity (`run`, set by
@@ -123,6 +123,8 @@ pub enum GridError {
 pub struct Grid {
     pub algos: Vec<String>,
     pub scenarios: Vec<Scenario>,
+    /// Steps before an episode is cut, resolved from `--max-steps` and the grid side as `s2es run` does.
+    pub max_steps: u32,
     /// Keys with their values as the configuration holds them ([`canonical`]), in key order.
     pub vary: Vec<(String, Vec<String>)>,
 }
@@ -145,10 +147,10 @@ impl Grid {
                 reason: "give at least one scenario, e.g. --scenario 5x10",
             });
         }
-        // The grid side and episode length resolve as `s2es run` resolves them.
-        let resolved = Config {
-            run: RunConfig { size, max_steps: max_steps.unwrap_or(0), ..Default::default() },
-            ..Default::default()
+        // The episode length resolves as `s2es run` resolves it (0 is the default, as in a config file).
+        let max_steps = match max_steps {
+            None | Some(0) => default_max_steps(size),
+            Some(m) => m,
         };
         let mut parsed = Vec::new();
         for s in scenarios {
@@ -157,7 +159,7 @@ impl Grid {
                 a.trim().parse().map_err(|_| GridError::Scenario(s.clone()))?,
                 b.trim().parse().map_err(|_| GridError::Scenario(s.clone()))?,
             );
-            let sc = Scenario { size, max_steps: resolved.max_steps(), agents, bombs };
+            let sc = Scenario { size, agents, bombs };
             if parsed.contains(&sc) {
                 return Err(GridError::Scenario(format!("{s}` given twice; `{s}")));
             }
@@ -194,7 +196,7 @@ impl Grid {
             axes.push((key, canon));
         }
         axes.sort();
-        Ok(Grid { algos: algos.to_vec(), scenarios: parsed, vary: axes })
+        Ok(Grid { algos: algos.to_vec(), scenarios: parsed, max_steps, vary: axes })
     }
 
     /// Every run with `seeds`, in the canonical order of shards; `check` builds each
@@ -223,7 +225,14 @@ impl Grid {
         for algo in &self.algos {
             for &scenario in &self.scenarios {
                 for settings in &points {
-                    let spec = RunSpec { algo: algo.clone(), scenario, seed: 1, episodes, settings: settings.clone() };
+                    let spec = RunSpec {
+                        algo: algo.clone(),
+                        scenario,
+                        max_steps: self.max_steps,
+                        seed: 1,
+                        episodes,
+                        settings: settings.clone(),
+                    };
                     check(&spec).map_err(|source| GridError::Point {
                         point: format!(
                             "{algo} {}{}",
@@ -299,7 +308,7 @@ mod tests {
         let opts = crate::runconfig::SweepOptions {
             out: PathBuf::from("/nonexistent"),
             jobs: 1,
-            transport: "inproc".into(),
+            transport: s2es_common::config::TransportKind::InProcess,
             config: None,
             sets: Vec::new(),
         };
@@ -320,14 +329,14 @@ mod tests {
         assert_eq!(dirs.len(), runs.len(), "one folder per run");
         // Keys in order, values as the configuration holds them (1000.0 and 1000 are one folder).
         assert_eq!(runs[0].rel_dir(), PathBuf::from("s2es-h__16x16_a3_b5__transfer.b=1000,transfer.h_t=0.5/seed_1"));
-        assert_eq!(runs[0].scenario.max_steps, 30);
+        assert_eq!(runs[0].max_steps, 30);
         assert!(runs.windows(2).all(|w| (&w[0].algo, w[0].scenario, &w[0].settings, w[0].seed)
             < (&w[1].algo, w[1].scenario, &w[1].settings, w[1].seed)));
         // No --vary: the named experiments' folder names.
         let plain = grid(&["iql"], &[]).unwrap().runs(&Seeds::first(1), 10, check).unwrap();
         assert_eq!(plain[0].rel_dir(), PathBuf::from("iql__16x16_a3_b5/seed_1"));
         let big = Grid::parse(&strings(&["iql"]), &strings(&["5x10"]), &[], 25, None).unwrap();
-        assert_eq!(big.scenarios[0].max_steps, 50);
+        assert_eq!(big.max_steps, 50);
     }
 
     #[test]

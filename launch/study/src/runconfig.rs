@@ -2,8 +2,8 @@
 //! it and the `s2es run` child that makes it.
 
 use crate::experiment::RunSpec;
-use s2es_common::config::build::ConfigBuilder;
-use s2es_common::config::{Config, ConfigError, RecordFormat};
+use s2es_common::config::build::{ConfigBuilder, RUN_FLAGS};
+use s2es_common::config::{Config, ConfigError, RecordFormat, TransportKind};
 use std::path::PathBuf;
 use toml::Value;
 
@@ -14,22 +14,27 @@ pub struct SweepOptions {
     pub out: PathBuf,
     /// Runs at a time.
     pub jobs: usize,
-    /// `processes` or `inproc`.
-    pub transport: String,
+    /// The transport of every run.
+    pub transport: TransportKind,
     /// A TOML configuration file applied to every run before the grid's own settings.
     pub config: Option<PathBuf>,
     /// `key=value` overrides applied to every run, last.
     pub sets: Vec<String>,
 }
 
-/// How a sweep stores traffic logs unless its `--config` or `--set` says otherwise: compressed, so
-/// that a study of thousands of runs fits on a disk (README "Records"); `s2es run` keeps plain CSV.
-pub const STUDY_TRAFFIC: RecordFormat = RecordFormat::CsvGz;
+/// How a sweep stores its record files (traffic logs and `episodes.csv`) unless its `--config` or
+/// `--set` says otherwise: compressed, so that a study of thousands of runs fits on a disk (README
+/// "Records"); `s2es run` keeps plain CSV.
+pub const STUDY_RECORDS: RecordFormat = RecordFormat::CsvGz;
+/// The keys [`STUDY_RECORDS`] sets.
+pub const RECORD_KEYS: [&str; 2] = ["records.traffic", "records.episodes"];
 
 /// The resolved configuration of one run of the sweep, exactly as its `s2es run` child builds it.
 pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigError> {
     let mut b = ConfigBuilder::new();
-    b.set_value("records.traffic", Value::String(STUDY_TRAFFIC.name().into()))?;
+    for key in RECORD_KEYS {
+        b.set_value(key, Value::String(STUDY_RECORDS.name().into()))?;
+    }
     if let Some(path) = &opts.config {
         b.merge_file(path)?;
     }
@@ -49,20 +54,7 @@ pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigEr
     b.build()
 }
 
-/// The one table of what the grid sets in every run: each configuration key and the `s2es run` flag
-/// that sets it.
-pub const GRID_KEYS: [(&str, &str); 8] = [
-    ("run.algo", "--algo"),
-    ("run.agents", "--agents"),
-    ("run.bombs", "--bombs"),
-    ("run.size", "--size"),
-    ("run.max_steps", "--max-steps"),
-    ("run.episodes", "--episodes"),
-    ("run.seed", "--seed"),
-    ("transport.kind", "--transport"),
-];
-
-/// [`GRID_KEYS`] with their values for `run`: (key, flag, value).
+/// [`RUN_FLAGS`], which a grid sets in every run, with their values for `run`: (key, flag, value).
 pub fn run_flags(run: &RunSpec, opts: &SweepOptions) -> [(&'static str, &'static str, String); 8] {
     let s = &run.scenario;
     let values = [
@@ -70,10 +62,10 @@ pub fn run_flags(run: &RunSpec, opts: &SweepOptions) -> [(&'static str, &'static
         s.agents.to_string(),
         s.bombs.to_string(),
         s.size.to_string(),
-        s.max_steps.to_string(),
+        run.max_steps.to_string(),
         run.episodes.to_string(),
         run.seed.to_string(),
-        opts.transport.clone(),
+        opts.transport.name().to_string(),
     ];
-    std::array::from_fn(|i| (GRID_KEYS[i].0, GRID_KEYS[i].1, values[i].clone()))
+    std::array::from_fn(|i| (RUN_FLAGS[i].0, RUN_FLAGS[i].1, values[i].clone()))
 }

@@ -4,6 +4,7 @@
 //! shards' run folders together. Resubmitting resumes: complete runs are skipped.
 
 use crate::experiment::RunSpec;
+use s2es_common::config::TransportKind;
 use std::path::{Path, PathBuf};
 
 /// Slurm's default `MaxArraySize` is 1001: indices 0..=1000.
@@ -59,9 +60,9 @@ pub struct Job {
 }
 
 impl Job {
-    pub fn new(runs: &[RunSpec], argv: Vec<String>, out: &Path, transport: &str) -> Job {
+    pub fn new(runs: &[RunSpec], argv: Vec<String>, out: &Path, transport: TransportKind) -> Job {
         let widest = runs.iter().map(|r| r.scenario.agents).max().unwrap_or(1);
-        let cpus = if transport == "inproc" { 1 } else { widest + 1 };
+        let cpus = if transport == TransportKind::InProcess { 1 } else { widest + 1 };
         let name = format!("s2es-{}", argv.first().map_or("experiment", String::as_str));
         Job { argv, out: absolute(out), runs: runs.len(), cpus, name }
     }
@@ -148,7 +149,7 @@ mod tests {
         let runs = Experiment::Ablations.runs(&crate::experiment::Seeds::first(2), 100);
         let argv =
             vec!["grid".to_string(), "--vary".into(), "transfer.b=1000,5000".into(), "--set".into(), "a b='c'".into()];
-        let job = Job::new(&runs, argv, Path::new("/data/sweep"), "processes");
+        let job = Job::new(&runs, argv, Path::new("/data/sweep"), TransportKind::Iceoryx);
         assert_eq!(job.cpus, 6, "5 tanks and the world");
         let text = job.render(Path::new("/opt/s2es"), 4, &["--partition=cpu".into()]);
         assert!(text.starts_with("#!/bin/bash\n"));
@@ -161,6 +162,6 @@ mod tests {
         ] {
             assert!(text.lines().any(|l| l == line), "{line}\n{text}");
         }
-        assert_eq!(Job::new(&runs, vec![], Path::new("/x"), "inproc").cpus, 1);
+        assert_eq!(Job::new(&runs, vec![], Path::new("/x"), TransportKind::InProcess).cpus, 1);
     }
 }

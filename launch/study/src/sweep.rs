@@ -3,8 +3,9 @@
 //! `summary.json` says complete are skipped, so an interrupted sweep resumes where it stopped.
 
 use crate::experiment::RunSpec;
-use crate::runconfig::{GRID_KEYS, SweepOptions, config_for, run_flags};
-use s2es_common::config::{Config, ConfigError};
+use crate::runconfig::{RECORD_KEYS, SweepOptions, config_for, run_flags};
+use s2es_common::config::build::RUN_FLAGS;
+use s2es_common::config::{Config, ConfigError, TransportKind};
 use s2es_common::files;
 use s2es_common::records::{RunStatus, Summary};
 use s2es_common::signals;
@@ -55,8 +56,8 @@ fn is_complete(dir: &Path, run: &RunSpec, cfg: &Config) -> Result<bool, SweepErr
     if s.status != RunStatus::Complete {
         return Ok(false);
     }
-    let want = (run.algo.as_str(), run.scenario.agents, run.scenario.bombs, run.scenario.size, run.seed, run.episodes);
-    let have = (s.algo.as_str(), s.agents, s.bombs, s.size, s.seed, s.episodes_planned);
+    let want = (run.algo.as_str(), run.scenario, run.seed, run.episodes);
+    let have = (s.algo.as_str(), s.scenario(), s.seed, s.episodes_planned);
     if want != have {
         return Err(SweepError::Mismatch {
             path: dir.display().to_string(),
@@ -243,8 +244,10 @@ fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> Result<Job, String> 
     }
     // The sweep's default of the records' format, after a --config file and --set had their say
     // (last, since `s2es run` ranks --set above its --config).
-    let traffic = config_for(run, opts).map_err(|e| e.to_string())?.records.traffic;
-    cmd.arg("--set").arg(format!("records.traffic={}", traffic.name()));
+    let records = config_for(run, opts).map_err(|e| e.to_string())?.records;
+    for (key, format) in RECORD_KEYS.iter().zip([records.traffic, records.episodes]) {
+        cmd.arg("--set").arg(format!("{key}={}", format.name()));
+    }
     // --force: whatever an earlier, unfinished attempt left in the folder goes.
     cmd.arg("--out").arg(&dir).arg("--force");
     let child = child::spawn_logged(&mut cmd, "s2es run", &logs.join(SWEEP_STDERR)).map_err(|e| e.to_string())?;
@@ -312,7 +315,7 @@ pub struct ExperimentArgs {
     shard: Option<String>,
     /// `processes` (one process per tank, iceoryx2) or `inproc`.
     #[arg(long, default_value = "processes")]
-    transport: String,
+    transport: TransportKind,
     #[arg(long, value_name = "FILE", help = s2es_launch::args::config_help(
         "A TOML configuration file applied to every run (the grid's settings take precedence)"
     ))]
@@ -351,7 +354,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
     }
     // The grid names each run folder; an override of a grid key would make the name lie.
     if let Some(s) =
-        args.sets.iter().find(|s| GRID_KEYS.iter().any(|(k, _)| *k == s.split('=').next().unwrap_or("").trim()))
+        args.sets.iter().find(|s| RUN_FLAGS.iter().any(|(k, _)| *k == s.split('=').next().unwrap_or("").trim()))
     {
         return usage(format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
     }
@@ -359,7 +362,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
     let opts = SweepOptions {
         out: args.out.clone(),
         jobs,
-        transport: args.transport.clone(),
+        transport: args.transport,
         config: args.config.clone(),
         sets: args.sets.clone(),
     };
@@ -391,7 +394,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
             Some(s) => argv.extend(["--seeds".into(), s.clone()]),
             None => argv.extend(["--runs".into(), args.runs.to_string()]),
         }
-        argv.extend(["--episodes".into(), episodes.to_string(), "--transport".into(), args.transport.clone()]);
+        argv.extend(["--episodes".into(), episodes.to_string(), "--transport".into(), args.transport.name().into()]);
         argv.extend(args.grid.argv());
         if let Some(c) = &args.config {
             argv.extend(["--config".into(), crate::slurm::absolute(c).display().to_string()]);
@@ -402,7 +405,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         if args.shard.is_some() {
             return usage(&"--shard with --slurm: the script gives every array task its own shard");
         }
-        return match crate::slurm::Job::new(&all, argv, &args.out, &args.transport).write(script, &args.slurm) {
+        return match crate::slurm::Job::new(&all, argv, &args.out, args.transport).write(script, &args.slurm) {
             Ok(text) => {
                 println!("{text}");
                 0
@@ -417,7 +420,7 @@ pub fn experiment_main(args: ExperimentArgs) -> i32 {
         args.experiment,
         runs.len(),
         if shard == crate::experiment::Shard::WHOLE { String::new() } else { format!(" in shard {shard} of {n_all}") },
-        args.transport
+        args.transport.name()
     );
     let started = Instant::now();
     match run(&runs, &opts) {

@@ -2,7 +2,7 @@
 //! every run folder under it as `s2es report` finds them, the ones running followed row by row, the
 //! complete ones read once and aggregated into the mean success curve per method and scenario.
 
-use s2es_analysis::runs::{self, Metric, RunRead, RunRecord, ScenarioKey};
+use s2es_analysis::runs::{self, Metric, RunRead, RunRecord, Scenario};
 use s2es_common::files;
 use s2es_common::records::{RunStatus, Summary};
 use s2es_launch::tail::EpisodeTail;
@@ -37,7 +37,7 @@ pub struct SweepModel {
     pub complete: usize,
     pub open: Vec<OpenRun>,
     pub block: u32,
-    pub curves: Vec<(ScenarioKey, Vec<MethodCurve>)>,
+    pub curves: Vec<(Scenario, Vec<MethodCurve>)>,
 }
 
 impl SweepModel {
@@ -166,8 +166,8 @@ impl SweepWatch {
 
 /// The mean success curve of every method on every scenario, over the complete runs, as `s2es report`
 /// groups and averages them.
-fn curves(runs: &[RunRecord], block: u32) -> Vec<(ScenarioKey, Vec<MethodCurve>)> {
-    let mut out: BTreeMap<ScenarioKey, Vec<MethodCurve>> = BTreeMap::new();
+fn curves(runs: &[RunRecord], block: u32) -> Vec<(Scenario, Vec<MethodCurve>)> {
+    let mut out: BTreeMap<Scenario, Vec<MethodCurve>> = BTreeMap::new();
     for (key, members) in runs::group(runs) {
         let points = runs::curve(&members, block, Metric::SuccessRate)
             .iter()
