@@ -12,10 +12,10 @@ from s2es import runs
 EPISODE_COLUMNS = "episode,successes,success_rate,mines,collisions,timeouts,steps,packets,communications,coordination,elapsed_ms"
 
 
-def make_run(s2es_bin, out, seed):
+def make_run(s2es_bin, out, seed, *sets):
     subprocess.run(
         [s2es_bin, "run", "--transport", "inproc", "--algo", "s2es-q", "--agents", "2", "--bombs", "2",
-         "--episodes", "20", "--seed", str(seed), "--out", out],
+         "--episodes", "20", "--seed", str(seed), *(a for s in sets for a in ("--set", s)), "--out", out],
         check=True, capture_output=True,
     )
     return out
@@ -109,12 +109,7 @@ def test_a_bad_file_is_named_and_a_sweep_reads_the_rest(run_dir, tmp_path):
 
 
 def test_compact_traffic_reads_as_plain(s2es_bin, run_dir, tmp_path):
-    out = tmp_path / "gz"
-    subprocess.run(
-        [s2es_bin, "run", "--transport", "inproc", "--algo", "s2es-q", "--agents", "2", "--bombs", "2",
-         "--episodes", "20", "--seed", "1", "--set", "records.traffic=csv.gz", "--out", out],
-        check=True, capture_output=True,
-    )
+    out = make_run(s2es_bin, tmp_path / "gz", 1, "records.traffic=csv.gz")
     assert sorted(p.name for p in (out / "traffic").iterdir()) == ["agent_0.csv.gz", "agent_1.csv.gz"]
     plain, compact = runs.read(run_dir).traffic, runs.read(out).traffic
     assert compact.drop(columns="run").equals(plain.drop(columns="run"))
@@ -128,12 +123,7 @@ def test_compact_traffic_reads_as_plain(s2es_bin, run_dir, tmp_path):
 
 
 def test_compact_episodes_read_as_plain(s2es_bin, run_dir, tmp_path):
-    out = tmp_path / "gz-episodes"
-    subprocess.run(
-        [s2es_bin, "run", "--transport", "inproc", "--algo", "s2es-q", "--agents", "2", "--bombs", "2",
-         "--episodes", "20", "--seed", "1", "--set", "records.episodes=csv.gz", "--out", out],
-        check=True, capture_output=True,
-    )
+    out = make_run(s2es_bin, tmp_path / "gz-episodes", 1, "records.episodes=csv.gz")
     assert (out / "episodes.csv.gz").is_file() and not (out / "episodes.csv").exists()
     plain, compact = runs.read(run_dir).episodes, runs.read(out).episodes
     without_timing = lambda f: f.drop(columns=["run", "elapsed_ms"])  # noqa: E731

@@ -20,7 +20,7 @@ use crate::service::{
 use iceoryx2::config::Config as IceConfig;
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::prelude::*;
-use s2es_common::checks::{Limits, Rejection};
+use s2es_common::checks::Limits;
 use s2es_common::kinds::KnowledgeServices;
 use s2es_common::messages::{
     Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route, is_sender,
@@ -90,7 +90,7 @@ payload!(Answer, Answer);
 /// s2es-common`), no agent receives its own publications, and the drain reads its peers in id order.
 struct Broadcast<T: Payload> {
     id: usize,
-    name: String,
+    kind: KnowledgeKind,
     publisher: Pub<T>,
     /// (sender id, subscriber on its service), in id order.
     peers: Vec<(usize, Sub<T>)>,
@@ -118,7 +118,7 @@ impl<T: Payload> Broadcast<T> {
             services.push(service);
         }
         let publisher = publisher.ok_or_else(|| middleware(format!("agent id {id} is out of range")))?;
-        Ok(Broadcast { id, name: agent_service(kind, id), publisher, peers, _services: services })
+        Ok(Broadcast { id, kind, publisher, peers, _services: services })
     }
 }
 
@@ -130,26 +130,30 @@ impl<T: Payload> KindPorts for Broadcast<T> {
     /// the world did not announce, waits in its queue and is refused at the next drain that reads it
     /// as a message of another step. Unannounced peers cost nothing (late in learning, most of them).
     fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        for (j, sub) in self.peers.iter().filter(|(j, _)| is_sender(from, *j)) {
-            let Some(s) = sub.receive().map_err(|e| middleware(format!("receive on {}: {e:?}", self.name)))? else {
-                continue;
-            };
-            let k = s.wrap();
-            if k.sender() != *j {
-                return Err(TransportError::Rejected {
-                    receiver: agent_name(self.id),
-                    sender: agent_name(*j),
-                    kind: k.kind().label(),
-                    reason: Rejection {
-                        field: "sender".into(),
-                        why: format!("is {} on agent_{j}'s own service", k.sender()),
-                    },
-                });
-            }
-            out.push(k);
-        }
-        Ok(())
+        let receive = |sub: &Sub<T>| sub.receive().map(|s| s.map(|s| s.wrap())).map_err(|e| format!("{e:?}"));
+        drain_own(self.id, self.kind, &self.peers, from, receive, out)
     }
+}
+
+/// At most one message from each peer `from` names, read by `receive` on that peer's own service of
+/// `kind`: one that names another sender is refused, naming the peer whose service it came on.
+fn drain_own<S>(
+    id: usize,
+    kind: KnowledgeKind,
+    peers: &[(usize, S)],
+    from: u64,
+    receive: impl Fn(&S) -> Result<Option<Knowledge>, String>,
+    out: &mut Vec<Knowledge>,
+) -> Result<(), TransportError> {
+    for (j, sub) in peers.iter().filter(|(j, _)| is_sender(from, *j)) {
+        let received = receive(sub).map_err(|e| middleware(format!("receive on {}: {e}", agent_service(kind, *j))))?;
+        let Some(k) = received else { continue };
+        if k.sender() != *j {
+            return Err(TransportError::not_its_owner(agent_name(id), *j, k.kind().label(), "sender", k.sender()));
+        }
+        out.push(k);
+    }
+    Ok(())
 }
 
 /// Agent j's episode service, of one slice sample per shared episode.
@@ -212,26 +216,10 @@ impl KindPorts for EpisodePorts {
     }
     /// One episode per announced peer at most, as [`Broadcast::drain`] takes experiences.
     fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        for (j, sub) in self.peers.iter().filter(|(j, _)| is_sender(from, *j)) {
-            let name = agent_service(KnowledgeKind::Episode, *j);
-            let Some(s) = sub.receive().map_err(|e| middleware(format!("receive on {name}: {e:?}")))? else {
-                continue;
-            };
-            let k = Knowledge::Episode(s.to_vec());
-            if k.sender() != *j {
-                return Err(TransportError::Rejected {
-                    receiver: agent_name(self.id),
-                    sender: agent_name(*j),
-                    kind: k.kind().label(),
-                    reason: Rejection {
-                        field: "sender".into(),
-                        why: format!("is {} on agent_{j}'s own service", k.sender()),
-                    },
-                });
-            }
-            out.push(k);
-        }
-        Ok(())
+        let receive = |sub: &Sub<[RegularExperience]>| {
+            sub.receive().map(|s| s.map(|s| Knowledge::Episode(s.to_vec()))).map_err(|e| format!("{e:?}"))
+        };
+        drain_own(self.id, KnowledgeKind::Episode, &self.peers, from, receive, out)
     }
 }
 

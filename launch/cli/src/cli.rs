@@ -33,14 +33,21 @@ enum Command {
     /// Run the grid of one experiment of docs/model.md §9 (resumable, shardable).
     Experiment(s2es_study::sweep::ExperimentArgs),
     /// Aggregate run folders over seeds into curves.csv, figures (PNG, SVG), tables and report.md.
+    #[cfg(feature = "analysis")]
     Report(s2es_analysis::report::ReportArgs),
     /// Wall time of the multi-process system against the in-process runner on the same work.
     Bench(BenchArgs),
     /// Gather the records a Zenoh run's tank hosts wrote into the world's run folder.
     Collect(s2es_launch::hosts::CollectArgs),
     /// Watch a run folder, or a folder of runs (a sweep), live in the terminal (q quits).
+    #[cfg(feature = "analysis")]
     Watch(s2es_watch::WatchArgs),
 }
+
+/// What a build without the `analysis` feature (the README's main job) says of the commands it lacks.
+#[cfg(not(feature = "analysis"))]
+const NO_ANALYSIS: &str =
+    "this s2es was built without the analysis (report, show --run, watch): build it with `cargo build --release`";
 
 #[derive(Args)]
 struct BenchArgs {
@@ -116,6 +123,14 @@ pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         // A usage mistake is one line; help and version print as usual.
+        #[cfg(not(feature = "analysis"))]
+        Err(e)
+            if e.kind() == clap::error::ErrorKind::InvalidSubcommand
+                && std::env::args().nth(1).is_some_and(|c| c == "report" || c == "watch") =>
+        {
+            eprintln!("error: {NO_ANALYSIS}");
+            return EXIT_USAGE;
+        }
         Err(e) if e.use_stderr() && e.kind() != clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
             // The first paragraph of clap's message, on one line.
             let text = e.render().to_string();
@@ -127,12 +142,17 @@ pub fn main() -> i32 {
     };
     match cli.command {
         Command::Run(args) => run(args),
+        #[cfg(feature = "analysis")]
         Command::Show(args) if args.run.is_some() => s2es_analysis::trajectory::show_main(args),
+        #[cfg(not(feature = "analysis"))]
+        Command::Show(args) if args.run.is_some() => usage(NO_ANALYSIS),
         Command::Show(args) => show(args),
         Command::Experiment(args) => s2es_study::sweep::experiment_main(args),
+        #[cfg(feature = "analysis")]
         Command::Report(args) => s2es_analysis::report::report_main(args),
         Command::Bench(args) => bench(args),
         Command::Collect(args) => s2es_launch::hosts::collect_main(args),
+        #[cfg(feature = "analysis")]
         Command::Watch(args) => s2es_watch::watch_main(args),
     }
 }
@@ -167,7 +187,10 @@ fn config_from(args: &RunArgs) -> Result<Config, ConfigError> {
 
 fn run(args: RunArgs) -> i32 {
     if args.watch {
+        #[cfg(feature = "analysis")]
         return s2es_watch::run_and_watch(&args.out);
+        #[cfg(not(feature = "analysis"))]
+        return usage(NO_ANALYSIS);
     }
     s2es_common::signals::one_line_panics("s2es");
     let cfg = match config_from(&args) {
