@@ -14,6 +14,17 @@ fn traffic(run: &Path, i: usize, suffix: &str) -> std::path::PathBuf {
     run.join(format!("traffic/agent_{i}.csv{suffix}"))
 }
 
+/// The world's host of `run` with none of the tanks' files, and a tank host with all their traffic logs.
+fn hosts(dir: &Scratch, run: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let (world, tank) = (dir.path("world"), dir.path("tank"));
+    host(run, &world, true);
+    host(run, &tank, false);
+    for i in 0..2 {
+        std::fs::copy(traffic(run, i, ".gz"), traffic(&tank, i, ".gz")).unwrap();
+    }
+    (world, tank)
+}
+
 /// A host folder of `run` as `s2es run --prepare-only` leaves it, with the world's records if `world`.
 fn host(run: &Path, dir: &Path, world: bool) {
     std::fs::create_dir_all(dir.join("traffic")).unwrap();
@@ -104,13 +115,7 @@ fn sweeps_write_compact_traffic_unless_told_otherwise() {
 fn collect_finds_compact_traffic_logs() {
     let dir = Scratch::new("compact-collect");
     let run = sweep(&dir, "g", &[]);
-    // The world's host with none of the tanks' files, and a tank host with all of them.
-    let (world, tank) = (dir.path("world"), dir.path("tank"));
-    host(&run, &world, true);
-    host(&run, &tank, false);
-    for i in 0..2 {
-        std::fs::copy(traffic(&run, i, ".gz"), traffic(&tank, i, ".gz")).unwrap();
-    }
+    let (world, tank) = hosts(&dir, &run);
     let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for i in 0..2 {
@@ -127,12 +132,7 @@ fn collect_finds_compact_traffic_logs() {
 fn collect_never_follows_a_link_nor_copies_names_a_run_does_not_write() {
     let dir = Scratch::new("collect-links");
     let run = sweep(&dir, "g", &[]);
-    let (world, tank) = (dir.path("world"), dir.path("tank"));
-    host(&run, &world, true);
-    host(&run, &tank, false);
-    for i in 0..2 {
-        std::fs::copy(traffic(&run, i, ".gz"), traffic(&tank, i, ".gz")).unwrap();
-    }
+    let (world, tank) = hosts(&dir, &run);
     std::fs::write(tank.join("logs/agent_0.x"), "not a name a run writes").unwrap();
     let o = s2es(&["collect", &world.display().to_string(), &tank.display().to_string()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

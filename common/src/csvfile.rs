@@ -207,6 +207,12 @@ pub fn existing(base: &Path) -> Option<PathBuf> {
     [RecordFormat::Csv, RecordFormat::CsvGz].into_iter().map(|f| f.path(base)).find(|p| p.is_file())
 }
 
+/// The record file `base` (`….csv`) as it was written, or `base` itself when neither form is there (so
+/// that an error names the file a reader expected).
+pub fn resolve(base: &Path) -> PathBuf {
+    existing(base).unwrap_or_else(|| base.to_path_buf())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

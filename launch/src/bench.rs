@@ -70,9 +70,8 @@ fn timed_run(cfg: &Config, dir: &Path) -> Result<Summary, String> {
 
 /// The rows of `episodes.csv` without their timing column, to check both runs did the same work.
 fn episodes_without_timing(dir: &Path) -> Vec<EpisodeRow> {
-    let plain = dir.join(files::EPISODES);
-    let bytes =
-        s2es_common::csvfile::existing(&plain).and_then(|p| s2es_common::csvfile::read(&p).ok()).unwrap_or_default();
+    let path = s2es_common::csvfile::resolve(&dir.join(files::EPISODES));
+    let bytes = s2es_common::csvfile::read(&path).unwrap_or_default();
     EpisodeRow::read_all(&bytes).into_iter().map(|r| EpisodeRow { elapsed_ms: 0.0, ..r }).collect()
 }
 

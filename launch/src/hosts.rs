@@ -149,10 +149,12 @@ pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError
         for rel in tank_files(dir, cfg.run.agents) {
             let (src, dst) = (dir.join(&rel), into.join(&rel));
             let bytes = read(&src)?;
-            let have =
-                copies.iter().find(|(p, _)| *p == dst).map(|(_, b)| b.clone()).or_else(|| std::fs::read(&dst).ok());
-            match have {
-                Some(have) if have == bytes => continue,
+            let same = match copies.iter().find(|(p, _)| *p == dst) {
+                Some((_, planned)) => Some(*planned == bytes),
+                None => std::fs::read(&dst).ok().map(|have| have == bytes),
+            };
+            match same {
+                Some(true) => continue,
                 // A log is rewritten by every start of the tank; the copy from its own host wins.
                 Some(_) if !rel.starts_with(files::LOGS_DIR) => {
                     return Err(CollectError::Conflict { path: src.display().to_string() });
@@ -175,8 +177,7 @@ pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError
     if missing.is_empty() {
         let logs: Vec<Vec<TrafficRow>> =
             logs.into_iter().flatten().map(|l| l.map(|b| TrafficRow::read_all(&b))).collect::<Result<_, _>>()?;
-        let plain = into.join(files::EPISODES);
-        let world = csvfile::existing(&plain).unwrap_or(plain);
+        let world = csvfile::resolve(&into.join(files::EPISODES));
         let bytes = csvfile::read(&world)
             .map_err(|source| CollectError::World { path: world.display().to_string(), source })?;
         let episodes = EpisodeRow::read_all(&bytes);

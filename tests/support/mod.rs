@@ -49,7 +49,7 @@ impl Drop for Scratch {
 /// A CSV file as header + rows, with timing columns (`*_ms`, `*_s`) removed.
 pub fn csv_without_timing(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     // Plain or compressed, as the run wrote it (`records.*`): `….csv` names both.
-    let file = s2es_common::csvfile::existing(path).unwrap_or_else(|| path.to_path_buf());
+    let file = s2es_common::csvfile::resolve(path);
     let bytes = s2es_common::csvfile::read(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
     let text = String::from_utf8(bytes).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
     let mut lines = text.lines();

@@ -167,8 +167,7 @@ pub fn read_run(dir: &Path) -> Result<RunRead, ReportError> {
         return quiet(summary.error.map_or(why.clone(), |e| format!("{why}: {e}")));
     }
     // A damaged or planted record file names itself and leaves its run out, not the whole report.
-    let plain = dir.join(files::EPISODES);
-    let path = s2es_common::csvfile::existing(&plain).unwrap_or(plain);
+    let path = s2es_common::csvfile::resolve(&dir.join(files::EPISODES));
     let bytes = match s2es_common::csvfile::read(&path) {
         Ok(b) => b,
         Err(e) => return loud(format!("{}: {e}", path.display())),
