@@ -120,7 +120,7 @@ fn every_repository_path_the_readme_names_exists() {
     // What a run writes (names from the code) and the folders the README's commands write (their
     // --out): paths inside a run folder, not the repository. target/ is cargo's build output.
     let mut outside: Vec<String> =
-        [files::CONFIG, files::EPISODES, files::SUMMARY, files::TRAFFIC_DIR, files::LOGS_DIR]
+        [files::CONFIG, files::EPISODES, files::SUMMARY, files::TRAFFIC_DIR, files::LOGS_DIR, files::TLS_DIR]
             .into_iter()
             .chain([LOCK_FILE, "checkpoints", "target"])
             .map(String::from)

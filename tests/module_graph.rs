@@ -9,7 +9,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// Every `src/` folder of a workspace crate (the Python package is not in the workspace).
+/// Every `src/` folder of a workspace crate (the Python package and the patched copy of a dependency are not in
+/// the workspace).
 fn crate_sources(root: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     let mut stack = vec![root.to_path_buf()];
@@ -18,7 +19,10 @@ fn crate_sources(root: &Path) -> Vec<PathBuf> {
         for e in entries.flatten() {
             let p = e.path();
             let name = e.file_name().to_string_lossy().to_string();
-            if p.is_dir() && !name.starts_with('.') && !["target", "python", "tests", "docs"].contains(&name.as_str()) {
+            if p.is_dir()
+                && !name.starts_with('.')
+                && !["target", "python", "tests", "docs", "patched"].contains(&name.as_str())
+            {
                 stack.push(p);
             }
         }

@@ -186,3 +186,70 @@ fn collect_refuses_traffic_that_disagrees_with_the_world() {
         assert!(o.status.success(), "{case}: {}", String::from_utf8_lossy(&o.stderr));
     }
 }
+
+/// `s2es compact` over a folder of runs: each finished run's records become gzip at the best level,
+/// decoding to the very bytes they held (plain files and the tanks' own fast streams alike), smaller,
+/// and read by `s2es report` as before; a run still running is named and left alone.
+#[test]
+fn compact_rewrites_finished_records_smaller_and_leaves_running_ones() {
+    let dir = Scratch::new("compact-after");
+    let args = ["--algo", "s2es-q", "--agents", "3", "--bombs", "5", "--episodes", "2000", "--seed", "3"];
+    let limit = Duration::from_secs(120);
+    let plain = run_with(&dir, "runs/plain", "inproc", &args, limit);
+    let gz_args = [&args[..], &["--set", "records.traffic=csv.gz", "--set", "records.episodes=csv.gz"]].concat();
+    let fast = run_with(&dir, "runs/fast", "inproc", &gz_args, limit);
+    let bases: Vec<String> = std::iter::once("episodes.csv".to_string())
+        .chain((0..TANKS).map(|i| format!("traffic/agent_{i}.csv")))
+        .collect();
+    let decoded = |run: &Path| -> Vec<(Vec<u8>, u64)> {
+        bases
+            .iter()
+            .map(|b| {
+                let p = csvfile::existing(&run.join(b)).expect("a record file");
+                (csvfile::read(&p).unwrap(), std::fs::metadata(&p).unwrap().len())
+            })
+            .collect()
+    };
+    let (before_plain, before_fast) = (decoded(&plain), decoded(&fast));
+    let report_before = s2es(&["report", &dir.s("runs"), "--out", &dir.s("report-before"), "--bootstrap-reps", "100"]);
+    assert!(report_before.status.success(), "{}", String::from_utf8_lossy(&report_before.stderr));
+    // A run marked running (its process gone or not): skipped by name.
+    let running = run_with(&dir, "runs/running", "inproc", &args, limit);
+    let s = std::fs::read_to_string(running.join("summary.json")).unwrap();
+    std::fs::write(running.join("summary.json"), s.replace("\"complete\"", "\"running\"")).unwrap();
+
+    let o = s2es(&["compact", &dir.s("runs")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("compacted 8 files of 2 runs"), "{out}");
+    assert!(err.contains("running: still running") && err.lines().count() == 1, "{err}");
+    assert!(running.join("episodes.csv").is_file(), "the running run is untouched");
+    for (run, before) in [(&plain, &before_plain), (&fast, &before_fast)] {
+        for (b, (rows, size)) in bases.iter().zip(before) {
+            let gz = run.join(format!("{b}.gz"));
+            assert!(!run.join(b).exists(), "{}: the plain file went", run.join(b).display());
+            assert_eq!(&csvfile::read(&gz).unwrap(), rows, "{}: the same rows", gz.display());
+            let now = std::fs::metadata(&gz).unwrap().len();
+            assert!(now < *size, "{}: {now} B, was {size} B", gz.display());
+            assert!(!run.join(format!("{b}.gz.tmp")).exists());
+        }
+    }
+    // The fast streams shrink by a third or more; compacting again changes nothing.
+    let fast_traffic: u64 = before_fast[1..].iter().map(|(_, s)| s).sum();
+    let now: u64 = (0..TANKS).map(|i| std::fs::metadata(traffic(&fast, i, ".gz")).unwrap().len()).sum();
+    assert!(now * 3 < fast_traffic * 2, "traffic {fast_traffic} → {now} B");
+    let again = s2es(&["compact", &dir.s("runs/plain")]);
+    assert!(String::from_utf8_lossy(&again.stdout).contains("compacted 0 files of 1 runs"));
+    std::fs::remove_dir_all(&running).unwrap();
+    let report_after = s2es(&["report", &dir.s("runs"), "--out", &dir.s("report-after"), "--bootstrap-reps", "100"]);
+    assert!(report_after.status.success(), "{}", String::from_utf8_lossy(&report_after.stderr));
+    for table in ["curves.csv", "final_success.md"] {
+        let read = |d: &str| std::fs::read(dir.path(d).join(table)).unwrap_or_default();
+        assert!(!read("report-before").is_empty(), "{table}");
+        assert_eq!(read("report-before"), read("report-after"), "{table}: the report reads the same records");
+    }
+    let bad = s2es(&["compact", &dir.s("nowhere")]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("nowhere: not a folder") && err.trim_end().lines().count() == 1, "{err}");
+}

@@ -30,11 +30,19 @@ fn zenoh_and_inproc_write_the_same_records() {
             let zenoh = run_with(&dir, &format!("{name}-zenoh"), "zenoh", &args, RUN_LIMIT);
             assert_eq!(summary(&zenoh)["status"], "complete", "{name}");
             assert_eq!(summary(&zenoh)["transport"], "zenoh", "{name}");
+            assert!(zenoh.join("tls/agent_0.key").is_file(), "{name}: a TLS run by default");
             assert_same_records(&inproc, &zenoh, agents);
             assert_eq!(csv_without_timing(&zenoh.join("episodes.csv")).1.len(), 200, "{name}");
             configs += 1;
         }
     }
+    // Plain TCP, when asked for: the same records too.
+    let args = ["--algo", "s2es-q", "--agents", "3", "--episodes", "200", "--seed", "13"];
+    let plain = [&args[..], &["--set", "transport.zenoh.insecure=true"]].concat();
+    let inproc = dir.path("s2es-q-3-inproc");
+    let zenoh = run_with(&dir, "s2es-q-3-plain", "zenoh", &plain, RUN_LIMIT);
+    assert!(!zenoh.join("tls").exists(), "no credentials for a plain run");
+    assert_same_records(&inproc, &zenoh, 3);
     eprintln!("zenoh equivalence: {} configurations in {:.1} s", configs, started.elapsed().as_secs_f64());
 }
 
@@ -60,11 +68,19 @@ fn a_run_started_by_hand_in_separate_folders_and_collected_is_the_same() {
     assert_eq!(tank_cmds.len(), 3, "{text}");
     assert!(text.contains("config.toml") && text.contains("s2es collect"), "{text}");
     assert!(text.contains(&format!("tcp/127.0.0.1:{port}")), "{text}");
-    // Two tank "hosts": their own folders holding only config.toml.
+    assert!(text.contains("tls/ca.pem") && text.contains("agent_<i>.key"), "which credentials go where: {text}");
+    // Two tank "hosts": their own folders holding config.toml, the run's authority, and the
+    // certificate and key of their own tanks only (agent_0 on a, agent_1 and agent_2 on b).
     let hosts = [dir.path("tank-host-a"), dir.path("tank-host-b")];
-    for h in &hosts {
-        std::fs::create_dir_all(h).unwrap();
-        std::fs::copy(world_dir.join("config.toml"), h.join("config.toml")).unwrap();
+    for (h, tanks) in hosts.iter().zip([&[0][..], &[1, 2][..]]) {
+        std::fs::create_dir_all(h.join("tls")).unwrap();
+        let mut names = vec!["config.toml".to_string(), "tls/ca.pem".to_string()];
+        for i in tanks {
+            names.extend([format!("tls/agent_{i}.pem"), format!("tls/agent_{i}.key")]);
+        }
+        for n in names {
+            std::fs::copy(world_dir.join(&n), h.join(&n)).unwrap();
+        }
     }
     let spawn = |cmd: &str, from: &Path, to: &Path| {
         let words: Vec<String> =
@@ -198,12 +214,15 @@ fn bench_puts_zenoh_beside_iceoryx2_and_in_process() {
     let o = s2es_within(&args, RUN_LIMIT);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{text}{}", String::from_utf8_lossy(&o.stderr));
-    for wait in ["Yield", "zenoh"] {
+    // Zenoh over TLS and over plain TCP, each beside its own ping-pong between two processes.
+    for wait in ["Yield", "zenoh", "zenoh-plain"] {
         let rows: Vec<&str> = text.lines().filter(|l| l.starts_with(&format!("| 2 | {wait} |"))).collect();
         assert_eq!(rows.len(), 2, "a row in each table for {wait}:\n{text}");
         let cells: Vec<&str> = rows[0].split('|').map(str::trim).filter(|c| !c.is_empty()).collect();
-        let round: f64 = cells[9].parse().unwrap_or_else(|_| panic!("an empty round in {}", rows[0]));
-        assert!(round > 0.0, "{}", rows[0]);
+        let number =
+            |i: usize, what: &str| -> f64 { cells[i].parse().unwrap_or_else(|_| panic!("{what} in {}", rows[0])) };
+        assert!(number(9, "an empty round") > 0.0, "{}", rows[0]);
+        assert!(number(10, "a floor") > 0.0, "{}", rows[0]);
     }
     let o = s2es_within(&["bench", "--transport", "inproc"], RUN_LIMIT);
     assert_eq!(o.status.code(), Some(2), "in-process is the baseline, not a transport to compare");

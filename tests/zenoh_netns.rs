@@ -103,7 +103,14 @@ fn prepare(dir: &Scratch, args: &[&str]) -> (PathBuf, PathBuf) {
     full.extend_from_slice(args);
     let o = s2es_within(&full, RUN_LIMIT);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    std::fs::create_dir_all(&tank_dir).unwrap();
+    // The tanks' host gets config.toml and the credentials of the run's tanks, not the world's key.
+    std::fs::create_dir_all(tank_dir.join("tls")).unwrap();
+    for entry in std::fs::read_dir(world_dir.join("tls")).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if !name.starts_with("world") {
+            std::fs::copy(world_dir.join("tls").join(&name), tank_dir.join("tls").join(&name)).unwrap();
+        }
+    }
     std::fs::copy(world_dir.join("config.toml"), tank_dir.join("config.toml")).unwrap();
     (world_dir, tank_dir)
 }

@@ -1,5 +1,6 @@
-//! Timing of the Q network (`cargo bench -p s2es-agent`): the forward pass, forward+backward per
-//! sample (`sgd_step` on batches of 1, 3 and 32), and, for comparison, the alternatives the
+//! Timing of the Q network (`cargo bench -p s2es-agent`): the forward pass, the forward passes of a
+//! batch (`q_values_batch`) and forward+backward per sample (`sgd_step`) on batches of 1 to 32 (where
+//! the lane groups of 4 and 8 begin to pay), and, for comparison, the alternatives the
 //! implementation was chosen over: nalgebra matrix–vector products, an `f32::exp` sigmoid, skipping
 //! zero inputs in the hidden layer, and a dense (no zero skipping) update of the input weights.
 //!
@@ -231,9 +232,21 @@ fn main() {
         black_box(q_nalgebra(black_box(&mats), black_box(&obs[k & m]), sigmoid_exact));
     });
 
+    println!("== forward passes of a batch (bootstrapped targets), per observation");
+    let refs: Vec<&Observation> = obs.iter().collect();
+    for b in [1usize, 2, 3, 4, 5, 6, 8, 32] {
+        let mut out = Vec::with_capacity(64);
+        time(&format!("Network::q_values_batch of {b}"), FWD / 2, b, |k| {
+            out.clear();
+            let start = ((k * b) & m).min(POOL - b);
+            black_box(&net).q_values_batch(black_box(&refs[start..start + b]).iter().copied(), &mut out);
+            black_box(&out);
+        });
+    }
+
     println!("== forward+backward+update, per sample");
     let mut per_sample = Vec::new();
-    for b in [1usize, 3, 32] {
+    for b in [1usize, 2, 3, 4, 5, 8, 32] {
         let mut train = net.clone();
         let t = time(&format!("Network::sgd_step, batch of {b}"), TRAIN, b, |k| {
             let start = ((k * b) & m).min(POOL - b);
@@ -263,7 +276,7 @@ fn main() {
     });
 
     println!("== a run's worth: 5M forward passes + 3M forward+backward samples");
-    for (b, t) in [1, 3, 32].iter().zip(&per_sample) {
+    for (b, t) in [1, 2, 3, 4, 5, 8, 32].iter().zip(&per_sample) {
         let total = (5e6 * fwd + 3e6 * t) * 1e-9;
         println!("{:<56} {total:>7.2} s", format!("training on batches of {b}"));
     }

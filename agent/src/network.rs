@@ -45,10 +45,12 @@
 //! accumulator, in batch order.
 //!
 //! The forward passes of a batch are independent (they all read the parameters before the update),
-//! so groups of 8 samples run side by side, one sample per SIMD lane (`forward_lanes`); so do the
-//! bootstrapped targets' forward passes ([`Network::q_values_batch`]). Each lane does exactly the
+//! so groups of 8 (or 4) samples run side by side, one sample per SIMD lane (`forward_lanes`); so do
+//! the bootstrapped targets' forward passes ([`Network::q_values_batch`]). Each lane does exactly the
 //! one-sample pass's operations in the same order, so a lane group changes no bit (test
-//! `lanes_match_one_sample_at_a_time`); smaller groups run one sample at a time.
+//! `lanes_match_one_sample_at_a_time`). Within a group, several hidden units take the inputs side by
+//! side, so that their chains of adds (and their sigmoids) overlap: the one-sample pass waits on
+//! those chains (it is latency-bound), a group need not.
 //!
 //! # Determinism
 //!
@@ -349,9 +351,28 @@ impl Nonzero {
 
 /// Observations per group of [`Network::forward_lanes`]: one AVX2 register of `f32` (two SSE2 ones).
 const LANES: usize = 8;
-/// Smallest group worth the lanes: a group pads to [`LANES`] and does not skip zero inputs, so up to
-/// six observations run faster one at a time (measured: a group costs about 8 × 0.8 one-at-a-time passes).
-const MIN_LANES: usize = 7;
+/// Hidden units whose sums [`Network::forward_lanes`] runs side by side: six registers of 8 lanes
+/// (AVX2; twelve SSE2 ones), which leaves room in the 16 for an input and its weight.
+const UNITS: usize = 6;
+/// The narrower group, one SSE2 register of lanes, with as many registers of units.
+const HALF: usize = 4;
+const HALF_UNITS: usize = 12;
+const _: () = assert!(HIDDEN.is_multiple_of(UNITS) && HIDDEN.is_multiple_of(HALF_UNITS));
+/// Smallest group worth 8 lanes, and smallest worth 4: a group pads to its width and does not skip
+/// zero inputs, so below these a narrower group, or one at a time, is faster (measured).
+const MIN_LANES: usize = 5;
+const MIN_HALF: usize = 2;
+
+/// `obs` (1 to `L` of them) padded to `L` with its last.
+#[inline(always)]
+fn padded<'a, const L: usize>(obs: &[&'a Observation]) -> [&'a Observation; L] {
+    // A loop, not `array::from_fn`: its closure would be compiled apart, without AVX2.
+    let mut out = [obs[0]; L];
+    for (l, o) in out.iter_mut().enumerate() {
+        *o = obs[l.min(obs.len() - 1)];
+    }
+    out
+}
 
 /// A sample's action, which indexes the output layer. Panics if it is out of range.
 #[inline(always)]
@@ -447,7 +468,7 @@ impl Network {
     }
 
     /// [`Network::q_values`] of every observation of `obs`, appended to `out` in order; bit-identical
-    /// to one call per observation, and faster for more than a couple of them.
+    /// to one call per observation, and faster for more than one of them.
     pub fn q_values_batch<'a>(&self, obs: impl IntoIterator<Item = &'a Observation>, out: &mut Vec<QValues>) {
         fastest(
             #[inline(always)]
@@ -459,81 +480,114 @@ impl Network {
                     group[n] = o;
                     n += 1;
                     if n == LANES {
-                        self.q_values_group(&mut group, n, out);
+                        out.extend_from_slice(&self.forward_group(&group).1);
                         n = 0;
                     }
                 }
-                self.q_values_group(&mut group, n, out);
+                if n > 0 {
+                    out.extend_from_slice(&self.forward_group(&group[..n]).1[..n]);
+                }
             },
         )
     }
 
-    /// The Q values of the first `n` observations of `group`, in lanes if they are enough.
+    /// The forward passes of up to [`LANES`] observations: 8 lanes at once if there are at least
+    /// [`MIN_LANES`], else 4 at a time if at least [`MIN_HALF`], else one at a time (skipping zero
+    /// inputs); every way gives the same bits. Entries past `obs.len()` are unspecified.
     #[inline(always)]
-    fn q_values_group(&self, group: &mut [&Observation; LANES], n: usize, out: &mut Vec<QValues>) {
-        if n < MIN_LANES {
-            for o in &group[..n] {
-                out.push(self.q_values_in(o));
-            }
-        } else {
-            for l in n..LANES {
-                group[l] = group[n - 1];
-            }
-            out.extend_from_slice(&self.forward_lanes(group).1[..n]);
+    fn forward_group(&self, obs: &[&Observation]) -> ([[f32; HIDDEN]; LANES], [QValues; LANES]) {
+        let n = obs.len();
+        debug_assert!(n <= LANES);
+        if n >= MIN_LANES {
+            return self.forward_lanes::<LANES, UNITS>(&padded(obs));
         }
+        let mut h = [[0.0f32; HIDDEN]; LANES];
+        let mut q = [[0.0f32; N_ACTIONS]; LANES];
+        let mut first = 0;
+        while first < n {
+            let m = (n - first).min(HALF);
+            if m >= MIN_HALF {
+                let (hh, qq) = self.forward_lanes::<HALF, HALF_UNITS>(&padded(&obs[first..first + m]));
+                h[first..first + m].copy_from_slice(&hh[..m]);
+                q[first..first + m].copy_from_slice(&qq[..m]);
+            } else {
+                for k in first..first + m {
+                    h[k] = self.hidden(obs[k], &Nonzero::of(obs[k]));
+                    q[k] = self.q_of_hidden(&h[k]);
+                }
+            }
+            first += m;
+        }
+        (h, q)
     }
 
-    /// The forward passes of [`LANES`] observations at once, one per lane: each lane computes its
+    /// The forward passes of `L` observations at once, one per lane: each lane computes its
     /// observation's sums in exactly the order of the one-observation pass (over every input, which
-    /// gives the same bits as skipping the zero ones: see [`Nonzero`]), the lanes side by side so
-    /// that the passes overlap instead of waiting on each other's latency. Returns each
-    /// observation's hidden activations and Q values.
+    /// gives the same bits as skipping the zero ones: see [`Nonzero`]). The work is laid out so that
+    /// no sum waits on another: `U` hidden units at a time, each one register of `L` lanes, take
+    /// the inputs in order side by side (independent chains of adds instead of one chain of 18
+    /// per unit), and their sigmoids run side by side too; the output sums are the four partial sums
+    /// of [`dot`], lane by lane. Returns each observation's hidden activations and Q values.
     #[inline(always)]
-    fn forward_lanes(&self, obs: &[&Observation; LANES]) -> ([[f32; HIDDEN]; LANES], [QValues; LANES]) {
-        let mut x = [[0.0f32; LANES]; OBS_LEN];
+    fn forward_lanes<const L: usize, const U: usize>(
+        &self,
+        obs: &[&Observation; L],
+    ) -> ([[f32; HIDDEN]; L], [QValues; L]) {
+        let mut x = [[0.0f32; L]; OBS_LEN];
         for (l, o) in obs.iter().enumerate() {
             for i in 0..OBS_LEN {
                 x[i][l] = o[i];
             }
         }
         let (w1, b1) = (&self.w1.data.0, &self.b1.data.0[0]);
-        let mut hl = [[0.0f32; LANES]; HIDDEN];
-        for j in 0..HIDDEN {
-            let mut a = [b1[j]; LANES];
+        let mut hl = [[0.0f32; L]; HIDDEN];
+        for first in (0..HIDDEN).step_by(U) {
+            let mut a = [[0.0f32; L]; U];
+            for (u, a) in a.iter_mut().enumerate() {
+                *a = [b1[first + u]; L];
+            }
             for i in 0..OBS_LEN {
-                let w = w1[i][j];
-                for l in 0..LANES {
-                    a[l] += x[i][l] * w;
+                for (u, a) in a.iter_mut().enumerate() {
+                    let w = w1[i][first + u];
+                    for l in 0..L {
+                        a[l] += x[i][l] * w;
+                    }
                 }
             }
-            sigmoid_in_place(&mut a);
-            hl[j] = a;
+            for (u, a) in a.iter_mut().enumerate() {
+                sigmoid_in_place(a);
+                hl[first + u] = *a;
+            }
         }
         let (w2t, b2) = (&self.w2t.data.0, &self.b2.data.0[0]);
-        let mut q = [[0.0f32; N_ACTIONS]; LANES];
-        for k in 0..N_ACTIONS {
+        let mut qa = [[0.0f32; L]; N_ACTIONS];
+        for (k, qa) in qa.iter_mut().enumerate() {
             // The four partial sums of `dot`, lane by lane.
-            let mut acc = [[0.0f32; LANES]; 4];
+            let mut acc = [[0.0f32; L]; 4];
             for c in 0..HIDDEN / 4 {
                 for (p, acc) in acc.iter_mut().enumerate() {
                     let w = w2t[k][c * 4 + p];
-                    for l in 0..LANES {
+                    for l in 0..L {
                         acc[l] += w * hl[c * 4 + p][l];
                     }
                 }
             }
-            let mut a = [0.0f32; LANES];
-            for l in 0..LANES {
-                a[l] = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]) + b2[k];
-            }
-            sigmoid_in_place(&mut a);
-            for l in 0..LANES {
-                q[l][k] = a[l];
+            for l in 0..L {
+                qa[l] = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]) + b2[k];
             }
         }
-        let mut h = [[0.0f32; HIDDEN]; LANES];
+        for qa in qa.iter_mut() {
+            sigmoid_in_place(qa);
+        }
+        let mut q = [[0.0f32; N_ACTIONS]; L];
+        for (k, qa) in qa.iter().enumerate() {
+            for l in 0..L {
+                q[l][k] = qa[l];
+            }
+        }
+        let mut h = [[0.0f32; HIDDEN]; L];
         for (j, hl) in hl.iter().enumerate() {
-            for l in 0..LANES {
+            for l in 0..L {
                 h[l][j] = hl[l];
             }
         }
@@ -550,13 +604,18 @@ impl Network {
 
     #[inline(always)]
     fn q_values_in(&self, o: &Observation) -> QValues {
-        let s = self.hidden(o, &Nonzero::of(o));
+        self.q_of_hidden(&self.hidden(o, &Nonzero::of(o)))
+    }
+
+    /// The Q values from the hidden activations `s`.
+    #[inline(always)]
+    fn q_of_hidden(&self, s: &[f32; HIDDEN]) -> QValues {
         let w = &self.w2t.data.0;
         let b = &self.b2.data.0[0];
         // Padded to two SSE vectors for the sigmoid.
         let mut q = [0.0f32; 8];
         for ((q, w), b) in q.iter_mut().zip(w).zip(b) {
-            *q = dot(w, &s) + b;
+            *q = dot(w, s) + b;
         }
         sigmoid_in_place(&mut q);
         [q[0], q[1], q[2], q[3], q[4]]
@@ -682,21 +741,14 @@ impl Network {
         let mut bws = SCRATCH.take();
         bws.clear();
         for group in batch.chunks(LANES) {
-            if group.len() < MIN_LANES {
-                // Loops, not `extend` over a closure: that would be compiled apart, without AVX2.
-                for s in group {
-                    bws.push(self.backward(s, scale));
-                }
-            } else {
-                let mut obs = [&group[0].obs; LANES];
-                for (l, o) in obs.iter_mut().enumerate() {
-                    *o = &group[l.min(group.len() - 1)].obs;
-                }
-                let (h, q) = self.forward_lanes(&obs);
-                for (l, s) in group.iter().enumerate() {
-                    let u = checked_action(s);
-                    bws.push(self.backward_from(s, Nonzero::of(&s.obs), h[l], q[l][u], scale));
-                }
+            let mut obs = [&group[0].obs; LANES];
+            for (o, s) in obs.iter_mut().zip(group) {
+                *o = &s.obs;
+            }
+            let (h, q) = self.forward_group(&obs[..group.len()]);
+            for (l, s) in group.iter().enumerate() {
+                let u = checked_action(s);
+                bws.push(self.backward_from(s, Nonzero::of(&s.obs), h[l], q[l][u], scale));
             }
         }
         let mut loss = 0.0f32;

@@ -53,6 +53,36 @@ pub fn write_file(path: &Path, bytes: impl AsRef<[u8]>) -> io::Result<()> {
     create_file(path)?.write_all(bytes.as_ref())
 }
 
+/// `dir`, made with mode 0700 if it is not there, as a private folder of this user: a folder (not a
+/// link) of this uid that no one else can write. Otherwise what stands there instead, e.g.
+/// `it is a symbolic link of uid 1002, mode 777`.
+pub fn private_dir(dir: &Path) -> Result<(), String> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(dir);
+    let meta = std::fs::symlink_metadata(dir).map_err(|e| e.to_string())?;
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    if meta.is_dir() && meta.uid() == me && meta.mode() & 0o022 == 0 {
+        return Ok(());
+    }
+    let what = match () {
+        _ if meta.file_type().is_symlink() => "a symbolic link",
+        _ if meta.is_dir() => "a folder",
+        _ => "a file",
+    };
+    Err(format!("it is {what} of uid {}, mode {:o}", meta.uid(), meta.mode() & 0o7777))
+}
+
+/// [`write_file`] for a secret (a private key): readable and writable by this user alone, whatever
+/// mode a file already there had, before a byte is written.
+pub fn write_private(path: &Path, bytes: impl AsRef<[u8]>) -> io::Result<()> {
+    use std::io::Write;
+    use std::os::unix::fs::PermissionsExt;
+    let mut file = create_file(path)?;
+    file.set_permissions(std::fs::Permissions::from_mode(0o600))?;
+    file.write_all(bytes.as_ref())
+}
+
 /// A run folder's file `path`, opened to read without following a link at its last component and
 /// without blocking (a FIFO), and only if it is a regular file.
 pub fn open_regular(path: &Path) -> io::Result<std::fs::File> {

@@ -283,11 +283,21 @@ pub struct ZenohSettings {
     /// Key-expression prefix of the run; empty: derived from the run folder like the iceoryx2
     /// namespace (`s2es run` writes a unique one into `config.toml`, which every host then shares).
     pub prefix: String,
+    /// Plain TCP links, for debugging only: anyone who reaches the world's endpoint can then read and
+    /// write the run. Off: TLS with mutual authentication, each process holding a certificate of the
+    /// run's own authority (`tls/` in the run folder), and the world's router lets each process
+    /// publish on its own keys only.
+    pub insecure: bool,
 }
 
 impl Default for ZenohSettings {
     fn default() -> Self {
-        ZenohSettings { listen: "tcp/127.0.0.1:0".into(), connect: String::new(), prefix: String::new() }
+        ZenohSettings {
+            listen: "tcp/127.0.0.1:0".into(),
+            connect: String::new(),
+            prefix: String::new(),
+            insecure: false,
+        }
     }
 }
 

@@ -31,6 +31,18 @@ pub struct RecordError {
 /// these logs; README "Records").
 const GZIP_LEVEL: u32 = 1;
 
+/// gzip level of a finished run's records rewritten by `s2es compact`: paid once, after the run, for
+/// files a third to a half the size of the fast level's sync-flushed stream.
+const COMPACT_LEVEL: u32 = 9;
+
+/// `rows` (a record file's bytes, [`decode`]d) as one gzip stream at the best level, with no name
+/// or time in its header (the same rows give the same bytes): what `s2es compact` writes.
+pub fn compress_best(rows: &[u8]) -> Vec<u8> {
+    let mut gz = GzEncoder::new(Vec::with_capacity(rows.len() / 8 + 64), Compression::new(COMPACT_LEVEL));
+    gz.write_all(rows).expect("compressing into memory cannot fail");
+    gz.finish().expect("compressing into memory cannot fail")
+}
+
 /// A row of a CSV record file.
 pub trait CsvRow {
     /// The column names, in order.

@@ -23,3 +23,14 @@ pub fn shares(role: &str) -> String {
 pub fn profile(role: &str) -> String {
     format!("{LOGS_DIR}/{role}.profile.json")
 }
+/// The credentials of a Zenoh run (`transport.zenoh.insecure = false`): the run's own certificate
+/// authority (`ca.pem`, public) and each process's certificate (`<role>.pem`) and private key
+/// (`<role>.key`, secret: owner-only, on that process's host only).
+pub const TLS_DIR: &str = "tls";
+pub const TLS_CA: &str = "tls/ca.pem";
+pub fn tls_cert(role: &str) -> String {
+    format!("{TLS_DIR}/{role}.pem")
+}
+pub fn tls_key(role: &str) -> String {
+    format!("{TLS_DIR}/{role}.key")
+}

@@ -525,3 +525,24 @@ mod tests {
         assert_eq!(first_last_mean(&[], 500), (0.0, 0.0));
     }
 }
+
+/// Every folder under `root` (at any depth, `root` included) that holds a `summary.json`, sorted; a
+/// run folder's own subfolders are not searched, and no link is followed.
+pub fn run_dirs(root: &Path) -> Vec<std::path::PathBuf> {
+    fn walk(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        if dir.join(files::SUMMARY).is_file() {
+            out.push(dir.to_path_buf());
+            return;
+        }
+        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        for e in entries.flatten() {
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(&e.path(), out);
+            }
+        }
+    }
+    let mut dirs = Vec::new();
+    walk(root, &mut dirs);
+    dirs.sort();
+    dirs
+}

@@ -31,13 +31,101 @@ pub struct BenchPlan {
     pub repeat: u32,
 }
 
-fn config(plan: &BenchPlan, agents: u32, kind: TransportKind, wait: WaitMode) -> Result<Config, String> {
+/// One multi-process measurement: a transport, how its processes wait, and for Zenoh whether its
+/// links are TLS (the default) or plain TCP (`transport.zenoh.insecure`).
+#[derive(Clone, Copy)]
+struct Variant {
+    kind: TransportKind,
+    wait: WaitMode,
+    plain: bool,
+}
+
+impl Variant {
+    fn label(&self) -> String {
+        match (self.kind, self.plain) {
+            (TransportKind::Zenoh, false) => "zenoh".into(),
+            (TransportKind::Zenoh, true) => "zenoh-plain".into(),
+            _ => format!("{:?}", self.wait),
+        }
+    }
+
+    /// The floor under one of its rounds: the barrier of as many processes, or for Zenoh its own
+    /// ping–pong between two processes with the same link settings.
+    fn floor_us(&self, n: u32, rounds: u32, scratch: &Path) -> Result<f64, String> {
+        match self.kind {
+            TransportKind::Zenoh => zenoh_floor_us(!self.plain, rounds, scratch),
+            _ => crate::barrier::round_us(n, self.wait, rounds),
+        }
+    }
+}
+
+/// Zenoh's ping–pong round trip, µs: this process the router, `s2es zenoh-pong` the answering tank.
+#[cfg(feature = "zenoh")]
+fn zenoh_floor_us(tls: bool, rounds: u32, scratch: &Path) -> Result<f64, String> {
+    let dir = scratch.join(if tls { "pingpong_tls" } else { "pingpong_plain" });
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let creds = if tls {
+        s2es_zenoh::tls::issue(&dir, 1, &["127.0.0.1".into()])?;
+        Some(dir.join(files::TLS_DIR))
+    } else {
+        None
+    };
+    let port = std::net::TcpListener::bind(("127.0.0.1", 0))
+        .and_then(|l| l.local_addr())
+        .map_err(|e| format!("no free port for the ping-pong: {e}"))?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let prefix = format!("s2es/bench_pingpong_{}_{port}", std::process::id());
+    let cfg = s2es_zenoh::pingpong::config(&endpoint, &prefix, creds.clone());
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find s2es itself: {e}"))?;
+    let start = || {
+        let mut c = std::process::Command::new(&exe);
+        c.args(["zenoh-pong", "--endpoint", &endpoint, "--prefix", &prefix]);
+        if let Some(t) = &creds {
+            c.arg("--tls").arg(t);
+        }
+        c.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn()
+    };
+    let (us, mut pong) =
+        s2es_zenoh::pingpong::ping(&cfg, rounds, start).map_err(|e| format!("zenoh ping-pong: {e}"))?;
+    let _ = pong.wait();
+    Ok(us)
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn zenoh_floor_us(_tls: bool, _rounds: u32, _scratch: &Path) -> Result<f64, String> {
+    Err("this build has no Zenoh transport (build with --features zenoh)".into())
+}
+
+/// The answering side of the bench's Zenoh ping–pong (`s2es zenoh-pong`, started by the bench).
+#[cfg(feature = "zenoh")]
+#[derive(clap::Args)]
+pub struct PongArgs {
+    #[arg(long)]
+    endpoint: String,
+    #[arg(long)]
+    prefix: String,
+    /// The credentials folder; none: plain TCP.
+    #[arg(long)]
+    tls: Option<std::path::PathBuf>,
+}
+
+#[cfg(feature = "zenoh")]
+pub fn pong(args: PongArgs) -> Result<(), String> {
+    s2es_zenoh::pingpong::pong(&s2es_zenoh::pingpong::config(&args.endpoint, &args.prefix, args.tls))
+        .map_err(|e| e.to_string())
+}
+
+fn config(plan: &BenchPlan, agents: u32, v: Variant) -> Result<Config, String> {
     let mut b = ConfigBuilder::new();
     let int = |v: u64| Value::Integer(v as i64);
-    let processes = kind != TransportKind::InProcess;
+    let processes = v.kind != TransportKind::InProcess;
     let probes = if processes { plan.probe_rounds } else { 0 };
-    let kind = kind.name().to_string();
-    let wait = format!("{wait:?}").to_lowercase();
+    let kind = v.kind.name().to_string();
+    let wait = format!("{:?}", v.wait).to_lowercase();
+    if v.plain {
+        b.set_value("transport.zenoh.insecure", Value::Boolean(true)).map_err(|e| e.to_string())?;
+    }
     for (key, value) in [
         ("run.algo", Value::String(plan.algo.clone())),
         ("run.agents", int(agents as u64)),
@@ -136,7 +224,14 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
     );
     println!("{HEADER}");
     // Every timed run (in-process and per wait mode) is a step of the bar; rows print above it.
-    let bar = crate::progress::bar((plan.agents.len() * (1 + plan.waits.len()) * repeat as usize) as u64, true);
+    let zenoh = [false, true]
+        .map(|plain| Variant { kind: TransportKind::Zenoh, wait: WaitMode::Yield, plain })
+        .into_iter()
+        .filter(|_| plan.transports.contains(&TransportKind::Zenoh));
+    let iox = plan.waits.iter().filter(|_| plan.transports.contains(&TransportKind::Iceoryx));
+    let variants: Vec<Variant> =
+        iox.map(|&wait| Variant { kind: TransportKind::Iceoryx, wait, plain: false }).chain(zenoh).collect();
+    let bar = crate::progress::bar((plan.agents.len() * (1 + variants.len()) * repeat as usize) as u64, true);
     let mut splits = Vec::new();
     for &n in &plan.agents {
         let inproc_dir = scratch.join(format!("a{n}_inproc"));
@@ -144,7 +239,8 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         let mut base = None;
         for _ in 0..repeat {
             bar.set_message(format!("runs: N={n} in-process"));
-            let b = timed_run(&config(plan, n, TransportKind::InProcess, WaitMode::Yield)?, &inproc_dir)?;
+            let inproc = Variant { kind: TransportKind::InProcess, wait: WaitMode::Yield, plain: false };
+            let b = timed_run(&config(plan, n, inproc)?, &inproc_dir)?;
             bar.inc(1);
             base_us.push(stepping_us(&b));
             base = Some(b);
@@ -153,17 +249,15 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
         let expected = episodes_without_timing(&inproc_dir);
         let base_us = median(&mut base_us);
         let rounds = base.coordination as f64 / (2.0 * n as f64 * base.steps.max(1) as f64);
-        let zenoh = plan.transports.contains(&TransportKind::Zenoh).then_some((TransportKind::Zenoh, WaitMode::Yield));
-        let iox = plan.waits.iter().filter(|_| plan.transports.contains(&TransportKind::Iceoryx));
-        for (kind, w) in iox.map(|&w| (TransportKind::Iceoryx, w)).chain(zenoh) {
-            let label = if kind == TransportKind::Zenoh { "zenoh".to_string() } else { format!("{w:?}") };
+        for &v in &variants {
+            let label = v.label();
             let dir = scratch.join(format!("a{n}_{label}"));
             let (mut us, mut wall, mut probe, mut floor) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             let mut runs = Vec::new();
             for _ in 0..repeat {
-                floor.push(crate::barrier::round_us(n, w, plan.probe_rounds.max(100))?);
+                floor.push(v.floor_us(n, plan.probe_rounds.max(100), scratch)?);
                 bar.set_message(format!("runs: N={n} {label}"));
-                let s = timed_run(&config(plan, n, kind, w)?, &dir)?;
+                let s = timed_run(&config(plan, n, v)?, &dir)?;
                 bar.inc(1);
                 if episodes_without_timing(&dir) != expected {
                     return Err(format!("N={n} {label}: the processes wrote other records than the in-process run"));
@@ -205,7 +299,10 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
          round + 2 × in-process µs/step; with start-up: the launcher's wall times, spawning and teardown included; \
          empty round: one world⇄tanks round of the transport with no work in it (transport.probe_rounds); barrier \
          round: the same number of processes meeting over shared counters with the same wait, no library; wait \
-         `zenoh`: the Zenoh transport over loopback TCP (its floor column is the yield barrier)."
+         `zenoh`: the Zenoh transport over loopback, TLS with the run's certificates and access control, \
+         `zenoh-plain` the same over plain TCP (transport.zenoh.insecure); for both, the barrier column is Zenoh's \
+         own round trip between two processes with the same link settings (a 64-byte message to a tank's key and \
+         back), so `round / barrier` says how many round trips an empty round costs."
     );
     println!("\nWhere a step's time goes (µs per step; world: its own clock; tanks: the mean tank)");
     let cols = TANK_ACTIVITIES.join(" | ");

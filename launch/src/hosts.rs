@@ -43,18 +43,34 @@ pub fn resolve(mut cfg: Config, out: &Path, across_hosts: bool) -> Result<Config
     Ok(cfg)
 }
 
-/// The commands of a run across hosts: what to copy where, what to start on each host, and how to
-/// gather the records afterwards.
+/// The commands of a run across hosts: what to copy where (the credentials of each process to its
+/// own host only), what to start on each host, and how to gather the records afterwards.
 pub fn hand_start(cfg: &Config, run: &Path, world: &Path, agent: &Path) -> String {
     let z = &cfg.transport.zenoh;
     let (run, config) = (run.display(), run.join(files::CONFIG));
+    let copy = if z.insecure {
+        format!(
+            "1. on every other host: mkdir -p {run} and copy {} there (it is all a host needs)\n   \
+             warning: transport.zenoh.insecure: plain TCP, anyone who reaches {} can read and write this run\n",
+            config.display(),
+            z.listen
+        )
+    } else {
+        format!(
+            "1. on every other host: mkdir -p {run}/{tls} && chmod 700 {run}/{tls}, and copy {} and {run}/{ca} there;\n   \
+             to each tank's host only its own {run}/{tls}/agent_<i>.pem and agent_<i>.key (the .key files are \
+             secret: mode 600, on no host but this one and their tank's)\n",
+            config.display(),
+            tls = files::TLS_DIR,
+            ca = files::TLS_CA,
+        )
+    };
     let mut text = format!(
-        "prepared {run} for a Zenoh run (key prefix {}).\n\
-         1. on every other host: mkdir -p {run} and copy {} there (it is all a host needs)\n\
+        "prepared {run} for a Zenoh run (key prefix {}{}).\n{copy}\
          2. on the world's host, first (listens on {}):\n  {} --run {run}\n\
          3. on each tank's host, one command per tank (they connect to {}):\n",
         z.prefix,
-        config.display(),
+        if z.insecure { ", plain TCP" } else { ", TLS with the run's own certificates" },
         z.listen,
         world.display(),
         z.connect_endpoint(),

@@ -4,6 +4,7 @@ pub mod args;
 pub mod barrier;
 pub mod bench;
 pub mod child;
+pub mod compact;
 pub mod exit;
 pub mod hosts;
 pub mod inproc;

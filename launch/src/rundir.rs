@@ -23,6 +23,9 @@ pub enum RunDirError {
         "{path} can be written by other users ({why}), who could plant links in it that a run would follow; chmod go-w it, or choose another --out"
     )]
     Shared { path: String, why: String },
+    /// The certificates of a Zenoh run could not be made or written.
+    #[error("{0}")]
+    Credentials(String),
 }
 
 /// How a started run ended without completing, as the one line the user sees.
@@ -73,6 +76,12 @@ impl RunDir {
                     why: "it is a link, not a folder".into(),
                 });
             }
+        }
+        // Before config.toml: a folder whose credentials failed does not look like it holds a run.
+        #[cfg(feature = "zenoh")]
+        if cfg.transport.kind == s2es_common::config::TransportKind::Zenoh && !cfg.transport.zenoh.insecure {
+            let names = s2es_zenoh::ZenohConfig::from_run(cfg, path).world_names();
+            s2es_zenoh::tls::issue(path, cfg.run.agents as usize, &names).map_err(RunDirError::Credentials)?;
         }
         let config = path.join(files::CONFIG);
         if let Err(source) = s2es_common::bounded::write_file(&config, to_toml(cfg)) {

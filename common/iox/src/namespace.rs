@@ -163,30 +163,17 @@ fn user_dir() -> PathBuf {
 /// Create [`user_dir`] mode 0700, or accept it only if it is a real folder of this user that no
 /// one else can write: a folder planted by another user would let them reach into this user's runs.
 fn private_user_dir() -> Result<PathBuf, TransportError> {
-    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
     let dir = user_dir();
-    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
-    let meta =
-        std::fs::symlink_metadata(&dir).map_err(|e| middleware(format!("iceoryx2 folder {}: {e}", dir.display())))?;
-    // SAFETY: geteuid has no preconditions.
-    let me = unsafe { libc::geteuid() };
-    if !meta.is_dir() || meta.uid() != me || meta.mode() & 0o022 != 0 {
-        let what = if meta.file_type().is_symlink() {
-            "a symbolic link"
-        } else if meta.is_dir() {
-            "a folder"
-        } else {
-            "a file"
-        };
-        return Err(middleware(format!(
-            "{} is not a private folder of uid {me}: it is {what} of uid {}, mode {:o}; if it is yours, chmod 700 it; \
-             if not, only its owner or root can remove it: set {RUNTIME_DIR_ENV} to a private folder of yours \
-             (at most {MAX_USER_DIR_LEN} characters) to run meanwhile",
-            dir.display(),
-            meta.uid(),
-            meta.mode() & 0o7777
-        )));
-    }
+    s2es_common::bounded::private_dir(&dir).map_err(|why| {
+        // SAFETY: geteuid has no preconditions.
+        let me = unsafe { libc::geteuid() };
+        middleware(format!(
+            "{} is not a private folder of uid {me}: {why}; if it is yours, chmod 700 it; if not, only its owner or \
+             root can remove it: set {RUNTIME_DIR_ENV} to a private folder of yours (at most {MAX_USER_DIR_LEN} \
+             characters) to run meanwhile",
+            dir.display()
+        ))
+    })?;
     if dir.as_os_str().len() > MAX_USER_DIR_LEN {
         return Err(middleware(format!(
             "{} is {} characters long, more than the {MAX_USER_DIR_LEN} an iceoryx2 socket path leaves room for; \

@@ -252,7 +252,7 @@ fn text(e: &Result<(), TransportError>) -> String {
 pub fn ordering_and_counting<H: Harness + Sync>() {
     let (n, steps) = (3, 20);
     let o = run::<H>(n, bounds(5_000, None), vec![Tank::Honest; n], steps);
-    assert!(o.world.is_ok(), "{}: {}", H::NAME, text(&o.world));
+    assert!(o.world.is_ok(), "{}: {} (the tanks: {:?})", H::NAME, text(&o.world), o.tanks);
     assert_eq!(o.published, n as u64 * steps as u64, "{}", H::NAME);
     assert_eq!(
         o.received,

@@ -71,8 +71,8 @@ impl ZenohAgent {
         if id >= n {
             return Err(middleware(format!("agent id {id} is out of range for {n} agents")));
         }
-        let session = open_session(cfg, false)?;
         let me = agent_name(id);
+        let session = open_session(cfg, &me)?;
         let capacity = 8 * n + 16;
         let coord = subscribe(&session, cfg.key(&format!("coord/{me}")), 4)?;
         let reply = publisher(&session, cfg.key(&format!("replies/{me}")))?;

@@ -25,6 +25,12 @@
 //! ([`s2es_common::checks`]) as the iceoryx2 transport checks samples. The sender is the one its key names;
 //! a message that names another is refused.
 //!
+//! # Trust
+//!
+//! Links are TLS with mutual authentication against the run's own certificate authority, and the
+//! router lets each tank publish only on its own keys ([`tls`]); `transport.zenoh.insecure` makes
+//! them plain TCP, for debugging.
+//!
 //! # Readiness, liveness, version
 //!
 //! Every process declares its subscribers and publishers first, then its liveliness token
@@ -47,10 +53,12 @@ use s2es_common::names::agent_name;
 use s2es_transport::{Bounds, Slots, TransportError, WorldBackend, WorldLink, millis, wait_ready, world_round};
 
 mod agent;
+pub mod pingpong;
 mod presence;
 mod session;
 #[cfg(test)]
 mod tests;
+pub mod tls;
 mod wire;
 
 pub use agent::{ZenohAgent, ZenohBus, ZenohLink};
@@ -80,7 +88,7 @@ impl ZenohWorld {
     /// timeout of silence: each agent that arrives restarts it).
     pub fn create(cfg: &ZenohConfig) -> Result<ZenohWorld, TransportError> {
         let n = cfg.agents;
-        let session = open_session(cfg, true)?;
+        let session = open_session(cfg, WORLD)?;
         let replies = subscribe(&session, cfg.key("replies/*"), 2 * n + 8)?;
         let coord = (0..n)
             .map(|i| publisher(&session, cfg.key(&format!("coord/{}", agent_name(i)))))

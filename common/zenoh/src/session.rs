@@ -2,7 +2,7 @@
 //! process), the session (the world's router, or a tank's client of it), and the keys, subscribers
 //! and publishers its ports are made of.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use zenoh::handlers::{FifoChannel, FifoChannelHandler};
@@ -15,6 +15,8 @@ use s2es_common::checks::Limits;
 use s2es_common::config::{Config, ZenohSettings};
 use s2es_common::messages::PROTOCOL_VERSION;
 use s2es_transport::{Bounds, TransportError};
+
+use crate::tls;
 
 /// One blocking wait for a sample (a sample that comes ends it at once); between two, a waiting side
 /// looks at the clock and, every `LIVENESS_EVERY`, at its peers' tokens.
@@ -46,6 +48,10 @@ pub struct ZenohConfig {
     /// The digest of the run configuration this process read ([`Config::digest`]); every process of a
     /// run must have read the same.
     pub config: u64,
+    /// The run's credentials folder (`tls/` of the run folder): links are TLS with mutual
+    /// authentication and the router's access control is on. `None`: plain TCP
+    /// (`transport.zenoh.insecure`), for debugging.
+    pub tls: Option<PathBuf>,
 }
 
 impl ZenohConfig {
@@ -62,6 +68,30 @@ impl ZenohConfig {
             limits: Limits::of_run(cfg),
             version: PROTOCOL_VERSION,
             config: cfg.digest(),
+            tls: (!z.insecure).then(|| run_dir.join(s2es_common::files::TLS_DIR)),
+        }
+    }
+
+    /// The names and addresses tanks reach the world at, which its certificate carries: the host of
+    /// the connect endpoint, and of the listen endpoint unless it is every address.
+    pub fn world_names(&self) -> Vec<String> {
+        let host = |e: &str| {
+            let addr = e.split_once('/').map_or(e, |(_, a)| a);
+            addr.rsplit_once(':').map_or(addr, |(h, _)| h).trim_start_matches('[').trim_end_matches(']').to_string()
+        };
+        let mut names = vec![host(&self.connect)];
+        let listen = host(&self.listen);
+        if !["0.0.0.0", "::"].contains(&listen.as_str()) && !names.contains(&listen) {
+            names.push(listen);
+        }
+        names
+    }
+
+    /// An endpoint of the configuration (`tcp/…`) as this run's links use it: over TLS unless insecure.
+    fn endpoint(&self, e: &str) -> String {
+        match self.tls {
+            Some(_) => e.replacen("tcp/", "tls/", 1),
+            None => e.to_string(),
         }
     }
 
@@ -82,34 +112,66 @@ pub(crate) fn middleware(what: impl std::fmt::Display) -> TransportError {
     TransportError::Middleware(format!("zenoh: {what}"))
 }
 
-/// A Zenoh session: the world's router, or a tank's client. A setting Zenoh refuses, an
-/// endpoint it cannot listen on and a world it cannot reach within the timeout are all
-/// [`TransportError::Unusable`]: nothing ran yet.
-pub(crate) fn open_session(cfg: &ZenohConfig, world: bool) -> Result<Session, TransportError> {
+/// A Zenoh session of `role` (`world`: the router; a tank: a client of it), over TLS with the run's
+/// credentials unless the run is insecure. A setting Zenoh refuses, credentials that cannot be read,
+/// an endpoint it cannot listen on and a world it cannot reach (or that refuses this process's
+/// certificate) within the timeout are all [`TransportError::Unusable`]: nothing ran yet.
+pub(crate) fn open_session(cfg: &ZenohConfig, role: &str) -> Result<Session, TransportError> {
+    let world = role == WORLD;
     let mut z = zenoh::Config::default();
     let mode = if world { "router" } else { "client" };
     let (listen, connect) =
-        if world { (vec![cfg.listen.clone()], vec![]) } else { (vec![], vec![cfg.connect.clone()]) };
+        if world { (vec![cfg.endpoint(&cfg.listen)], vec![]) } else { (vec![], vec![cfg.endpoint(&cfg.connect)]) };
     let json = |v: &Vec<String>| serde_json::to_string(v).unwrap_or_default();
-    let settings = [
+    let text = |s: &str| serde_json::Value::from(s).to_string();
+    let mut settings = vec![
         ("mode", format!("{mode:?}")),
         ("listen/endpoints", json(&listen)),
         ("connect/endpoints", json(&connect)),
         ("connect/timeout_ms", cfg.timeout.as_millis().to_string()),
         ("connect/exit_on_failure", "true".into()),
+        // A tank started before its world listens tries again soon (Zenoh's first retry is after 1 s).
+        ("connect/retry", r#"{"period_init_ms": 50, "period_max_ms": 500, "period_increase_factor": 2}"#.into()),
         ("scouting/multicast/enabled", "false".into()),
         ("scouting/gossip/enabled", "false".into()),
         ("transport/link/tx/lease", cfg.lease_ms().to_string()),
         ("transport/link/tx/keep_alive", "4".into()),
     ];
+    match &cfg.tls {
+        Some(dir) => {
+            let c = tls::Credentials::load(dir, role)?;
+            let (key, cert) = if world {
+                ("transport/link/tls/listen_private_key_base64", "transport/link/tls/listen_certificate_base64")
+            } else {
+                ("transport/link/tls/connect_private_key_base64", "transport/link/tls/connect_certificate_base64")
+            };
+            settings.extend([
+                ("transport/link/tls/root_ca_certificate_base64", text(&c.ca)),
+                (key, text(&c.key)),
+                (cert, text(&c.cert)),
+                ("transport/link/tls/enable_mtls", "true".into()),
+                ("transport/link/tls/verify_name_on_connect", "true".into()),
+            ]);
+            if world {
+                settings.push(("access_control", tls::access_control(&cfg.prefix, cfg.agents)));
+            }
+        }
+        None if world => tracing::warn!(
+            "transport.zenoh.insecure: plain TCP links, anyone who reaches {} can read and write this run",
+            cfg.listen
+        ),
+        None => {}
+    }
     for (key, value) in settings {
-        z.insert_json5(key, &value).map_err(|e| TransportError::Unusable(format!("zenoh {key} = {value}: {e}")))?;
+        // Only the key goes into the message: a value may be a private key.
+        z.insert_json5(key, &value).map_err(|e| TransportError::Unusable(format!("zenoh setting {key}: {e}")))?;
     }
     zenoh::open(z).wait().map_err(|e| {
         let what = if world {
             format!("the world cannot listen on {}", cfg.listen)
         } else {
-            format!("cannot reach the world at {} within {} ms", cfg.connect, cfg.timeout.as_millis())
+            let tls = if cfg.tls.is_some() { " over TLS with this run's certificates" } else { "" };
+            format!("cannot reach the world at {}{tls} within {} ms", cfg.connect, cfg.timeout.as_millis())
         };
         TransportError::Unusable(format!("{what}: {}", one_line(&e.to_string())))
     })

@@ -8,6 +8,7 @@ use s2es_common::messages::PROTOCOL_VERSION;
 use s2es_common::messages::{Knowledge, KnowledgeKind, Phase};
 use s2es_transport::{AgentLink, KnowledgeBus};
 use std::thread;
+use zenoh::Wait;
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
@@ -26,6 +27,7 @@ fn config(agents: usize) -> ZenohConfig {
         limits: Limits::for_agents(agents),
         version: PROTOCOL_VERSION,
         config: 0,
+        tls: None,
     }
 }
 
@@ -156,4 +158,143 @@ fn a_reply_in_another_tanks_name_is_rejected_naming_the_key_owner() {
     liar.join().unwrap();
     let text = err.to_string();
     assert_eq!(text, "world rejected a reply from agent_1: agent is 0 on agent_1's own service");
+}
+
+// ---------------------------------------------------------------------------------------------------
+// TLS and access control (issue 21).
+
+/// A fresh folder standing for a run folder, removed on drop.
+struct RunFolder(std::path::PathBuf);
+
+impl RunFolder {
+    fn new(tag: &str) -> RunFolder {
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos();
+        let dir = std::env::temp_dir().join(format!("s2es-zenoh-{tag}-{}-{nanos}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        RunFolder(dir)
+    }
+
+    /// This folder with the credentials of a run of `agents` tanks whose world is reached at 127.0.0.1.
+    fn issued(tag: &str, agents: usize) -> RunFolder {
+        let f = RunFolder::new(tag);
+        tls::issue(&f.0, agents, &["127.0.0.1".into()]).unwrap();
+        f
+    }
+
+    fn tls(&self) -> Option<std::path::PathBuf> {
+        Some(self.0.join(s2es_common::files::TLS_DIR))
+    }
+}
+
+impl Drop for RunFolder {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[test]
+fn credentials_are_owner_only_and_a_readable_key_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let run = RunFolder::issued("modes", 2);
+    let mode = |rel: &str| std::fs::metadata(run.0.join(rel)).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode("tls"), 0o700);
+    for role in ["world", "agent_0", "agent_1"] {
+        assert_eq!(mode(&s2es_common::files::tls_key(role)), 0o600, "{role}");
+        assert!(run.0.join(s2es_common::files::tls_cert(role)).is_file());
+    }
+    assert!(!run.0.join("tls/ca.key").exists(), "the authority's key is never written");
+    let key = run.0.join(s2es_common::files::tls_key("agent_1"));
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let cfg = ZenohConfig { tls: run.tls(), ..config(2) };
+    let err = ZenohAgent::create(&cfg, 1, KnowledgeServices::experience()).err().expect("refused");
+    let text = err.to_string();
+    assert!(matches!(err, TransportError::Unusable(_)), "{text}");
+    assert!(text.contains("agent_1.key: other users can read it (mode 644); chmod 600 it"), "{text}");
+    std::fs::remove_file(run.0.join(s2es_common::files::tls_cert("agent_0"))).unwrap();
+    let text = ZenohAgent::create(&cfg, 0, KnowledgeServices::experience()).err().expect("refused").to_string();
+    assert!(text.contains("agent_0.pem") && !text.contains('\n'), "{text}");
+}
+
+/// Over TLS a run's tanks do their round, while a stranger without certificates and one with another
+/// run's cannot connect at all, and a process holding agent_2's certificate that speaks as agent_1 is
+/// neither heard nor hears anything: its reply frame would have stopped the round, and an observer of
+/// the run (agent_0's certificate) would have seen its token and its episode, had the router let
+/// them through; the observer does see the run's own tokens.
+#[test]
+fn over_tls_only_the_runs_processes_get_in_and_each_only_as_itself() {
+    let run = RunFolder::issued("run", 3);
+    let other = RunFolder::issued("other", 3);
+    let cfg = ZenohConfig { tls: run.tls(), ..config(3) };
+    let world = world_thread(&cfg);
+    thread::sleep(Duration::from_millis(200));
+    let tanks: Vec<_> = (0..3)
+        .map(|id| {
+            let cfg = cfg.clone();
+            thread::spawn(move || -> Result<(), TransportError> {
+                let mut a = agent(&cfg, id);
+                let (link, _) = a.split();
+                let hello = link.recv()?;
+                link.reply(&AgentMsg::reply_to(id, &hello))?;
+                let stop = link.recv()?;
+                link.reply(&AgentMsg::reply_to(id, &stop))
+            })
+        })
+        .collect();
+    let mut world = world.join().unwrap().unwrap();
+
+    let quick = Duration::from_millis(1500);
+    let plain = ZenohConfig { tls: None, timeout: quick, ..cfg.clone() };
+    let text = open_session(&plain, "agent_1").err().expect("no TLS: refused").to_string();
+    assert!(text.contains("cannot reach the world"), "{text}");
+    let foreign = ZenohConfig { tls: other.tls(), timeout: quick, ..cfg.clone() };
+    let text = open_session(&foreign, "agent_1").err().expect("another run's certificates: refused").to_string();
+    assert!(text.contains("cannot reach the world") && text.contains("over TLS"), "{text}");
+
+    // agent_2's certificate and key, presented as agent_1's.
+    let impostor = RunFolder::new("impostor");
+    let dir = impostor.tls().unwrap();
+    std::fs::create_dir(&dir).unwrap();
+    let from = run.tls().unwrap();
+    for (src, dst) in [("ca.pem", "ca.pem"), ("agent_2.pem", "agent_1.pem"), ("agent_2.key", "agent_1.key")] {
+        std::fs::copy(from.join(src), dir.join(dst)).unwrap();
+    }
+    let fake = ZenohConfig { tls: impostor.tls(), ..cfg.clone() };
+    let session = open_session(&fake, "agent_1").expect("a certificate of the run gets a link");
+    let snoop = subscribe(&session, cfg.key("**"), 1024).unwrap();
+    let token = session
+        .liveliness()
+        .declare_token(cfg.key(&format!("alive/agent_1/v{}/c{:016x}", PROTOCOL_VERSION + 7, cfg.config)))
+        .wait()
+        .unwrap();
+    let observer = open_session(&cfg, "agent_0").unwrap();
+    let tokens = observer
+        .liveliness()
+        .declare_subscriber(cfg.key("alive/**"))
+        .history(true)
+        .with(zenoh::handlers::FifoChannel::new(64))
+        .wait()
+        .unwrap();
+    let knowledge = subscribe(&observer, cfg.key("knowledge/*/*"), 64).unwrap();
+    let reply = publisher(&session, cfg.key("replies/agent_1")).unwrap();
+    put(&reply, b"not a reply").unwrap();
+    let episodes = publisher(&session, cfg.key("knowledge/episodes/agent_1")).unwrap();
+    put(&episodes, b"not an episode").unwrap();
+    thread::sleep(Duration::from_millis(500));
+
+    let replies = round(&mut world, Phase::Hello).expect("the run is unharmed");
+    assert_eq!(replies.iter().map(|r| r.agent).collect::<Vec<_>>(), vec![0, 1, 2]);
+    round(&mut world, Phase::Stop).unwrap();
+    for t in tanks {
+        t.join().unwrap().unwrap();
+    }
+    assert!(snoop.try_recv().unwrap().is_none(), "the impostor heard nothing of the run");
+    assert!(knowledge.try_recv().unwrap().is_none(), "the impostor's episode reached no one");
+    let mut seen = Vec::new();
+    while let Ok(Some(s)) = tokens.try_recv() {
+        seen.push(s.key_expr().as_str().to_string());
+    }
+    let has = |part: String| seen.iter().any(|k| k.contains(&part));
+    assert!(has(format!("alive/agent_1/v{PROTOCOL_VERSION}/")) && has("alive/world/".into()), "{seen:?}");
+    assert!(!has(format!("/v{}/", PROTOCOL_VERSION + 7)), "the impostor's token reached no one: {seen:?}");
+    drop((token, session, observer));
 }

@@ -1,5 +1,6 @@
 //! The transport contract's conformance suite over Zenoh: world and tanks as threads of this test,
-//! each with its own session and TCP link over loopback, as separate processes would have.
+//! each with its own session and link over loopback, as separate processes would have; TLS with a
+//! run's own certificates and the router's access control, as a run has them.
 
 use s2es_common::checks::Limits;
 use s2es_common::kinds::KnowledgeServices;
@@ -9,7 +10,14 @@ use s2es_transport::{Bounds, TransportError, WorldLink};
 use s2es_zenoh::{ZenohAgent, ZenohConfig, ZenohWorld};
 use std::sync::atomic::AtomicBool;
 
-struct Zenoh(ZenohConfig);
+/// The setting, and the folder that stands for the run's folder (its credentials), removed on drop.
+struct Zenoh(ZenohConfig, std::path::PathBuf);
+
+impl Drop for Zenoh {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.1);
+    }
+}
 
 impl Harness for Zenoh {
     const NAME: &'static str = "Zenoh";
@@ -18,7 +26,10 @@ impl Harness for Zenoh {
     fn new(agents: usize, bounds: Bounds) -> Zenoh {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos();
-        Zenoh(ZenohConfig {
+        let run = std::env::temp_dir().join(format!("s2es-conformance-{}-{nanos}", std::process::id()));
+        std::fs::create_dir_all(&run).unwrap();
+        s2es_zenoh::tls::issue(&run, agents, &["127.0.0.1".into()]).unwrap();
+        let cfg = ZenohConfig {
             prefix: format!("s2es/conformance_{}_{nanos}", std::process::id()),
             agents,
             listen: format!("tcp/127.0.0.1:{port}"),
@@ -28,7 +39,9 @@ impl Harness for Zenoh {
             limits: Limits::for_agents(agents),
             version: PROTOCOL_VERSION,
             config: 0,
-        })
+            tls: Some(run.join(s2es_common::files::TLS_DIR)),
+        };
+        Zenoh(cfg, run)
     }
 
     fn world(&self, _: Vec<Tank>) -> Result<Box<dyn WorldLink + '_>, TransportError> {

@@ -226,7 +226,8 @@ impl Records<'_> {
                 let (from, to) = peak()?;
                 runs.iter().map(|r| window_mean(&r.episodes, from, to, success) - converged(r, success)).collect()
             }
-            Measure::WallTime => runs.iter().map(|r| r.summary.wall_s).collect(),
+            // Times only from the transport that stands for the group's times (processes, if it ran there).
+            Measure::WallTime => crate::runs::timed(runs).iter().map(|r| r.summary.wall_s).collect(),
             Measure::Packets => runs.iter().map(|r| r.summary.packets_per_episode).collect(),
             Measure::Comms => runs.iter().map(|r| r.summary.communications_per_episode).collect(),
             Measure::EarlyComms => runs.iter().map(|r| early(r, comms)).collect(),
@@ -538,6 +539,39 @@ mod tests {
         assert_eq!(decide_one(growth(1.0), &rs).verdict.word(), "does not hold");
         let few: Vec<RunRecord> = rs.into_iter().filter(|r| r.summary.agents <= 10).collect();
         assert_eq!(decide_one(growth(2.0), &few).verdict.word(), "skipped", "two tank counts fit no growth");
+    }
+
+    /// Seeds 1–3 on processes (time ∝ n) beside seeds 1–6 in one process (time ∝ n², other records
+    /// the same): the time claim is decided on the processes' runs alone, the communications on every
+    /// seed; the per-transport growth compares the two on seeds 1–3 only.
+    #[test]
+    fn times_come_from_the_processes_where_a_group_ran_there() {
+        let mut rs = Vec::new();
+        for n in [5u32, 10, 20] {
+            let sc = Scenario { size: 25, agents: n, bombs: 10 };
+            for seed in 1..=6u64 {
+                let noise = 1.0 + 0.01 * seed as f64;
+                rs.push(run("etl", sc, seed, 0.5, (n * n) as f64 * noise, (n * n) as f64 * noise));
+                if seed <= 3 {
+                    let mut p = run("etl", sc, seed, 0.5, (n * n) as f64 * noise, n as f64 * noise);
+                    p.summary.transport = "processes".into();
+                    rs.push(p);
+                }
+            }
+        }
+        let time = |expected| Test::Growth { algo: "etl", size: 25, bombs: 10, measure: Measure::WallTime, expected };
+        let o = decide_one(time(1.0), &rs);
+        assert_eq!(o.verdict.word(), "holds", "{o:?}");
+        assert_eq!(o.n.0, 3, "three seeds on processes: {o:?}");
+        let comms =
+            decide_one(Test::Growth { algo: "etl", size: 25, bombs: 10, measure: Measure::Comms, expected: 2.0 }, &rs);
+        assert_eq!((comms.verdict.word(), comms.n.0), ("holds", 6), "{comms:?}");
+        for r in rs.iter_mut() {
+            r.summary.stepping_s = r.summary.wall_s;
+        }
+        let g = crate::runs::transport_growth(&rs, "etl", 25, 10);
+        let (p, i) = (g["processes"].0.unwrap(), g["inproc"].0.unwrap());
+        assert!((p - 1.0).abs() < 0.05 && (i - 2.0).abs() < 0.05, "processes n^{p}, in one process n^{i}");
     }
 
     #[test]

@@ -10,7 +10,7 @@
 
 use crate::plot::{BoxGroup, BoxPanel, CurveFigure, Panel, PowerPanel, ScalingFigure, Series, algo_color, save_both};
 use crate::runs::{
-    CurvePoint, GroupKey, Metric, ReportError, RunRecord, Scenario, curve, find_runs, group, transport_growth,
+    CurvePoint, GroupKey, Metric, ReportError, RunRecord, Scenario, curve, find_runs, group, timed, transport_growth,
 };
 use crate::stats::{power_fit, stat};
 use plotters::prelude::SeriesLabelPosition;
@@ -370,7 +370,7 @@ fn write_scalability(r: &Input<'_>) -> Result<(Figures, String, String), ReportE
                     x: n as f64,
                     values: rs.iter().map(|r| r.summary.success_rate_last_1000).collect(),
                 });
-                let t = stat(&rs.iter().map(|r| r.summary.wall_s).collect::<Vec<_>>());
+                let t = stat(&timed(rs).iter().map(|r| r.summary.wall_s).collect::<Vec<_>>());
                 t_pts.push((n as f64, t.mean, t.std));
                 let c = stat(&rs.iter().map(|r| r.summary.communications_per_episode).collect::<Vec<_>>());
                 c_pts.push((n as f64, c.mean, c.std));
@@ -447,7 +447,8 @@ fn write_scalability(r: &Input<'_>) -> Result<(Figures, String, String), ReportE
 /// The markdown tables (algorithms as rows, scenarios as columns), each in its own file; returns them.
 fn write_tables(r: &Input<'_>, table_algos: &[String]) -> Result<Vec<(&'static str, String)>, ReportError> {
     let (groups, scenarios, out) = (r.groups, &r.scenarios, r.out);
-    let table = |title: &str, note: &str, value: &dyn Fn(&RunRecord) -> f64, digits: usize| {
+    // `times`: a table of times, taken from the runs that stand for a group's times (`runs::timed`).
+    let table = |title: &str, note: &str, value: &dyn Fn(&RunRecord) -> f64, digits: usize, times: bool| {
         let mut t = format!("### {title}\n\n{note}\n\n| algorithm |");
         for sc in scenarios {
             let _ = write!(t, " {} |", sc.title());
@@ -460,6 +461,7 @@ fn write_tables(r: &Input<'_>, table_algos: &[String]) -> Result<Vec<(&'static s
             for sc in scenarios {
                 match groups.get(&GroupKey { scenario: *sc, algo: algo.clone() }) {
                     Some(rs) => {
+                        let rs = if times { timed(rs) } else { rs.clone() };
                         let s = stat(&rs.iter().map(|r| value(r)).collect::<Vec<_>>());
                         let std = if s.std.is_finite() { format!(" ± {:.digits$}", s.std) } else { String::new() };
                         let _ = write!(t, " {:.digits$}{std} (n={}) |", s.mean, s.n);
@@ -476,9 +478,10 @@ fn write_tables(r: &Input<'_>, table_algos: &[String]) -> Result<Vec<(&'static s
             "compute_time",
             table(
                 "Total compute time per run (s)",
-                "Wall-clock time of a whole run (`summary.json` `wall_s`), mean ± sample std over seeds. Runs of a sweep share the machine with the other jobs of the sweep, so these include that contention.",
+                "Wall-clock time of a whole run (`summary.json` `wall_s`), mean ± sample std over seeds. Runs of a sweep share the machine with the other jobs of the sweep, so these include that contention. Where a group also ran on processes, only those runs count here.",
                 &|r| r.summary.wall_s,
                 1,
+                true,
             ),
         ),
         (
@@ -488,6 +491,7 @@ fn write_tables(r: &Input<'_>, table_algos: &[String]) -> Result<Vec<(&'static s
                 "Knowledge-transfer packets per episode over the whole run (`summary.json` `packets_per_episode`; docs/model.md §7), mean ± sample std over seeds.",
                 &|r| r.summary.packets_per_episode,
                 1,
+                false,
             ),
         ),
         (
@@ -497,6 +501,7 @@ fn write_tables(r: &Input<'_>, table_algos: &[String]) -> Result<Vec<(&'static s
                 "Mean success rate of a run's last 1000 training episodes (all of them in shorter runs), mean ± sample std over seeds.",
                 &|r| r.summary.success_rate_last_1000,
                 3,
+                false,
             ),
         ),
     ];

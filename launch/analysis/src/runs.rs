@@ -8,7 +8,7 @@ use crate::stats::{Stat, power_fit, stat};
 use s2es_common::files;
 pub use s2es_common::records::Scenario;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -138,13 +138,7 @@ pub struct LeftOut {
     pub loud: bool,
 }
 
-/// Every folder under `root` (at any depth, `root` included) that holds a `summary.json`, sorted.
-pub fn run_dirs(root: &Path) -> Vec<PathBuf> {
-    let mut dirs = Vec::new();
-    walk(root, &mut dirs);
-    dirs.sort();
-    dirs
-}
+pub use s2es_common::records::run_dirs;
 
 /// What a run folder holds, read.
 #[derive(Debug, Clone)]
@@ -195,34 +189,34 @@ pub fn read_run(dir: &Path) -> Result<RunRead, ReportError> {
     Ok(RunRead::Complete(RunRecord { dir: dir.to_path_buf(), summary, episodes, settings }))
 }
 
-fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-    if dir.join(files::SUMMARY).is_file() {
-        out.push(dir.to_path_buf());
-        return;
-    }
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
-    for e in entries.flatten() {
-        if e.file_type().is_ok_and(|t| t.is_dir()) {
-            walk(&e.path(), out);
-        }
-    }
-}
-
 /// The runs grouped by algorithm with its settings, and scenario. A run of the same seed as one already in its group but
 /// on the other transport holds the very same records (the project's equivalence property), so it
-/// counts once: its seed is not a second sample. The transports' times are compared apart
-/// ([`transport_growth`]).
+/// counts once: its seed is not a second sample (the run on processes is the one kept, see
+/// [`timed`]). The transports' times are compared apart ([`transport_growth`]).
 pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
     let mut g: BTreeMap<GroupKey, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         let s = &r.summary;
         let key = GroupKey { scenario: s.scenario(), algo: s2es_study::grid::method_label(&s.algo, &r.settings) };
         let members = g.entry(key).or_default();
-        if !members.iter().any(|m| m.summary.seed == s.seed && m.summary.transport != s.transport) {
-            members.push(r);
+        match members.iter_mut().find(|m| m.summary.seed == s.seed && m.summary.transport != s.transport) {
+            // The run on processes stands for its seed: its times are those of the paper's setting.
+            Some(m) if s.transport == PROCESSES => *m = r,
+            Some(_) => {}
+            None => members.push(r),
         }
     }
     g
+}
+
+/// The transport of the paper's setting, one process per tank.
+const PROCESSES: &str = "processes";
+
+/// The runs of a group whose times stand for it: those on processes if it has any, else all. (Its
+/// records are the same on every transport; its times are not, and are not mixed.)
+pub fn timed<'a>(rs: &[&'a RunRecord]) -> Vec<&'a RunRecord> {
+    let on_processes = rs.iter().any(|r| r.summary.transport == PROCESSES);
+    rs.iter().copied().filter(|r| !on_processes || r.summary.transport == PROCESSES).collect()
 }
 
 /// Time per episode on the world's clock (`stepping_s`: episodes only), in ms.
@@ -232,11 +226,19 @@ fn ms_per_episode(s: &Summary) -> f64 {
 
 /// Per transport, the growth exponent of the mean time per episode against the tank count over the
 /// runs of one algorithm in one (grid, mines) family, and the mean at the largest n: what the
-/// processes add to a method's cost, beside the same work in one process.
+/// processes add to a method's cost, beside the same work in one process. Where several transports
+/// ran, only the (tank count, seed) pairs that ran on all of them count.
 pub fn transport_growth(runs: &[RunRecord], algo: &str, size: u32, bombs: u32) -> BTreeMap<String, (Option<f64>, f64)> {
+    let family: Vec<&Summary> =
+        runs.iter().map(|r| &r.summary).filter(|s| s.algo == algo && s.size == size && s.bombs == bombs).collect();
+    let transports: BTreeSet<&str> = family.iter().map(|s| s.transport.as_str()).collect();
+    // Only the (n, seed) pairs that ran on every transport: the transports compared on the same seeds.
+    let everywhere = |s: &Summary| {
+        transports.iter().all(|t| family.iter().any(|o| o.transport == *t && o.agents == s.agents && o.seed == s.seed))
+    };
     let mut by: BTreeMap<String, BTreeMap<u32, Vec<f64>>> = BTreeMap::new();
-    for r in runs.iter().map(|r| &r.summary).filter(|s| s.algo == algo && s.size == size && s.bombs == bombs) {
-        by.entry(r.transport.clone()).or_default().entry(r.agents).or_default().push(ms_per_episode(r));
+    for s in family.iter().filter(|s| everywhere(s)) {
+        by.entry(s.transport.clone()).or_default().entry(s.agents).or_default().push(ms_per_episode(s));
     }
     by.into_iter()
         .map(|(t, per_n)| {

@@ -39,9 +39,15 @@ enum Command {
     Bench(BenchArgs),
     /// Gather the records a Zenoh run's tank hosts wrote into the world's run folder.
     Collect(s2es_launch::hosts::CollectArgs),
+    /// Rewrite the record files of finished runs as gzip at the best level (the same rows, smaller).
+    Compact(s2es_launch::compact::CompactArgs),
     /// Watch a run folder, or a folder of runs (a sweep), live in the terminal (q quits).
     #[cfg(feature = "analysis")]
     Watch(s2es_watch::WatchArgs),
+    /// The answering side of `s2es bench`'s Zenoh ping-pong (the bench starts it).
+    #[cfg(feature = "zenoh")]
+    #[command(hide = true)]
+    ZenohPong(s2es_launch::bench::PongArgs),
 }
 
 /// What a build without the `analysis` feature (the README's main job) says of the commands it lacks.
@@ -151,7 +157,13 @@ pub fn main() -> i32 {
         #[cfg(feature = "analysis")]
         Command::Report(args) => s2es_analysis::report::report_main(args),
         Command::Bench(args) => bench(args),
+        #[cfg(feature = "zenoh")]
+        Command::ZenohPong(args) => match s2es_launch::bench::pong(args) {
+            Ok(()) => 0,
+            Err(e) => failed(e),
+        },
         Command::Collect(args) => s2es_launch::hosts::collect_main(args),
+        Command::Compact(args) => s2es_launch::compact::compact_main(args),
         #[cfg(feature = "analysis")]
         Command::Watch(args) => s2es_watch::watch_main(args),
     }
