@@ -1,6 +1,6 @@
 //! Timing of the Q network (`cargo bench -p s2es-agent`): the forward pass, the forward passes of a
 //! batch (`q_values_batch`) and forward+backward per sample (`sgd_step`) on batches of 1 to 32 (where
-//! the lane groups of 4 and 8 begin to pay), and, for comparison, the alternatives the
+//! the lane groups begin to pay), and, for comparison, the alternatives the
 //! implementation was chosen over: nalgebra matrix–vector products, an `f32::exp` sigmoid, skipping
 //! zero inputs in the hidden layer, and a dense (no zero skipping) update of the input weights.
 //!

@@ -45,7 +45,7 @@
 //! accumulator, in batch order.
 //!
 //! The forward passes of a batch are independent (they all read the parameters before the update),
-//! so groups of 8 (or 4) samples run side by side, one sample per SIMD lane (`forward_lanes`); so do
+//! so groups of 8 samples run side by side, one sample per SIMD lane (`forward_lanes`); so do
 //! the bootstrapped targets' forward passes ([`Network::q_values_batch`]). Each lane does exactly the
 //! one-sample pass's operations in the same order, so a lane group changes no bit (test
 //! `lanes_match_one_sample_at_a_time`). Within a group, several hidden units take the inputs side by
@@ -354,14 +354,11 @@ const LANES: usize = 8;
 /// Hidden units whose sums [`Network::forward_lanes`] runs side by side: six registers of 8 lanes
 /// (AVX2; twelve SSE2 ones), which leaves room in the 16 for an input and its weight.
 const UNITS: usize = 6;
-/// The narrower group, one SSE2 register of lanes, with as many registers of units.
-const HALF: usize = 4;
-const HALF_UNITS: usize = 12;
-const _: () = assert!(HIDDEN.is_multiple_of(UNITS) && HIDDEN.is_multiple_of(HALF_UNITS));
-/// Smallest group worth 8 lanes, and smallest worth 4: a group pads to its width and does not skip
-/// zero inputs, so below these a narrower group, or one at a time, is faster (measured).
-const MIN_LANES: usize = 5;
-const MIN_HALF: usize = 2;
+const _: () = assert!(HIDDEN.is_multiple_of(UNITS));
+/// Smallest group worth the lanes: a group pads to [`LANES`] and does not skip zero inputs, so fewer
+/// observations run faster one at a time (measured: with groups from 5 samples on, and groups of 4
+/// for 2–4, a 3-tank S²ES-Q run was 0.77–0.94× as fast as with this).
+const MIN_LANES: usize = 7;
 
 /// `obs` (1 to `L` of them) padded to `L` with its last.
 #[inline(always)]
@@ -468,7 +465,7 @@ impl Network {
     }
 
     /// [`Network::q_values`] of every observation of `obs`, appended to `out` in order; bit-identical
-    /// to one call per observation, and faster for more than one of them.
+    /// to one call per observation, and faster for more than a few of them.
     pub fn q_values_batch<'a>(&self, obs: impl IntoIterator<Item = &'a Observation>, out: &mut Vec<QValues>) {
         fastest(
             #[inline(always)]
@@ -480,45 +477,25 @@ impl Network {
                     group[n] = o;
                     n += 1;
                     if n == LANES {
-                        out.extend_from_slice(&self.forward_group(&group).1);
+                        self.q_values_group(&group[..n], out);
                         n = 0;
                     }
                 }
-                if n > 0 {
-                    out.extend_from_slice(&self.forward_group(&group[..n]).1[..n]);
-                }
+                self.q_values_group(&group[..n], out);
             },
         )
     }
 
-    /// The forward passes of up to [`LANES`] observations: 8 lanes at once if there are at least
-    /// [`MIN_LANES`], else 4 at a time if at least [`MIN_HALF`], else one at a time (skipping zero
-    /// inputs); every way gives the same bits. Entries past `obs.len()` are unspecified.
+    /// The Q values of the observations of `group` (at most [`LANES`]), in lanes if they are enough.
     #[inline(always)]
-    fn forward_group(&self, obs: &[&Observation]) -> ([[f32; HIDDEN]; LANES], [QValues; LANES]) {
-        let n = obs.len();
-        debug_assert!(n <= LANES);
-        if n >= MIN_LANES {
-            return self.forward_lanes::<LANES, UNITS>(&padded(obs));
-        }
-        let mut h = [[0.0f32; HIDDEN]; LANES];
-        let mut q = [[0.0f32; N_ACTIONS]; LANES];
-        let mut first = 0;
-        while first < n {
-            let m = (n - first).min(HALF);
-            if m >= MIN_HALF {
-                let (hh, qq) = self.forward_lanes::<HALF, HALF_UNITS>(&padded(&obs[first..first + m]));
-                h[first..first + m].copy_from_slice(&hh[..m]);
-                q[first..first + m].copy_from_slice(&qq[..m]);
-            } else {
-                for k in first..first + m {
-                    h[k] = self.hidden(obs[k], &Nonzero::of(obs[k]));
-                    q[k] = self.q_of_hidden(&h[k]);
-                }
+    fn q_values_group(&self, group: &[&Observation], out: &mut Vec<QValues>) {
+        if group.len() < MIN_LANES {
+            for o in group {
+                out.push(self.q_values_in(o));
             }
-            first += m;
+        } else {
+            out.extend_from_slice(&self.forward_lanes::<LANES, UNITS>(&padded(group)).1[..group.len()]);
         }
-        (h, q)
     }
 
     /// The forward passes of `L` observations at once, one per lane: each lane computes its
@@ -741,14 +718,21 @@ impl Network {
         let mut bws = SCRATCH.take();
         bws.clear();
         for group in batch.chunks(LANES) {
-            let mut obs = [&group[0].obs; LANES];
-            for (o, s) in obs.iter_mut().zip(group) {
-                *o = &s.obs;
-            }
-            let (h, q) = self.forward_group(&obs[..group.len()]);
-            for (l, s) in group.iter().enumerate() {
-                let u = checked_action(s);
-                bws.push(self.backward_from(s, Nonzero::of(&s.obs), h[l], q[l][u], scale));
+            if group.len() < MIN_LANES {
+                // Loops, not `extend` over a closure: that would be compiled apart, without AVX2.
+                for s in group {
+                    bws.push(self.backward(s, scale));
+                }
+            } else {
+                let mut obs = [&group[0].obs; LANES];
+                for (o, s) in obs.iter_mut().zip(group) {
+                    *o = &s.obs;
+                }
+                let (h, q) = self.forward_lanes::<LANES, UNITS>(&padded(&obs[..group.len()]));
+                for (l, s) in group.iter().enumerate() {
+                    let u = checked_action(s);
+                    bws.push(self.backward_from(s, Nonzero::of(&s.obs), h[l], q[l][u], scale));
+                }
             }
         }
         let mut loss = 0.0f32;
