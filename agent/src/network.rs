@@ -360,11 +360,11 @@ const _: () = assert!(HIDDEN.is_multiple_of(UNITS));
 /// for 2–4, a 3-tank S²ES-Q run was 0.77–0.94× as fast as with this).
 const MIN_LANES: usize = 7;
 
-/// `obs` (1 to `L` of them) padded to `L` with its last.
+/// `obs` (1 to [`LANES`] of them) padded to [`LANES`] with its last.
 #[inline(always)]
-fn padded<'a, const L: usize>(obs: &[&'a Observation]) -> [&'a Observation; L] {
+fn padded<'a>(obs: &[&'a Observation]) -> [&'a Observation; LANES] {
     // A loop, not `array::from_fn`: its closure would be compiled apart, without AVX2.
-    let mut out = [obs[0]; L];
+    let mut out = [obs[0]; LANES];
     for (l, o) in out.iter_mut().enumerate() {
         *o = obs[l.min(obs.len() - 1)];
     }
@@ -494,39 +494,36 @@ impl Network {
                 out.push(self.q_values_in(o));
             }
         } else {
-            out.extend_from_slice(&self.forward_lanes::<LANES, UNITS>(&padded(group)).1[..group.len()]);
+            out.extend_from_slice(&self.forward_lanes(&padded(group)).1[..group.len()]);
         }
     }
 
-    /// The forward passes of `L` observations at once, one per lane: each lane computes its
+    /// The forward passes of [`LANES`] observations at once, one per lane: each lane computes its
     /// observation's sums in exactly the order of the one-observation pass (over every input, which
     /// gives the same bits as skipping the zero ones: see [`Nonzero`]). The work is laid out so that
-    /// no sum waits on another: `U` hidden units at a time, each one register of `L` lanes, take
+    /// no sum waits on another: [`UNITS`] hidden units at a time, each one register of the lanes, take
     /// the inputs in order side by side (independent chains of adds instead of one chain of 18
     /// per unit), and their sigmoids run side by side too; the output sums are the four partial sums
     /// of [`dot`], lane by lane. Returns each observation's hidden activations and Q values.
     #[inline(always)]
-    fn forward_lanes<const L: usize, const U: usize>(
-        &self,
-        obs: &[&Observation; L],
-    ) -> ([[f32; HIDDEN]; L], [QValues; L]) {
-        let mut x = [[0.0f32; L]; OBS_LEN];
+    fn forward_lanes(&self, obs: &[&Observation; LANES]) -> ([[f32; HIDDEN]; LANES], [QValues; LANES]) {
+        let mut x = [[0.0f32; LANES]; OBS_LEN];
         for (l, o) in obs.iter().enumerate() {
             for i in 0..OBS_LEN {
                 x[i][l] = o[i];
             }
         }
         let (w1, b1) = (&self.w1.data.0, &self.b1.data.0[0]);
-        let mut hl = [[0.0f32; L]; HIDDEN];
-        for first in (0..HIDDEN).step_by(U) {
-            let mut a = [[0.0f32; L]; U];
+        let mut hl = [[0.0f32; LANES]; HIDDEN];
+        for first in (0..HIDDEN).step_by(UNITS) {
+            let mut a = [[0.0f32; LANES]; UNITS];
             for (u, a) in a.iter_mut().enumerate() {
-                *a = [b1[first + u]; L];
+                *a = [b1[first + u]; LANES];
             }
             for i in 0..OBS_LEN {
                 for (u, a) in a.iter_mut().enumerate() {
                     let w = w1[i][first + u];
-                    for l in 0..L {
+                    for l in 0..LANES {
                         a[l] += x[i][l] * w;
                     }
                 }
@@ -537,34 +534,34 @@ impl Network {
             }
         }
         let (w2t, b2) = (&self.w2t.data.0, &self.b2.data.0[0]);
-        let mut qa = [[0.0f32; L]; N_ACTIONS];
+        let mut qa = [[0.0f32; LANES]; N_ACTIONS];
         for (k, qa) in qa.iter_mut().enumerate() {
             // The four partial sums of `dot`, lane by lane.
-            let mut acc = [[0.0f32; L]; 4];
+            let mut acc = [[0.0f32; LANES]; 4];
             for c in 0..HIDDEN / 4 {
                 for (p, acc) in acc.iter_mut().enumerate() {
                     let w = w2t[k][c * 4 + p];
-                    for l in 0..L {
+                    for l in 0..LANES {
                         acc[l] += w * hl[c * 4 + p][l];
                     }
                 }
             }
-            for l in 0..L {
+            for l in 0..LANES {
                 qa[l] = (acc[0][l] + acc[1][l]) + (acc[2][l] + acc[3][l]) + b2[k];
             }
         }
         for qa in qa.iter_mut() {
             sigmoid_in_place(qa);
         }
-        let mut q = [[0.0f32; N_ACTIONS]; L];
+        let mut q = [[0.0f32; N_ACTIONS]; LANES];
         for (k, qa) in qa.iter().enumerate() {
-            for l in 0..L {
+            for l in 0..LANES {
                 q[l][k] = qa[l];
             }
         }
-        let mut h = [[0.0f32; HIDDEN]; L];
+        let mut h = [[0.0f32; HIDDEN]; LANES];
         for (j, hl) in hl.iter().enumerate() {
-            for l in 0..L {
+            for l in 0..LANES {
                 h[l][j] = hl[l];
             }
         }
@@ -728,7 +725,7 @@ impl Network {
                 for (o, s) in obs.iter_mut().zip(group) {
                     *o = &s.obs;
                 }
-                let (h, q) = self.forward_lanes::<LANES, UNITS>(&padded(&obs[..group.len()]));
+                let (h, q) = self.forward_lanes(&padded(&obs[..group.len()]));
                 for (l, s) in group.iter().enumerate() {
                     let u = checked_action(s);
                     bws.push(self.backward_from(s, Nonzero::of(&s.obs), h[l], q[l][u], scale));
