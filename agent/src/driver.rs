@@ -177,7 +177,7 @@ impl AgentDriver {
         // On an error the tank stays stopped: the run is over.
         let state = std::mem::replace(&mut self.state, State::Stopped);
         let closes = state.in_episode();
-        let mut next = self.handle(state, phase, msg, bus, &mut reply)?;
+        let mut next = self.handle(&state, phase, msg, bus, &mut reply)?;
         if phase == Phase::Probe {
             // Timing only: counted nowhere.
             self.state = next;
@@ -199,7 +199,7 @@ impl AgentDriver {
             // The closing round starts the next episode too: Idle's Start on the same message (any
             // other state refuses it: the episode is not over).
             let start = WorldMsg { episode: msg.episode + 1, ..*msg };
-            next = self.handle(next, Phase::Start, &start, bus, &mut reply)?;
+            next = self.handle(&next, Phase::Start, &start, bus, &mut reply)?;
         }
         self.state = next;
         Ok(reply)
@@ -208,7 +208,7 @@ impl AgentDriver {
     /// The state's handler of `phase`; a phase the state does not accept is a protocol error.
     fn handle<B: KnowledgeBus + ?Sized>(
         &mut self,
-        state: State,
+        state: &State,
         phase: Phase,
         msg: &WorldMsg,
         bus: &mut B,
@@ -236,37 +236,37 @@ impl AgentDriver {
             (State::Idle, Phase::Start) => self.start(msg.episode, msg, bus, reply),
             (State::Acted(pending), Phase::Outcome) => self.outcome(pending, msg, bus, reply),
             (State::Acted(_) | State::Asked { .. }, Phase::Advise) => {
-                self.answer(msg, own_sends(&state), bus, reply)?;
-                Ok(state)
+                self.answer(msg, own_sends(state), bus, reply)?;
+                Ok(*state)
             }
             (State::Acted(_), Phase::Decide) => {
                 // Nobody answers a tank that did not ask: the world must announce none.
                 self.drain_checked(msg, KnowledgeKind::Answer, msg.knowledge, Some(msg.step), bus)?;
-                Ok(state)
+                Ok(*state)
             }
             (State::Asked { obs, valid }, Phase::Decide) => {
-                let d = self.decide_with_advice(msg, obs, valid, bus)?;
+                let d = self.decide_with_advice(msg, *obs, *valid, bus)?;
                 reply.action = d.action;
-                Ok(State::Acted(Some((obs, d))))
+                Ok(State::Acted(Some((*obs, d))))
             }
             (State::Shared(s), Phase::Learn) => {
                 self.learn_with_peers(msg, s, bus)?;
                 self.ready(msg.episode, msg.step + 1, s.next, s.episode_over, bus, reply)
             }
             (State::Ended { sent }, Phase::EpisodeEnd) => {
-                self.replay_episodes(msg, sent, bus)?;
+                self.replay_episodes(msg, *sent, bus)?;
                 Ok(State::Idle)
             }
             _ => Err(self.refused(state, phase)),
         }
     }
 
-    fn refused(&self, state: State, phase: Phase) -> AgentError {
+    fn refused(&self, state: &State, phase: Phase) -> AgentError {
         self.protocol(format!("a {phase:?} message while {}", state.name()))
     }
 
     /// A message of the step under way names its episode and step (an episode's end, its episode).
-    fn check_stamp(&self, state: State, msg: &WorldMsg) -> Result<(), AgentError> {
+    fn check_stamp(&self, state: &State, msg: &WorldMsg) -> Result<(), AgentError> {
         let ok = match state {
             State::Ended { .. } => msg.episode == self.at.0,
             _ => (msg.episode, msg.step) == self.at,
@@ -445,14 +445,14 @@ impl AgentDriver {
     /// sharing) or publish it if the trigger fires.
     fn outcome<B: KnowledgeBus + ?Sized>(
         &mut self,
-        pending: Option<(Observation, Decision)>,
+        pending: &Option<(Observation, Decision)>,
         msg: &WorldMsg,
         bus: &mut B,
         reply: &mut AgentMsg,
     ) -> Result<State, AgentError> {
         let next = (msg.active != 0).then_some((msg.obs, msg.valid));
         let episode_over = msg.episode_over != 0;
-        let own = pending.map(|(obs, d)| (self.own_experience(msg, &obs, &d), d));
+        let own = pending.as_ref().map(|(obs, d)| (self.own_experience(msg, obs, d), *d));
         if self.shared == Shared::Nothing {
             let t = self.profile.start();
             self.learner.learn(own.as_ref().map(|(e, _)| *e).as_slice());
@@ -557,7 +557,7 @@ impl AgentDriver {
     fn learn_with_peers<B: KnowledgeBus + ?Sized>(
         &mut self,
         msg: &WorldMsg,
-        s: Sharing,
+        s: &Sharing,
         bus: &mut B,
     ) -> Result<(), AgentError> {
         let expected = self.peers_announced(msg, s.sent)?;

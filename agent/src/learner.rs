@@ -1,7 +1,7 @@
 //! One tank's learner (docs/model.md §5–6), configured by (what is shared × how it is learned × when): the
 //! named algorithms are settings of this one type, not copies of it.
 
-use crate::network::{Network, QValues, Sample};
+use crate::network::{Network, QValues, Recall, Sample};
 use crate::replay::ReplayBuffer;
 use crate::trigger::Trigger;
 use rand::{Rng, SeedableRng};
@@ -71,6 +71,9 @@ pub struct Learner {
     /// Q values of the bootstrapped targets' next observations, for the batch under way.
     next_q: Vec<QValues>,
     samples: Vec<Sample>,
+    /// The forward passes run since the network last changed (acting on `o`, bootstrapping on `o′`),
+    /// which its next learning step would otherwise run again.
+    recall: Recall,
 }
 
 impl Learner {
@@ -97,6 +100,7 @@ impl Learner {
             picks: Vec::new(),
             next_q: Vec::new(),
             samples: Vec::new(),
+            recall: Recall::new(),
         }
     }
 
@@ -116,7 +120,7 @@ impl Learner {
 
     /// ε-greedy over the valid actions, ties broken at random (docs/model.md §5).
     pub fn decide(&mut self, obs: &Observation, valid: u8, episode: u32) -> Decision {
-        let q = self.net.q_values(obs);
+        let q = self.net.q_values_recalled(obs, &mut self.recall);
         self.epsilon_greedy(q, valid, episode)
     }
 
@@ -168,7 +172,7 @@ impl Learner {
         advice: Option<(u8, f32)>,
         kappa: f64,
     ) -> Decision {
-        let q = self.net.q_values(obs);
+        let q = self.net.q_values_recalled(obs, &mut self.recall);
         if let Some((action, q_adv)) = advice {
             let q_own = max_valid(&q, valid);
             let follow = 1.0 / (1.0 + (-(q_adv as f64 - q_own as f64) / kappa).exp());
@@ -198,19 +202,9 @@ impl Learner {
     }
 
     /// y of an experience with the current network.
-    pub fn target(&self, t: &Target) -> f32 {
-        self.target_from(t, |next| self.net.q_values(next))
-    }
-
-    /// y of an experience, given the network's Q values of its next observation when it bootstraps.
-    fn target_from(&self, t: &Target, q_next: impl FnOnce(&Observation) -> QValues) -> f32 {
-        match t {
-            Target::Fixed(y) => *y,
-            Target::Bootstrap { reward, terminal: true, .. } => *reward,
-            Target::Bootstrap { reward, next_obs, next_valid, terminal: false } => {
-                reward + self.gamma * max_valid(&q_next(next_obs), *next_valid)
-            }
-        }
+    pub fn target(&mut self, t: &Target) -> f32 {
+        let (net, recall) = (&self.net, &mut self.recall);
+        bootstrap(self.gamma, t, |next| net.q_values_recalled(next, recall))
     }
 
     /// What the network is trained on for `exps`: each with its target from the current network.
@@ -219,18 +213,19 @@ impl Learner {
     fn fill_samples<'a>(&mut self, exps: impl Iterator<Item = &'a Experience> + Clone, samples: &mut Vec<Sample>) {
         let mut next_q = std::mem::take(&mut self.next_q);
         next_q.clear();
-        self.net.q_values_batch(
+        self.net.q_values_batch_recalled(
             exps.clone().filter_map(|e| match &e.target {
                 Target::Bootstrap { next_obs, terminal: false, .. } => Some(next_obs),
                 _ => None,
             }),
             &mut next_q,
+            &self.recall,
         );
         let mut next = next_q.iter();
         samples.extend(exps.map(|e| Sample {
             obs: e.obs,
             action: e.action as usize,
-            y: self.target_from(&e.target, |_| *next.next().expect("one Q per bootstrapped target")),
+            y: bootstrap(self.gamma, &e.target, |_| *next.next().expect("one Q per bootstrapped target")),
         }));
         self.next_q = next_q;
     }
@@ -282,13 +277,24 @@ impl Learner {
                     self.replay = Some(buffer);
                 }
             }
-            self.net.sgd_step(&samples, self.lr);
+            self.net.sgd_step_recalled(&samples, self.lr, &mut self.recall);
             self.samples = samples;
         }
     }
 
     pub fn replay_len(&self) -> usize {
         self.replay.as_ref().map_or(0, ReplayBuffer::len)
+    }
+}
+
+/// y of an experience, given the network's Q values of its next observation when it bootstraps.
+fn bootstrap(gamma: f32, t: &Target, q_next: impl FnOnce(&Observation) -> QValues) -> f32 {
+    match t {
+        Target::Fixed(y) => *y,
+        Target::Bootstrap { reward, terminal: true, .. } => *reward,
+        Target::Bootstrap { reward, next_obs, next_valid, terminal: false } => {
+            reward + gamma * max_valid(&q_next(next_obs), *next_valid)
+        }
     }
 }
 
@@ -345,7 +351,7 @@ mod tests {
 
     #[test]
     fn targets_follow_the_spec() {
-        let l = Learner::new(&cfg(&[]), 0);
+        let mut l = Learner::new(&cfg(&[]), 0);
         let next = obs(3);
         let boot = Target::Bootstrap { reward: 0.1, next_obs: next, next_valid: 0b00110, terminal: false };
         let q = l.network().q_values(&next);
@@ -356,7 +362,7 @@ mod tests {
         let d = Decision { action: 2, q };
         let timeout = l.own_experience(&d, &obs(1), 0.0, (&next, 0b11111), false, true);
         assert_eq!(l.target(&timeout.target), 0.0, "a timeout is terminal by default");
-        let lb = Learner::new(&cfg(&["learner.bootstrap_on_timeout=true"]), 0);
+        let mut lb = Learner::new(&cfg(&["learner.bootstrap_on_timeout=true"]), 0);
         let timeout = lb.own_experience(&d, &obs(1), 0.0, (&next, 0b11111), false, true);
         assert!(lb.target(&timeout.target) > 0.0);
     }

@@ -378,6 +378,58 @@ fn checked_action(s: &Sample) -> usize {
     s.action
 }
 
+/// Forward passes a learner ran at the network's current parameters, kept for its learning step:
+/// a tank's step acts on `o` and then, before anything else changes the network, trains on `o` (and
+/// may bootstrap on the same next observation twice), so the same pass would run twice on the same
+/// bits and give the same bits. Kept by the observation's bit pattern, two at a time (the acting
+/// observation and the next one); [`Network::sgd_step_recalled`] forgets them when it changes the
+/// parameters, and a `Recall` is only ever used with the one network it was filled from.
+#[derive(Clone, Default)]
+pub struct Recall {
+    slots: [Option<Pass>; 2],
+    /// The slot the next pass goes into.
+    next: usize,
+}
+
+/// One forward pass: its observation's bits, the hidden activations and the Q values.
+#[derive(Clone)]
+struct Pass {
+    key: [u32; OBS_LEN],
+    h: [f32; HIDDEN],
+    q: QValues,
+}
+
+#[inline(always)]
+fn key_of(o: &Observation) -> [u32; OBS_LEN] {
+    let mut k = [0u32; OBS_LEN];
+    for (k, x) in k.iter_mut().zip(o) {
+        *k = x.to_bits();
+    }
+    k
+}
+
+impl Recall {
+    pub fn new() -> Recall {
+        Recall::default()
+    }
+
+    #[inline(always)]
+    fn get(&self, o: &Observation) -> Option<&Pass> {
+        let key = key_of(o);
+        self.slots.iter().flatten().find(|p| p.key == key)
+    }
+
+    #[inline(always)]
+    fn put(&mut self, pass: Pass) {
+        self.slots[self.next] = Some(pass);
+        self.next = (self.next + 1) % self.slots.len();
+    }
+
+    fn forget(&mut self) {
+        self.slots = [None, None];
+    }
+}
+
 /// Runs `f` compiled for AVX2 when the CPU has it, else for the baseline (SSE2). Both compile the
 /// same loops: each lane does the same IEEE-exact `f32` operations in the same order, AVX2 only
 /// holds twice as many hidden units in a register (no FMA is enabled, and Rust never fuses or
@@ -467,6 +519,16 @@ impl Network {
     /// [`Network::q_values`] of every observation of `obs`, appended to `out` in order; bit-identical
     /// to one call per observation, and faster for more than a few of them.
     pub fn q_values_batch<'a>(&self, obs: impl IntoIterator<Item = &'a Observation>, out: &mut Vec<QValues>) {
+        self.q_values_batch_recalled(obs, out, &Recall::new())
+    }
+
+    /// [`Network::q_values_batch`], taking a pass from `recall` where it has one (same bits).
+    pub fn q_values_batch_recalled<'a>(
+        &self,
+        obs: impl IntoIterator<Item = &'a Observation>,
+        out: &mut Vec<QValues>,
+        recall: &Recall,
+    ) {
         fastest(
             #[inline(always)]
             || {
@@ -477,21 +539,24 @@ impl Network {
                     group[n] = o;
                     n += 1;
                     if n == LANES {
-                        self.q_values_group(&group[..n], out);
+                        self.q_values_group(&group[..n], out, recall);
                         n = 0;
                     }
                 }
-                self.q_values_group(&group[..n], out);
+                self.q_values_group(&group[..n], out, recall);
             },
         )
     }
 
     /// The Q values of the observations of `group` (at most [`LANES`]), in lanes if they are enough.
     #[inline(always)]
-    fn q_values_group(&self, group: &[&Observation], out: &mut Vec<QValues>) {
+    fn q_values_group(&self, group: &[&Observation], out: &mut Vec<QValues>, recall: &Recall) {
         if group.len() < MIN_LANES {
             for o in group {
-                out.push(self.q_values_in(o));
+                out.push(match recall.get(o) {
+                    Some(p) => p.q,
+                    None => self.q_values_in(o),
+                });
             }
         } else {
             out.extend_from_slice(&self.forward_lanes(&padded(group)).1[..group.len()]);
@@ -574,6 +639,23 @@ impl Network {
             #[inline(always)]
             || self.q_values_in(o),
         )
+    }
+
+    /// [`Network::q_values`], from `recall` if it has the pass, else computed and kept there.
+    pub fn q_values_recalled(&self, o: &Observation, recall: &mut Recall) -> QValues {
+        if let Some(p) = recall.get(o) {
+            return p.q;
+        }
+        let pass = fastest(
+            #[inline(always)]
+            || {
+                let h = self.hidden(o, &Nonzero::of(o));
+                Pass { key: key_of(o), h, q: self.q_of_hidden(&h) }
+            },
+        );
+        let q = pass.q;
+        recall.put(pass);
+        q
     }
 
     #[inline(always)]
@@ -691,22 +773,39 @@ impl Network {
     /// Returns the mean loss measured before the update. An empty batch is a no-op returning 0.
     /// Panics if an action is out of range (before changing anything).
     pub fn sgd_step(&mut self, batch: &[Sample], lr: f32) -> f32 {
-        fastest(
+        self.sgd_step_recalled(batch, lr, &mut Recall::new())
+    }
+
+    /// [`Network::sgd_step`], taking the forward passes `recall` has (same bits); `recall` is empty
+    /// afterwards, unless the batch was empty (the parameters did not change).
+    pub fn sgd_step_recalled(&mut self, batch: &[Sample], lr: f32, recall: &mut Recall) -> f32 {
+        if batch.is_empty() {
+            return 0.0;
+        }
+        let loss = fastest(
             #[inline(always)]
-            || self.sgd_step_in(batch, lr),
-        )
+            || self.sgd_step_in(batch, lr, recall),
+        );
+        recall.forget();
+        loss
+    }
+
+    /// One sample's forward (from `recall` if it has it) and backward pass.
+    #[inline(always)]
+    fn backward_recalled(&self, s: &Sample, scale: f32, recall: &Recall) -> Backward {
+        match recall.get(&s.obs) {
+            Some(p) => self.backward_from(s, Nonzero::of(&s.obs), p.h, p.q[checked_action(s)], scale),
+            None => self.backward(s, scale),
+        }
     }
 
     #[inline(always)]
-    fn sgd_step_in(&mut self, batch: &[Sample], lr: f32) -> f32 {
+    fn sgd_step_in(&mut self, batch: &[Sample], lr: f32, recall: &Recall) -> f32 {
         let n = batch.len();
-        if n == 0 {
-            return 0.0;
-        }
         let scale = -(lr / n as f32);
         if n == 1 {
             let s = &batch[0];
-            let bw = self.backward(s, scale);
+            let bw = self.backward_recalled(s, scale, recall);
             add_sample(self.target(), &s.obs, s.action, &bw);
             return bw.loss;
         }
@@ -718,7 +817,7 @@ impl Network {
             if group.len() < MIN_LANES {
                 // Loops, not `extend` over a closure: that would be compiled apart, without AVX2.
                 for s in group {
-                    bws.push(self.backward(s, scale));
+                    bws.push(self.backward_recalled(s, scale, recall));
                 }
             } else {
                 let mut obs = [&group[0].obs; LANES];
@@ -1082,6 +1181,33 @@ mod tests {
     }
 
     #[test]
+    fn recalled_passes_change_no_bit() {
+        let mut r = rng(21);
+        let mut plain = Network::new(&mut r, 1.0);
+        let mut recalled = plain.clone();
+        let mut recall = Recall::new();
+        for n in [1, 2, 3, 5, 6, 7, 9, 1, 2] {
+            let batch = random_batch(&mut r, n, false);
+            // As a tank: act on one observation, bootstrap on another, then learn from the batch.
+            let (acted, next) = (&batch[0].obs, &batch[n - 1].obs);
+            for o in [acted, next, acted] {
+                assert_eq!(bits(recalled.q_values_recalled(o, &mut recall)), bits(plain.q_values(o)));
+                assert!(recall.get(o).is_some());
+            }
+            let obs: Vec<&Observation> = batch.iter().map(|s| &s.obs).collect();
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            recalled.q_values_batch_recalled(obs.iter().copied(), &mut a, &recall);
+            plain.q_values_batch(obs.iter().copied(), &mut b);
+            assert!(a.iter().zip(&b).all(|(a, b)| bits(*a) == bits(*b)), "batch of {n}");
+            let loss = recalled.sgd_step_recalled(&batch, 0.5, &mut recall);
+            assert_eq!(loss.to_bits(), plain.sgd_step(&batch, 0.5).to_bits(), "batch of {n}");
+            let (pr, pp) = (recalled.params(), plain.params());
+            assert!(pr.iter().zip(&pp).all(|(a, b)| a.to_bits() == b.to_bits()), "batch of {n}");
+            assert!(recall.get(acted).is_none(), "forgotten once the parameters changed");
+        }
+    }
+
+    #[test]
     #[cfg(target_arch = "x86_64")]
     fn avx2_and_baseline_agree() {
         if !std::arch::is_x86_feature_detected!("avx2") {
@@ -1105,12 +1231,12 @@ mod tests {
                     };
                     assert_eq!(bits(q), bits(base.q_values_in(&s.obs)));
                 }
-                let lb = base.sgd_step_in(&batch, 0.5);
+                let lb = base.sgd_step_in(&batch, 0.5, &Recall::new());
                 // SAFETY: as above.
                 let lw = unsafe {
                     with_avx2(
                         #[inline(always)]
-                        || wide.sgd_step_in(&batch, 0.5),
+                        || wide.sgd_step_in(&batch, 0.5, &Recall::new()),
                     )
                 };
                 assert_eq!(lb.to_bits(), lw.to_bits());

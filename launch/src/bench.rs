@@ -110,8 +110,15 @@ pub struct PongArgs {
     tls: Option<std::path::PathBuf>,
 }
 
+///
+/// # Safety
+///
+/// It gives the process a tank's Zenoh runtime threads (an environment variable), so the process
+/// must have a single thread until it is called.
 #[cfg(feature = "zenoh")]
-pub fn pong(args: PongArgs) -> Result<(), String> {
+pub unsafe fn pong(args: PongArgs) -> Result<(), String> {
+    // SAFETY: passed on from the caller. The answering side runs as a tank does.
+    unsafe { s2es_zenoh::settle_tank_runtime() };
     s2es_zenoh::pingpong::pong(&s2es_zenoh::pingpong::config(&args.endpoint, &args.prefix, args.tls))
         .map_err(|e| e.to_string())
 }
@@ -301,8 +308,8 @@ fn tables(plan: &BenchPlan, scratch: &Path) -> Result<(), String> {
          round: the same number of processes meeting over shared counters with the same wait, no library; wait \
          `zenoh`: the Zenoh transport over loopback, TLS with the run's certificates and access control, \
          `zenoh-plain` the same over plain TCP (transport.zenoh.insecure); for both, the barrier column is Zenoh's \
-         own round trip between two processes with the same link settings (a 64-byte message to a tank's key and \
-         back), so `round / barrier` says how many round trips an empty round costs."
+         own round trip between two processes with the same link settings and threads as the world and a tank (a \
+         64-byte message to a tank's key and back), so `round / barrier` says how many round trips an empty round costs."
     );
     println!("\nWhere a step's time goes (µs per step; world: its own clock; tanks: the mean tank)");
     let cols = TANK_ACTIVITIES.join(" | ");

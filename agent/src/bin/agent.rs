@@ -20,6 +20,8 @@ struct Args {
 }
 
 fn main() -> std::process::ExitCode {
+    // SAFETY: first thing in main, before any thread.
+    unsafe { s2es_link::settle_tank_process() };
     let args = Args::parse();
     s2es_common::signals::one_line_panics(&format!("agent_{}", args.id));
     match s2es_agent::process::run(&args.run, args.id, args.namespace) {

@@ -80,6 +80,21 @@ pub fn clean_up(cfg: &Config, namespace: &str) {
     }
 }
 
+/// What a tank process settles before it has a second thread: with Zenoh, its runtime threads
+/// (`s2es_zenoh::TANK_RUNTIME`, unless `ZENOH_RUNTIME` is set); nothing without the feature.
+///
+/// # Safety
+///
+/// It may set an environment variable, so the process must have a single thread: call it first
+/// thing in `main`.
+pub unsafe fn settle_tank_process() {
+    #[cfg(feature = "zenoh")]
+    // SAFETY: passed on from the caller.
+    unsafe {
+        s2es_zenoh::settle_tank_runtime()
+    };
+}
+
 #[cfg(feature = "zenoh")]
 mod zenoh {
     use super::*;

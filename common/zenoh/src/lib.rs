@@ -64,7 +64,7 @@ mod wire;
 pub use agent::{ZenohAgent, ZenohBus, ZenohLink};
 use presence::{Presence, Seen};
 use session::{Inbox, WAIT_SLICE, open_session, publisher, put, sender_of, subscribe};
-pub use session::{WORLD, ZenohConfig};
+pub use session::{RUNTIME_ENV, TANK_RUNTIME, WORLD, ZenohConfig, settle_tank_runtime};
 
 // ---------------------------------------------------------------------------------------------------
 // The world.

@@ -31,6 +31,8 @@ pub fn config(endpoint: &str, prefix: &str, tls: Option<PathBuf>) -> ZenohConfig
         version: PROTOCOL_VERSION,
         config: 0,
         tls,
+        // As a run of the default episode length.
+        lowlatency: true,
     }
 }
 

@@ -52,6 +52,11 @@ pub struct ZenohConfig {
     /// authentication and the router's access control is on. `None`: plain TCP
     /// (`transport.zenoh.insecure`), for debugging.
     pub tls: Option<PathBuf>,
+    /// Zenoh's low-latency links: the sending thread writes the link itself instead of handing each
+    /// message to Zenoh's transmission task (no batching and no priorities, which a run does not
+    /// use). They cannot split a message, so a run whose largest message, an episode of `max_steps`
+    /// transitions, would not fit one batch keeps Zenoh's default links ([`crate::wire::fits_one_batch`]).
+    pub lowlatency: bool,
 }
 
 impl ZenohConfig {
@@ -69,6 +74,7 @@ impl ZenohConfig {
             version: PROTOCOL_VERSION,
             config: cfg.digest(),
             tls: (!z.insecure).then(|| run_dir.join(s2es_common::files::TLS_DIR)),
+            lowlatency: crate::wire::fits_one_batch(cfg.max_steps() as usize),
         }
     }
 
@@ -108,6 +114,33 @@ impl ZenohConfig {
     }
 }
 
+/// Zenoh's runtime threads in a tank process (`ZENOH_RUNTIME`, Zenoh's own setting, read once when
+/// Zenoh first runs): one worker thread that every runtime hands over to. Zenoh's default is six
+/// workers in five runtimes, built for a router; a tank is a client with one link that answers one
+/// message at a time, and a run of N tanks on two cores otherwise has 6·(N + 1) workers waking one
+/// another. Measured (`s2es bench --transport zenoh`, TLS, 2 cores): the empty round at N = 5 fell
+/// from 430 to 319 µs, a whole step from 1 380 to 1 147 µs. The world, the router of N links, keeps
+/// Zenoh's default (with one worker its router stalls and closes a link at N = 5).
+pub const TANK_RUNTIME: &str =
+    "(app: (worker_threads: 1), acc: (handover: app), tx: (handover: app), rx: (handover: app), net: (handover: app))";
+
+/// The environment variable Zenoh reads its runtime threads from.
+pub const RUNTIME_ENV: &str = "ZENOH_RUNTIME";
+
+/// Gives this process a tank's Zenoh runtime ([`TANK_RUNTIME`]) unless `ZENOH_RUNTIME` is set
+/// already (the user's own choice wins).
+///
+/// # Safety
+///
+/// It sets an environment variable, so the process must have a single thread: call it first thing
+/// in `main`.
+pub unsafe fn settle_tank_runtime() {
+    if std::env::var_os(RUNTIME_ENV).is_none() {
+        // SAFETY: the caller guarantees no other thread exists to read the environment meanwhile.
+        unsafe { std::env::set_var(RUNTIME_ENV, TANK_RUNTIME) };
+    }
+}
+
 pub(crate) fn middleware(what: impl std::fmt::Display) -> TransportError {
     TransportError::Middleware(format!("zenoh: {what}"))
 }
@@ -137,6 +170,13 @@ pub(crate) fn open_session(cfg: &ZenohConfig, role: &str) -> Result<Session, Tra
         ("transport/link/tx/lease", cfg.lease_ms().to_string()),
         ("transport/link/tx/keep_alive", "4".into()),
     ];
+    if cfg.lowlatency {
+        // Zenoh refuses low latency beside its priorities (QoS), which a run does not use.
+        settings.extend([
+            ("transport/unicast/lowlatency", "true".into()),
+            ("transport/unicast/qos/enabled", "false".into()),
+        ]);
+    }
     match &cfg.tls {
         Some(dir) => {
             let c = tls::Credentials::load(dir, role)?;

@@ -28,6 +28,7 @@ fn config(agents: usize) -> ZenohConfig {
         version: PROTOCOL_VERSION,
         config: 0,
         tls: None,
+        lowlatency: true,
     }
 }
 
@@ -213,6 +214,28 @@ fn credentials_are_owner_only_and_a_readable_key_is_refused() {
     std::fs::remove_file(run.0.join(s2es_common::files::tls_cert("agent_0"))).unwrap();
     let text = ZenohAgent::create(&cfg, 0, KnowledgeServices::experience()).err().expect("refused").to_string();
     assert!(text.contains("agent_0.pem") && !text.contains('\n'), "{text}");
+    // A damaged or foreign file is named as such, not reported as a world that cannot be reached.
+    let refused = |rel: &str, bytes: &[u8]| {
+        let path = run.0.join(rel);
+        std::fs::write(&path, bytes).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+        ZenohAgent::create(&cfg, 1, KnowledgeServices::experience()).err().expect("refused").to_string()
+    };
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let good = std::fs::read(run.0.join(s2es_common::files::tls_cert("agent_1"))).unwrap();
+    let text = refused(&s2es_common::files::tls_cert("agent_1"), b"hello");
+    assert!(text.contains("agent_1.pem: not a PEM CERTIFICATE (its first line is not -----BEGIN"), "{text}");
+    let cut = &good[..good.len() / 2];
+    let text = refused(&s2es_common::files::tls_cert("agent_1"), cut);
+    assert!(text.contains("agent_1.pem: not a PEM CERTIFICATE (no -----END CERTIFICATE----- line)"), "{text}");
+    let mut garbled = good.clone();
+    garbled[40] = b'*';
+    let text = refused(&s2es_common::files::tls_cert("agent_1"), &garbled);
+    assert!(text.contains("agent_1.pem: a damaged PEM CERTIFICATE"), "{text}");
+    std::fs::write(run.0.join(s2es_common::files::tls_cert("agent_1")), &good).unwrap();
+    let text = refused(&s2es_common::files::tls_key("agent_1"), &good);
+    assert!(text.contains("agent_1.key: not a PEM PRIVATE KEY"), "{text}");
+    assert!(!text.contains('\n'), "{text}");
 }
 
 /// Over TLS a run's tanks do their round, while a stranger without certificates and one with another
@@ -297,4 +320,74 @@ fn over_tls_only_the_runs_processes_get_in_and_each_only_as_itself() {
     assert!(has(format!("alive/agent_1/v{PROTOCOL_VERSION}/")) && has("alive/world/".into()), "{seen:?}");
     assert!(!has(format!("/v{}/", PROTOCOL_VERSION + 7)), "the impostor's token reached no one: {seen:?}");
     drop((token, session, observer));
+}
+
+#[test]
+fn low_latency_links_only_where_every_message_fits_one_batch() {
+    use s2es_common::config::build::ConfigBuilder;
+    let run = |sets: &[&str]| {
+        let mut b = ConfigBuilder::new();
+        for s in sets {
+            b.set(s).unwrap();
+        }
+        ZenohConfig::from_run(&b.build().unwrap(), std::path::Path::new("/tmp/run"))
+    };
+    assert!(run(&[]).lowlatency, "the spec's 30-step episodes fit");
+    assert!(run(&["run.size=25"]).lowlatency, "and its 50-step ones");
+    assert!(!run(&["run.algo=episode-sharing", "run.max_steps=1000"]).lowlatency);
+}
+
+#[test]
+fn an_episode_longer_than_one_batch_travels_whole() {
+    // 1 000 transitions are ~164 KB, more than a low-latency link carries: such a run keeps Zenoh's
+    // splitting links, and the episode arrives whole.
+    const LEN: usize = 1000;
+    let mut cfg = config(2);
+    cfg.limits.max_steps = LEN as u32;
+    cfg.lowlatency = wire::fits_one_batch(LEN);
+    assert!(!cfg.lowlatency);
+    let kinds = KnowledgeServices::of(&[KnowledgeKind::Episode], LEN);
+    let world = world_thread(&cfg);
+    let tanks: Vec<_> = (0..2)
+        .map(|id| {
+            let cfg = cfg.clone();
+            thread::spawn(move || -> Result<Vec<usize>, TransportError> {
+                let mut a = ZenohAgent::create(&cfg, id, kinds)?;
+                let (link, bus) = a.split();
+                let hello = link.recv()?;
+                if id == 0 {
+                    let t = |step| s2es_common::messages::RegularExperience {
+                        sender: 0,
+                        episode: 0,
+                        step,
+                        reward: 0.0,
+                        action: 1,
+                        next_valid: 0b11111,
+                        terminal: 0,
+                        _pad: 0,
+                        obs: [0.5; s2es_common::messages::OBS_LEN],
+                        next_obs: [0.25; s2es_common::messages::OBS_LEN],
+                    };
+                    bus.publish(&Knowledge::Episode((0..LEN as u32).map(t).collect()))?;
+                }
+                link.reply(&AgentMsg::reply_to(id, &hello))?;
+                let next = link.recv()?;
+                let mut got = Vec::new();
+                bus.drain(KnowledgeKind::Episode, s2es_common::messages::EVERY_SENDER, &mut got)?;
+                link.reply(&AgentMsg::reply_to(id, &next))?;
+                Ok(got
+                    .iter()
+                    .map(|k| match k {
+                        Knowledge::Episode(e) => e.len(),
+                        _ => 0,
+                    })
+                    .collect())
+            })
+        })
+        .collect();
+    let mut world = world.join().unwrap().unwrap();
+    round(&mut world, Phase::Hello).unwrap();
+    round(&mut world, Phase::Stop).unwrap();
+    let got: Vec<Vec<usize>> = tanks.into_iter().map(|t| t.join().unwrap().unwrap()).collect();
+    assert_eq!(got, vec![vec![], vec![LEN]], "agent_1 receives agent_0's whole episode");
 }

@@ -96,7 +96,7 @@ impl Credentials {
     /// refused, as ssh refuses one.
     pub(crate) fn load(dir: &Path, role: &str) -> Result<Credentials, TransportError> {
         let file = |name: String| -> PathBuf { dir.join(Path::new(&name).file_name().expect("a file name")) };
-        let read = |path: PathBuf, secret: bool| -> Result<String, TransportError> {
+        let read = |path: PathBuf, label: &str, secret: bool| -> Result<String, TransportError> {
             let unusable = |why: String| {
                 TransportError::Unusable(format!(
                     "cannot use this run's credentials: {}: {why} (each host needs tls/ca.pem, and {role} its own \
@@ -114,13 +114,33 @@ impl Credentials {
             if bytes.len() as u64 > MAX_PEM_BYTES {
                 return Err(unusable(bounded::too_large(MAX_PEM_BYTES, "certificate or key").to_string()));
             }
+            pem_block(&bytes, label).map_err(unusable)?;
             Ok(base64::engine::general_purpose::STANDARD.encode(bytes))
         };
         Ok(Credentials {
-            ca: read(file(files::TLS_CA.into()), false)?,
-            cert: read(file(files::tls_cert(role)), false)?,
-            key: read(file(files::tls_key(role)), true)?,
+            ca: read(file(files::TLS_CA.into()), "CERTIFICATE", false)?,
+            cert: read(file(files::tls_cert(role)), "CERTIFICATE", false)?,
+            key: read(file(files::tls_key(role)), "PRIVATE KEY", true)?,
         })
+    }
+}
+
+/// Whether `bytes` open with a PEM block of `label` whose body is base64: a damaged or foreign
+/// file is named here, in one line, instead of failing inside Zenoh's TLS set-up as a world that
+/// cannot be reached.
+fn pem_block(bytes: &[u8], label: &str) -> Result<(), String> {
+    let text = std::str::from_utf8(bytes).map_err(|_| format!("not a PEM {label} (not text)"))?;
+    let (begin, end) = (format!("-----BEGIN {label}-----"), format!("-----END {label}-----"));
+    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    if lines.next() != Some(begin.as_str()) {
+        return Err(format!("not a PEM {label} (its first line is not {begin})"));
+    }
+    let body: String = lines.by_ref().take_while(|l| *l != end).collect();
+    let whole = text.contains(&end);
+    match base64::engine::general_purpose::STANDARD.decode(&body) {
+        Ok(der) if whole && !der.is_empty() => Ok(()),
+        _ if !whole => Err(format!("not a PEM {label} (no {end} line)")),
+        _ => Err(format!("a damaged PEM {label} (its body is not base64)")),
     }
 }
 

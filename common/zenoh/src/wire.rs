@@ -163,6 +163,17 @@ pub fn decode_reply(frame: &[u8], version: u32) -> Result<AgentMsg, Rejection> {
     whole(body(frame, TAG_REPLY, version)?, "a reply")
 }
 
+/// Zenoh's batch (`transport/link/tx/batch_size`, 65 535 bytes by default) less room for its own
+/// framing: the largest frame a low-latency link carries, which cannot split a message.
+const ONE_BATCH: usize = 60_000;
+
+/// Whether every frame of a run with episodes of at most `max_steps` transitions fits one batch of a
+/// low-latency link: an episode's frame is the largest (a coordination frame or an experience is a
+/// few hundred bytes).
+pub fn fits_one_batch(max_steps: usize) -> bool {
+    HEADER_BYTES + size_of::<u32>() + max_steps.saturating_mul(size_of::<RegularExperience>()) <= ONE_BATCH
+}
+
 /// Knowledge of any kind; an episode is its length (u32) and its transitions.
 pub fn encode_knowledge(k: &Knowledge, version: u32, out: &mut Vec<u8>) {
     out.clear();

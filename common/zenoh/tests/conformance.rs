@@ -40,6 +40,8 @@ impl Harness for Zenoh {
             version: PROTOCOL_VERSION,
             config: 0,
             tls: Some(run.join(s2es_common::files::TLS_DIR)),
+            // As a run of the spec's episode lengths.
+            lowlatency: true,
         };
         Zenoh(cfg, run)
     }

@@ -158,7 +158,8 @@ pub fn main() -> i32 {
         Command::Report(args) => s2es_analysis::report::report_main(args),
         Command::Bench(args) => bench(args),
         #[cfg(feature = "zenoh")]
-        Command::ZenohPong(args) => match s2es_launch::bench::pong(args) {
+        // SAFETY: nothing before this point started a thread (only the arguments were parsed).
+        Command::ZenohPong(args) => match unsafe { s2es_launch::bench::pong(args) } {
             Ok(()) => 0,
             Err(e) => failed(e),
         },
