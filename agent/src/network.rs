@@ -42,7 +42,10 @@
 //! contribute exactly nothing, in the forward sums and in the input-weight gradient, and are skipped in
 //! both (the `Nonzero` index list). Only the taken action's row of `W2` and entry of `b2` change.
 //! [`Network::gradient`] sums the per-sample gradients, each scaled by `1/|B|`, in a stack
-//! accumulator, in batch order.
+//! accumulator, in batch order. A learner hands its [`Recall`] to the `_recalled` variants: the
+//! forward passes it ran to act and to bootstrap since the parameters last changed, which its next
+//! step would otherwise run again on the same bits (a tank trains on the observation it just acted
+//! on); a recalled pass is the pass itself, so nothing changes (test `recalled_passes_change_no_bit`).
 //!
 //! The forward passes of a batch are independent (they all read the parameters before the update),
 //! so groups of 8 samples run side by side, one sample per SIMD lane (`forward_lanes`); so do
@@ -66,9 +69,9 @@
 //! # Performance
 //!
 //! `cargo bench -p s2es-agent --bench network` on the 2-core development VM (AMD EPYC, AVX2), which
-//! is noisy: compare builds side by side in one sitting. 2026-12-17: a forward pass ≈ 160–195 ns
-//! (the previous build's 170–215 ns), a batch of one ≈ 165–210 ns (270–300), a batch of 32 ≈
-//! 195–205 ns per sample (220–240). The pass is latency-bound (the chains of 18 input sums and of
+//! is noisy: compare builds side by side in one sitting. 2026-12-17 (quiet): a forward pass 154 ns,
+//! the forward passes of 8 or more observations 77 ns each, an SGD step on a batch of one 157 ns, on
+//! a batch of 32 145 ns per sample. The pass is latency-bound (the chains of 18 input sums and of
 //! the sigmoid), which is why AVX2 alone gained little and the lane groups gain at large batches
 //! only. Measured and rejected: nalgebra's own `W1·o` / `w2tᵀ·h` products, a branch per zero input
 //! (mispredicted), an `f32::exp` sigmoid, a zeroed stack accumulator applied after the batch, lane
