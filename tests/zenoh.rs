@@ -126,6 +126,17 @@ fn a_killed_tank_is_named_and_the_run_keeps_its_records() {
     ];
     let mut bg = Background::start(&dir.path("r"), &args);
     assert!(bg.wait_rows(20, RUN_LIMIT), "no episodes: {}", bg.stderr_text());
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // A tank runs Zenoh on one worker (s2es_zenoh::TANK_RUNTIME): its main thread, that worker and
+        // a blocking one, where Zenoh's default runtime gives it seven threads.
+        for id in 0..3 {
+            let pid = run_pid(&bg.run, "agent", Some(id)).expect("the tank is running");
+            let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+            let threads: usize =
+                status.lines().find_map(|l| l.strip_prefix("Threads:")).unwrap().trim().parse().unwrap();
+            assert!(threads <= 4, "agent_{id} runs {threads} threads");
+        }
+    }
     let pid = run_pid(&bg.run, "agent", Some(1)).expect("agent_1 is running");
     sigkill(pid);
     let killed = Instant::now();
