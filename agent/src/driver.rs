@@ -234,7 +234,7 @@ impl AgentDriver {
             }
             (State::Idle, Phase::Probe) => Ok(State::Idle),
             (State::Idle, Phase::Start) => self.start(msg.episode, msg, bus, reply),
-            (State::Acted(pending), Phase::Outcome) => self.outcome(pending, msg, bus, reply),
+            (State::Acted(pending), Phase::Outcome) => self.outcome(pending.as_ref(), msg, bus, reply),
             (State::Acted(_) | State::Asked { .. }, Phase::Advise) => {
                 self.answer(msg, own_sends(state), bus, reply)?;
                 Ok(*state)
@@ -445,14 +445,14 @@ impl AgentDriver {
     /// sharing) or publish it if the trigger fires.
     fn outcome<B: KnowledgeBus + ?Sized>(
         &mut self,
-        pending: &Option<(Observation, Decision)>,
+        pending: Option<&(Observation, Decision)>,
         msg: &WorldMsg,
         bus: &mut B,
         reply: &mut AgentMsg,
     ) -> Result<State, AgentError> {
         let next = (msg.active != 0).then_some((msg.obs, msg.valid));
         let episode_over = msg.episode_over != 0;
-        let own = pending.as_ref().map(|(obs, d)| (self.own_experience(msg, obs, d), *d));
+        let own = pending.map(|(obs, d)| (self.own_experience(msg, obs, d), *d));
         if self.shared == Shared::Nothing {
             let t = self.profile.start();
             self.learner.learn(own.as_ref().map(|(e, _)| *e).as_slice());

@@ -387,7 +387,7 @@ fn checked_action(s: &Sample) -> usize {
 /// bits and give the same bits. Kept by the observation's bit pattern, two at a time (the acting
 /// observation and the next one); [`Network::sgd_step_recalled`] forgets them when it changes the
 /// parameters, and a `Recall` is only ever used with the one network it was filled from.
-#[derive(Clone, Default)]
+#[derive(Default)]
 pub struct Recall {
     slots: [Option<Pass>; 2],
     /// The slot the next pass goes into.
@@ -395,7 +395,6 @@ pub struct Recall {
 }
 
 /// One forward pass: its observation's bits, the hidden activations and the Q values.
-#[derive(Clone)]
 struct Pass {
     key: [u32; OBS_LEN],
     h: [f32; HIDDEN],
@@ -429,7 +428,7 @@ impl Recall {
     }
 
     fn forget(&mut self) {
-        self.slots = [None, None];
+        *self = Recall::default();
     }
 }
 
