@@ -4,6 +4,7 @@ pub mod checkpoint;
 pub mod driver;
 pub mod learner;
 pub mod network;
+#[cfg(feature = "process")]
 pub mod process;
 pub mod replay;
 pub mod trigger;

@@ -1,6 +1,7 @@
 //! The `#[repr(C)]` payloads that cross process boundaries. Fixed size, no pointers, so iceoryx2 can
 //! place them in shared memory as they are; the in-memory transport moves the very same values.
 
+#[cfg(feature = "iox")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Observation length (docs/model.md §2): 5 mine sonars, 5 tank sonars, 8 one-hot relative bearing.
@@ -85,8 +86,8 @@ impl EndKind {
 }
 
 /// World → one agent: opens a phase for that agent.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("s2es::WorldMsg")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::WorldMsg"))]
 #[repr(C)]
 pub struct WorldMsg {
     /// Episode index, from 0.
@@ -169,8 +170,8 @@ impl WorldMsg {
 }
 
 /// One agent → world: closes the phase for that agent.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("s2es::AgentMsg")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::AgentMsg"))]
 #[repr(C)]
 pub struct AgentMsg {
     pub agent: u32,
@@ -213,8 +214,8 @@ impl AgentMsg {
 }
 
 /// Augmented experience ⟨o, u, y, Q⟩: the receiver trains on ⟨o, u, y⟩ as given.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("s2es::AugmentedExperience")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::AugmentedExperience"))]
 #[repr(C)]
 pub struct AugmentedExperience {
     pub sender: u32,
@@ -232,8 +233,8 @@ pub struct AugmentedExperience {
 }
 
 /// Regular experience ⟨o, u, r, o′, valid(o′), terminal⟩: the receiver computes y itself.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("s2es::RegularExperience")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::RegularExperience"))]
 #[repr(C)]
 pub struct RegularExperience {
     pub sender: u32,
@@ -251,8 +252,8 @@ pub struct RegularExperience {
 }
 
 /// eTL: an active tank asks its peers what they would do in its place.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("s2es::Inquiry")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::Inquiry"))]
 #[repr(C)]
 pub struct Inquiry {
     pub sender: u32,
@@ -265,8 +266,8 @@ pub struct Inquiry {
 }
 
 /// eTL: an advisor's greedy valid action for an asker's observation and its Q; sent to the asker only.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("s2es::Answer")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::Answer"))]
 #[repr(C)]
 pub struct Answer {
     /// The advisor.

@@ -1,0 +1,54 @@
+//! Which crate links what: the logic links no transport, so that the Python package, or a binding of the
+//! learner alone, holds no second iceoryx2 beside iceoryx2's own Python package. Read from `cargo tree`
+//! (offline: the test's own build fetched everything) and from the Python package's lock file, which its
+//! build (`maturin`, `--locked`) follows.
+
+use std::path::Path;
+use std::process::Command;
+
+/// The packages `cargo tree -p <package> <extra>` lists (normal dependencies, the package itself included).
+fn tree(package: &str, extra: &[&str]) -> Vec<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let o = Command::new(cargo)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["tree", "--offline", "--locked", "-e", "normal", "--prefix", "none", "--format", "{p}", "-p", package])
+        .args(extra)
+        .output()
+        .expect("cargo tree runs");
+    assert!(o.status.success(), "cargo tree -p {package}: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).lines().filter_map(|l| l.split_whitespace().next()).map(String::from).collect()
+}
+
+fn transports_in(packages: &[String]) -> Vec<&String> {
+    packages.iter().filter(|p| ["iceoryx2", "zenoh", "s2es-iox", "s2es-zenoh", "s2es-link"].contains(&p.as_str())).collect()
+}
+
+#[test]
+fn the_logic_links_no_transport() {
+    for (package, extra) in [
+        ("s2es-common", &[][..]),
+        ("s2es-transport", &[][..]),
+        ("s2es-world", &["--no-default-features"][..]),
+        ("s2es-agent", &["--no-default-features"][..]),
+    ] {
+        let packages = tree(package, extra);
+        assert!(packages.len() > 3, "{package}: {packages:?}");
+        assert!(transports_in(&packages).is_empty(), "{package} {extra:?} links {:?}", transports_in(&packages));
+    }
+    // And the processes do: the test would pass on a tree that lists nothing.
+    assert!(!transports_in(&tree("s2es-agent", &[])).is_empty());
+}
+
+#[test]
+fn the_python_package_links_no_iceoryx2() {
+    let lock = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("python/Cargo.lock")).unwrap();
+    let names: Vec<String> = lock
+        .lines()
+        .filter_map(|l| l.strip_prefix("name = \""))
+        .map(|n| n.trim_end_matches('"').to_string())
+        .collect();
+    assert!(names.iter().any(|n| n == "s2es-world") && names.iter().any(|n| n == "pyo3"), "{names:?}");
+    let found: Vec<&String> = names.iter().filter(|n| n.starts_with("iceoryx2") || n.starts_with("zenoh")).collect();
+    assert!(found.is_empty(), "python/Cargo.lock holds {found:?}");
+    assert!(transports_in(&names).is_empty(), "python/Cargo.lock holds {:?}", transports_in(&names));
+}
