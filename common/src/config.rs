@@ -866,6 +866,24 @@ pub mod build {
             ConfigBuilder { table, schema }
         }
 
+        /// Every key a configuration may set, dotted (`transport.zenoh.insecure`), sorted: the
+        /// configuration's own list, which the README's table is checked against.
+        pub fn keys(&self) -> Vec<String> {
+            fn walk(t: &Table, prefix: &str, out: &mut Vec<String>) {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    match v {
+                        Value::Table(t) => walk(t, &key, out),
+                        _ => out.push(key),
+                    }
+                }
+            }
+            let mut out = Vec::new();
+            walk(&self.schema, "", &mut out);
+            out.sort();
+            out
+        }
+
         /// Merge a TOML document (a config file, or a resolved `config.toml`).
         pub fn merge_toml(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
             let doc: Table = text.parse().map_err(|e: toml::de::Error| {
