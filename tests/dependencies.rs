@@ -20,7 +20,10 @@ fn tree(package: &str, extra: &[&str]) -> Vec<String> {
 }
 
 fn transports_in(packages: &[String]) -> Vec<&String> {
-    packages.iter().filter(|p| ["iceoryx2", "zenoh", "s2es-iox", "s2es-zenoh", "s2es-link"].contains(&p.as_str())).collect()
+    packages
+        .iter()
+        .filter(|p| ["iceoryx2", "zenoh", "s2es-iox", "s2es-zenoh", "s2es-link"].contains(&p.as_str()))
+        .collect()
 }
 
 #[test]
@@ -42,11 +45,8 @@ fn the_logic_links_no_transport() {
 #[test]
 fn the_python_package_links_no_iceoryx2() {
     let lock = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("python/Cargo.lock")).unwrap();
-    let names: Vec<String> = lock
-        .lines()
-        .filter_map(|l| l.strip_prefix("name = \""))
-        .map(|n| n.trim_end_matches('"').to_string())
-        .collect();
+    let names: Vec<String> =
+        lock.lines().filter_map(|l| l.strip_prefix("name = \"")).map(|n| n.trim_end_matches('"').to_string()).collect();
     assert!(names.iter().any(|n| n == "s2es-world") && names.iter().any(|n| n == "pyo3"), "{names:?}");
     let found: Vec<&String> = names.iter().filter(|n| n.starts_with("iceoryx2") || n.starts_with("zenoh")).collect();
     assert!(found.is_empty(), "python/Cargo.lock holds {found:?}");

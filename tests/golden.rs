@@ -92,8 +92,7 @@ fn every_algorithm_writes_its_golden_records_in_one_process() {
 #[test]
 fn every_algorithm_writes_its_golden_records_on_processes() {
     let dir = Scratch::new("golden-processes");
-    let differences: Vec<String> =
-        Algorithm::ALL.iter().flat_map(|a| check(a.name(), "processes", &dir)).collect();
+    let differences: Vec<String> = Algorithm::ALL.iter().flat_map(|a| check(a.name(), "processes", &dir)).collect();
     assert!(differences.is_empty(), "records differ from the golden ones:\n{}", differences.join("\n"));
 }
 
