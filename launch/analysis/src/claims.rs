@@ -108,6 +108,11 @@ pub struct Claim {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Verdict {
     Holds(String),
+    /// Significant in the claimed direction, and its 95 % CI inside the equivalence margin: real but small.
+    HoldsNegligible(String),
+    /// Not significant in the claimed direction, and its 95 % CI inside the margin: no difference that
+    /// matters, so that a few seeds more or less (which move significance) do not flip the verdict.
+    Negligible(String),
     DoesNotHold(String),
     Inconclusive(String),
     Skipped(String),
@@ -117,6 +122,8 @@ impl Verdict {
     pub fn word(&self) -> &'static str {
         match self {
             Verdict::Holds(_) => "holds",
+            Verdict::HoldsNegligible(_) => "holds, negligible",
+            Verdict::Negligible(_) => "negligible",
             Verdict::DoesNotHold(_) => "does not hold",
             Verdict::Inconclusive(_) => "inconclusive",
             Verdict::Skipped(_) => "skipped",
@@ -124,7 +131,12 @@ impl Verdict {
     }
     pub fn note(&self) -> &str {
         match self {
-            Verdict::Holds(s) | Verdict::DoesNotHold(s) | Verdict::Inconclusive(s) | Verdict::Skipped(s) => s,
+            Verdict::Holds(s)
+            | Verdict::HoldsNegligible(s)
+            | Verdict::Negligible(s)
+            | Verdict::DoesNotHold(s)
+            | Verdict::Inconclusive(s)
+            | Verdict::Skipped(s) => s,
         }
     }
 }
@@ -354,7 +366,11 @@ fn decide(test: &Test, d: Difference, p_holm: f64, records: &Records) -> Verdict
         Test::Directional { b, want, null, .. } => {
             let m = margin(b.measure, &b_values(b));
             let right = if *want == Want::Greater { d.diff > *null } else { d.diff < *null };
-            if significant && right {
+            let (lo, hi) = d.ci(0.95);
+            if *null == 0.0 && -m < lo && hi < m {
+                let inside = format!("95 % CI inside the {}", fmt_margin(m));
+                if significant && right { Verdict::HoldsNegligible(inside) } else { Verdict::Negligible(inside) }
+            } else if significant && right {
                 Verdict::Holds(String::new())
             } else if significant {
                 Verdict::DoesNotHold("significant the other way".into())
@@ -489,11 +505,26 @@ mod tests {
     }
 
     #[test]
-    fn equal_groups_do_not_hold_by_equivalence() {
+    fn equal_groups_are_negligible() {
         let rs: Vec<RunRecord> = [runs("a", 0.5, 6), runs("b", 0.5, 6)].concat();
         let o = decide_one(early_greater("a", "b"), &rs);
-        assert_eq!(o.verdict.word(), "does not hold", "{o:?}");
-        assert!(o.verdict.note().contains("margin ±0.05"), "{o:?}");
+        assert_eq!(o.verdict, Verdict::Negligible("95 % CI inside the margin ±0.05".into()), "{o:?}");
+    }
+
+    #[test]
+    fn a_small_difference_is_negligible_at_any_seed_count() {
+        // +0.004 in success: significant at 50 seeds, not at 10; inside the ±0.05 margin at both.
+        let at =
+            |seeds| decide_one(early_greater("a", "b"), &[runs("a", 0.504, seeds), runs("b", 0.5, seeds)].concat());
+        let (many, few) = (at(50), at(10));
+        assert!(many.p < ALPHA && few.p > ALPHA, "{many:?} {few:?}");
+        assert_eq!(many.verdict.word(), "holds, negligible", "{many:?}");
+        assert_eq!(few.verdict.word(), "negligible", "{few:?}");
+        // A large difference is not negligible, however many seeds.
+        assert_eq!(
+            decide_one(early_greater("a", "b"), &[runs("a", 0.6, 50), runs("b", 0.5, 50)].concat()).verdict.word(),
+            "holds"
+        );
     }
 
     #[test]

@@ -85,7 +85,10 @@ seed is one independent value; two algorithms are compared with **Welch's t-test
 measures of the same runs with a **paired t-test**. The effect is the difference of means (first − second) with \
 its 95 % CI. Every p enters **Holm's correction** over all the tested claims of this report; a claim **holds** when \
 its corrected p < {ALPHA} in the claimed direction, and **does not hold** when it is significant the other way or \
-an equivalence test (TOST, uncorrected, α = {ALPHA}) shows no difference within the margin. \"Similar\" claims are \
+an equivalence test (TOST, uncorrected, α = {ALPHA}) shows no difference within the margin. A difference whose 95 % \
+CI lies inside the margin is **negligible** whatever its significance: **holds, negligible** when it also holds, \
+**negligible** when not, so that the paper's \"higher\" is seen to be real but small and the verdict does not turn \
+on the seed count alone. \"Similar\" claims are \
 **TOST** equivalence tests whose corrected p must be < {ALPHA}; they do not hold when the 95 % CI lies beyond the \
 margin. Margins: ±{SUCCESS_MARGIN} for success rates, ±{rel:.0} % of the compared-against mean otherwise. Spread \
 claims use the **Brown–Forsythe** test (Welch's t on the absolute deviations from the group's median; the effect is the difference of their means). **Growth** claims fit ln y = ln a + b ln n to the \
@@ -139,9 +142,11 @@ pub fn markdown(outcomes: &[Outcome]) -> String {
     let mut md = String::from("## Claims\n\n");
     let _ = writeln!(
         md,
-        "{} claims × scenarios: {} hold, {} do not hold, {} inconclusive, {} skipped. Every row is also in [claims.csv](claims.csv).\n",
+        "{} claims × scenarios: {} hold, {} hold but negligibly, {} negligible, {} do not hold, {} inconclusive, {} skipped. Every row is also in [claims.csv](claims.csv).\n",
         outcomes.len(),
         count("holds"),
+        count("holds, negligible"),
+        count("negligible"),
         count("does not hold"),
         count("inconclusive"),
         count("skipped")
@@ -160,9 +165,11 @@ pub fn markdown(outcomes: &[Outcome]) -> String {
         let tally = |w: &str| rows.iter().filter(|(_, o)| o.verdict.word() == w).count();
         let _ = writeln!(
             md,
-            "**{words}** ({}): {} hold, {} do not hold, {} inconclusive.\n",
+            "**{words}** ({}): {} hold, {} hold but negligibly, {} negligible, {} do not hold, {} inconclusive.\n",
             rows[0].1.claim.experiment,
             tally("holds"),
+            tally("holds, negligible"),
+            tally("negligible"),
             tally("does not hold"),
             tally("inconclusive")
         );
