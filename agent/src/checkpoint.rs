@@ -4,6 +4,7 @@
 
 use crate::network::Network;
 use s2es_common::digest::fnv1a;
+use s2es_common::names::agent_name;
 use std::path::{Path, PathBuf};
 
 /// "S2ES network", format 1.
@@ -17,7 +18,7 @@ pub fn checkpoint_path(run_dir: &Path, agent: usize, episode: u32) -> PathBuf {
 
 /// Tank `agent`'s checkpoint folder.
 pub fn checkpoint_dir(run_dir: &Path, agent: usize) -> PathBuf {
-    run_dir.join("checkpoints").join(format!("agent_{agent}"))
+    run_dir.join("checkpoints").join(agent_name(agent))
 }
 
 /// A network as a checkpoint file holds it.

@@ -13,6 +13,7 @@ use s2es_common::config::{EtlConfig, Shared};
 use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
 use s2es_common::messages::is_sender;
+use s2es_common::names::Tank;
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{RecordError, TrafficRow};
 use s2es_common::schedule::Schedule;
@@ -422,8 +423,8 @@ impl AgentDriver {
             let (episode, at) = k.stamp();
             if k.kind() != kind || episode != msg.episode || step.is_some_and(|s| s != at) {
                 return Err(self.protocol(format!(
-                    "received agent_{}'s {} of episode {episode} step {at} during episode {} step {}",
-                    k.sender(),
+                    "received {}'s {} of episode {episode} step {at} during episode {} step {}",
+                    Tank(k.sender() as usize),
                     k.kind().label(),
                     msg.episode,
                     msg.step
@@ -436,7 +437,7 @@ impl AgentDriver {
         // Sender order makes what follows independent of arrival order.
         self.inbox.sort_by_key(Knowledge::sender);
         if let Some(w) = self.inbox.windows(2).find(|w| w[0].sender() == w[1].sender()) {
-            return Err(self.protocol(format!("agent_{} sent two messages in one phase", w[0].sender())));
+            return Err(self.protocol(format!("{} sent two messages in one phase", Tank(w[0].sender() as usize))));
         }
         Ok(())
     }
@@ -609,7 +610,7 @@ impl AgentDriver {
             let advice = self.learner.advise(&q.obs, q.valid);
             self.profile.stop(Activity::Act, t);
             let Some((action, value)) = advice else {
-                return Err(self.protocol(format!("agent_{}'s inquiry allows no action", q.sender)));
+                return Err(self.protocol(format!("{}'s inquiry allows no action", Tank(q.sender as usize))));
             };
             self.row.forward_passes_for_others += 1;
             let answer = Knowledge::Answer(Answer {

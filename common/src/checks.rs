@@ -19,6 +19,7 @@ use crate::messages::{
     AgentMsg, Answer, AugmentedExperience, EndKind, Inquiry, Knowledge, N_ACTIONS, NO_ACTION, Observation, Phase,
     RegularExperience, WorldMsg,
 };
+use crate::names::Tank;
 
 /// Why one field of a message is refused, e.g. `y is NaN`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -106,7 +107,7 @@ impl Limits {
     fn answer(&self, m: &Answer, receiver: usize) -> Result<(), Rejection> {
         self.peer("sender", m.sender, receiver)?;
         if m.asker as usize != receiver {
-            return Err(reject("asker", format!("is agent_{}, not the receiver", m.asker)));
+            return Err(reject("asker", format!("is {}, not the receiver", Tank(m.asker as usize))));
         }
         self.stamp(m.episode, m.step)?;
         bounded("q", m.q, 0.0, 1.0)?;
@@ -124,8 +125,10 @@ impl Limits {
                 return Err(reject(
                     format!("transition {k}"),
                     format!(
-                        "is agent_{}'s step {} of episode {}, not step {k} of the same episode",
-                        t.sender, t.step, t.episode
+                        "is {}'s step {} of episode {}, not step {k} of the same episode",
+                        Tank(t.sender as usize),
+                        t.step,
+                        t.episode
                     ),
                 ));
             }
@@ -221,7 +224,7 @@ impl Limits {
     #[inline]
     fn peer(&self, field: &str, id: u32, receiver: usize) -> Result<(), Rejection> {
         if self.id(field, id)? == receiver {
-            return Err(reject(field, format!("is agent_{id}, the receiver itself")));
+            return Err(reject(field, format!("is {}, the receiver itself", Tank(id as usize))));
         }
         Ok(())
     }

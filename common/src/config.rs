@@ -818,8 +818,8 @@ pub enum Role {
 impl fmt::Display for Role {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Role::World => f.write_str("world"),
-            Role::Agent(i) => write!(f, "agent_{i}"),
+            Role::World => f.write_str(crate::names::WORLD),
+            Role::Agent(i) => crate::names::Tank(*i).fmt(f),
         }
     }
 }

@@ -8,7 +8,7 @@ pub const TRAFFIC_DIR: &str = "traffic";
 pub const LOGS_DIR: &str = "logs";
 /// A tank's traffic log as plain CSV; `records.traffic` may add `.gz` (`RecordFormat::path`).
 pub fn traffic(agent: usize) -> String {
-    format!("{TRAFFIC_DIR}/agent_{agent}.csv")
+    format!("{TRAFFIC_DIR}/{}.csv", crate::names::Tank(agent))
 }
 /// The one-line cause a process leaves when it stops the run (e.g. a message it rejected), so
 /// the world can name it in the summary instead of only "agent_1 is dead".

@@ -3,9 +3,20 @@
 
 use std::path::Path;
 
-/// The name of agent `i` everywhere (node, key, log): `agent_<i>`.
+/// Tank `i` as every process, node, key, file and message names it: `agent_<i>` (the paper's tanks are
+/// its agents). Formatted in place (`format!("{} …", Tank(i))`) or as a [`String`] by [`agent_name`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Tank(pub usize);
+
+impl std::fmt::Display for Tank {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "agent_{}", self.0)
+    }
+}
+
+/// The name of tank `i` everywhere (node, key, log): `agent_<i>`.
 pub fn agent_name(i: usize) -> String {
-    format!("agent_{i}")
+    Tank(i).to_string()
 }
 
 /// The name of the world process everywhere: `world`.

@@ -5,6 +5,7 @@ use crate::config::Config;
 use crate::csvfile::{self, CsvRow, Field};
 use crate::files;
 use crate::messages::KnowledgeKind;
+use crate::names::Tank;
 use serde::{Deserialize, Serialize};
 use std::io::{self, Write};
 use std::path::Path;
@@ -223,10 +224,10 @@ impl CsvRow for TrafficRow {
 pub fn check_traffic(episodes: &[EpisodeRow], logs: &[Vec<TrafficRow>], complete: bool) -> Result<(), String> {
     for (i, log) in logs.iter().enumerate() {
         if complete && log.len() != episodes.len() {
-            return Err(format!("agent_{i}: {} episode rows, the world's episodes {}", log.len(), episodes.len()));
+            return Err(format!("{}: {} episode rows, the world's episodes {}", Tank(i), log.len(), episodes.len()));
         }
         if let Some((k, r)) = log.iter().enumerate().find(|(k, r)| r.episode as usize != *k) {
-            return Err(format!("agent_{i}: row {} is episode {}, not {k}", k + 1, r.episode));
+            return Err(format!("{}: row {} is episode {}, not {k}", Tank(i), k + 1, r.episode));
         }
     }
     let common = logs.iter().map(Vec::len).chain([episodes.len()]).min().unwrap_or(0);

@@ -8,6 +8,7 @@ use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::config::{TransportKind, WaitMode};
 use s2es_common::files;
+use s2es_common::names::agent_name;
 use s2es_common::records::{EpisodeRow, Summary};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -206,7 +207,7 @@ fn split(s: &Summary, dir: &Path, agents: u32) -> Split {
     let world = s.profile.iter().flatten().map(|(k, v)| (k.clone(), per_step(*v))).collect();
     let mut tanks: BTreeMap<String, f64> = BTreeMap::new();
     for i in 0..agents as usize {
-        let path = dir.join(files::profile(&format!("agent_{i}")));
+        let path = dir.join(files::profile(&agent_name(i)));
         let one: BTreeMap<String, f64> =
             std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default();
         for (k, v) in one {

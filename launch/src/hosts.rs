@@ -6,6 +6,7 @@ use crate::exit::{failed, usage};
 use clap::Args;
 use s2es_common::Config;
 use s2es_common::config::{RecordFormat, ZenohSettings};
+use s2es_common::names::agent_name;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary, TrafficRow, check_traffic};
 use s2es_common::{csvfile, files};
 use std::path::{Path, PathBuf};
@@ -119,7 +120,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CollectError + '_ {
 fn tank_files(dir: &Path, agents: u32) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for i in 0..agents as usize {
-        let me = format!("agent_{i}");
+        let me = agent_name(i);
         // Plain or compressed, as that host's tank wrote it (`records.traffic`).
         if let Some(traffic) = csvfile::existing(&dir.join(files::traffic(i))) {
             out.push(traffic.strip_prefix(dir).expect("found under dir").to_path_buf());
@@ -217,7 +218,7 @@ pub fn collect_main(args: CollectArgs) -> i32 {
             0
         }
         Ok(missing) => {
-            let names: Vec<String> = missing.iter().map(|i| format!("agent_{i}")).collect();
+            let names: Vec<String> = missing.iter().map(|&i| agent_name(i)).collect();
             failed(format!("{} still has no traffic log of {}", args.into.display(), names.join(", ")))
         }
         Err(e @ (CollectError::NotARun(_) | CollectError::OtherRun { .. })) => usage(e),

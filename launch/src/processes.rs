@@ -7,7 +7,7 @@ use crate::rundir::{RunDir, RunFailure};
 use crate::tail::EpisodeTail;
 use s2es_common::Config;
 use s2es_common::files;
-use s2es_common::names::namespace_for;
+use s2es_common::names::{agent_name, namespace_for};
 use s2es_common::records::{RunStatus, RunTotals, Summary};
 use s2es_common::runlock;
 use s2es_common::signals;
@@ -175,7 +175,7 @@ fn launch(cfg: &Config, dir: &RunDir) -> Result<Launched, ProcessRunError> {
         procs.push(spawn(&world_bin, "world", &["--run".into(), run_arg.clone()], &run_dir, lock)?);
         for i in 0..cfg.run.agents as usize {
             let args = ["--run".into(), run_arg.clone(), "--id".into(), i.to_string()];
-            procs.push(spawn(&agent_bin, &format!("agent_{i}"), &args, &run_dir, lock)?);
+            procs.push(spawn(&agent_bin, &agent_name(i), &args, &run_dir, lock)?);
         }
         Ok(())
     })();

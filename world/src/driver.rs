@@ -7,6 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use s2es_common::config::RecordFormat;
 use s2es_common::csvfile::CsvWriter;
 use s2es_common::files;
+use s2es_common::names::Tank;
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{EpisodeRow, RecordError, RunTotals};
 use s2es_common::schedule::Schedule;
@@ -362,7 +363,7 @@ impl WorldDriver {
             if stray != 0 {
                 return Err(WorldError::Protocol {
                     who: Role::Agent(j).to_string(),
-                    what: format!("answered agent_{}, which did not ask", stray.trailing_zeros()),
+                    what: format!("answered {}, which did not ask", Tank(stray.trailing_zeros() as usize)),
                 });
             }
         }

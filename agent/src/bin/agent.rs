@@ -2,6 +2,7 @@
 //! debugger).
 
 use clap::Parser;
+use s2es_common::names::{Tank, agent_name};
 use std::path::PathBuf;
 
 /// Run one tank of the run in --run over iceoryx2.
@@ -23,11 +24,11 @@ fn main() -> std::process::ExitCode {
     // SAFETY: first thing in main, before any thread.
     unsafe { s2es_link::settle_tank_process() };
     let args = Args::parse();
-    s2es_common::signals::one_line_panics(&format!("agent_{}", args.id));
+    s2es_common::signals::one_line_panics(&agent_name(args.id));
     match s2es_agent::process::run(&args.run, args.id, args.namespace) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            s2es_common::signals::say(&format!("agent_{}: error: {e}", args.id));
+            s2es_common::signals::say(&format!("{}: error: {e}", Tank(args.id)));
             std::process::ExitCode::from(e.exit_code())
         }
     }

@@ -25,14 +25,14 @@ use s2es_common::kinds::KnowledgeServices;
 use s2es_common::messages::{
     Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route, is_sender,
 };
-use s2es_common::names::agent_name;
+use s2es_common::names::{Tank, agent_name};
 use s2es_transport::TransportError;
 use std::fmt::Debug;
 
 /// Agent `i`'s own service of a kind: agent i alone publishes (experiences, inquiries) or alone
 /// subscribes (answers).
 pub fn agent_service(kind: KnowledgeKind, i: usize) -> String {
-    format!("{}/agent_{i}", kind.spec().service)
+    format!("{}/{}", kind.spec().service, Tank(i))
 }
 
 /// How a kind's services are laid out: one service per agent either way, so that a message is on its
@@ -348,14 +348,15 @@ impl AgentKnowledge {
         };
         if spec.route != Route::ToAsker || asker != peer || peer == self.id {
             return Err(TransportError::Protocol(format!(
-                "{} cannot send {} to agent_{peer}",
-                agent_name(self.id),
-                spec.label
+                "{} cannot send {} to {}",
+                Tank(self.id),
+                spec.label,
+                Tank(peer)
             )));
         }
         let reached = self.ports(spec.kind)?.publish(msg, peer);
         if reached != 1 {
-            return Err(self.undelivered(&format!("{} to agent_{peer}", spec.label), reached, 1));
+            return Err(self.undelivered(&format!("{} to {}", spec.label, Tank(peer)), reached, 1));
         }
         Ok(())
     }

@@ -73,7 +73,7 @@ use iceoryx2::prelude::*;
 use s2es_common::checks::{Limits, Rejection};
 use s2es_common::config::WaitMode;
 use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, WorldMsg};
-use s2es_common::names::agent_name;
+use s2es_common::names::{Tank, agent_name};
 use s2es_transport::{
     AgentLink, Bounds, KnowledgeBus, Slots, TankBackend, TransportError, WorldBackend, WorldLink, check_world_msg,
     millis, next_world_msg, own_reply, wait_ready, world_round,
@@ -104,7 +104,7 @@ pub const REPLIES_SERVICE: &str = "coord/replies";
 /// Agent `i`'s own reply service. One service per agent, not one N → 1 service: a receive then looks
 /// at one queue, not all N, and the world polls only the agents that have not answered yet.
 pub fn reply_service(i: usize) -> String {
-    format!("{REPLIES_SERVICE}/agent_{i}")
+    format!("{REPLIES_SERVICE}/{}", Tank(i))
 }
 
 /// One timed event wait in the `event` and `hybrid` modes; a lost wake-up costs at most this.

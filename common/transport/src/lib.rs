@@ -6,6 +6,7 @@
 
 use s2es_common::checks::{Limits, Rejection};
 use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
+use s2es_common::names::Tank;
 
 #[cfg(any(test, feature = "conformance"))]
 pub mod conformance;
@@ -158,20 +159,27 @@ pub fn accept_reply(
     check_agent_msg(limits, r)?;
     let Some(sent) = msgs.get(from) else {
         return Err(TransportError::Protocol(format!(
-            "a reply from agent_{from}, but the run has {} agents",
+            "a reply from {}, but the run has {} agents",
+            Tank(from),
             msgs.len()
         )));
     };
     if (r.episode, r.step, r.phase) != (sent.episode, sent.step, sent.phase) {
         return Err(TransportError::Protocol(format!(
-            "agent_{from} answered episode {} step {} phase {} to a message of episode {} step {} phase {}",
-            r.episode, r.step, r.phase, sent.episode, sent.step, sent.phase
+            "{} answered episode {} step {} phase {} to a message of episode {} step {} phase {}",
+            Tank(from),
+            r.episode,
+            r.step,
+            r.phase,
+            sent.episode,
+            sent.step,
+            sent.phase
         )));
     }
     match slots.get_mut(from) {
         Some(slot @ None) => *slot = Some(*r),
-        Some(Some(_)) => return Err(TransportError::Protocol(format!("agent_{from} answered twice in one round"))),
-        None => return Err(TransportError::Protocol(format!("a reply from agent_{from} has no slot"))),
+        Some(Some(_)) => return Err(TransportError::Protocol(format!("{} answered twice in one round", Tank(from)))),
+        None => return Err(TransportError::Protocol(format!("a reply from {} has no slot", Tank(from)))),
     }
     Ok(())
 }
@@ -180,7 +188,11 @@ pub fn accept_reply(
 /// refused before it leaves.
 pub fn own_reply(me: usize, msg: &AgentMsg) -> Result<(), TransportError> {
     if msg.agent as usize != me {
-        return Err(TransportError::Protocol(format!("agent_{me} replies in the name of agent_{}", msg.agent)));
+        return Err(TransportError::Protocol(format!(
+            "{} replies in the name of {}",
+            Tank(me),
+            Tank(msg.agent as usize)
+        )));
     }
     Ok(())
 }

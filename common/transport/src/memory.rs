@@ -8,7 +8,7 @@ use crate::{
 };
 use s2es_common::checks::Limits;
 use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg, is_sender};
-use s2es_common::names::agent_name;
+use s2es_common::names::{Tank, agent_name};
 
 /// In-memory knowledge bus: one inbox per agent; a drain checks what it hands out, as the iceoryx2
 /// transport does. A published message is stored once and shared by its receivers' inboxes (with
@@ -52,13 +52,13 @@ impl KnowledgeBus for MemoryPort<'_> {
                 inbox.push((self.me, Arc::new(msg.clone())));
                 Ok(())
             }
-            _ => Err(TransportError::Protocol(format!("agent_{} cannot send to agent_{peer}", self.me))),
+            _ => Err(TransportError::Protocol(format!("{} cannot send to {}", Tank(self.me), Tank(peer)))),
         }
     }
     fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let (me, limits) = (self.me, self.bus.limits);
         let Some(inbox) = self.bus.inboxes.get_mut(me) else {
-            return Err(TransportError::Protocol(format!("agent_{me} has no inbox")));
+            return Err(TransportError::Protocol(format!("{} has no inbox", Tank(me))));
         };
         let before = out.len();
         // A message is filed under the port that published it, as a process backend files it under its
@@ -104,7 +104,7 @@ impl<H: AgentHandler> WorldLink for InProcess<H> {
             check_world_msg(&limits, i, msg)?;
             let reply = agent
                 .handle(msg, &mut self.bus.port(i))
-                .map_err(|e| TransportError::Handler(format!("agent_{i}: {e}")))?;
+                .map_err(|e| TransportError::Handler(format!("{}: {e}", Tank(i))))?;
             check_agent_msg(&limits, &reply)?;
             own_reply(i, &reply)?;
             replies.push(reply);

@@ -16,7 +16,7 @@ use crate::wire;
 use s2es_common::checks::{Limits, Rejection};
 use s2es_common::kinds::KnowledgeServices;
 use s2es_common::messages::{AgentMsg, KINDS, Knowledge, KnowledgeKind, Route, WorldMsg};
-use s2es_common::names::agent_name;
+use s2es_common::names::{Tank, agent_name};
 use s2es_transport::millis;
 use s2es_transport::{
     AgentLink, Bounds, KnowledgeBus, TankBackend, TransportError, check_drained, check_world_msg, next_world_msg,
@@ -253,9 +253,10 @@ impl KnowledgeBus for ZenohBus {
         };
         let Some(Some(p)) = self.to_asker.get(peer).filter(|_| asker == peer) else {
             return Err(TransportError::Protocol(format!(
-                "{} cannot send {} to agent_{peer}",
-                agent_name(self.id),
-                msg.kind().label()
+                "{} cannot send {} to {}",
+                Tank(self.id),
+                msg.kind().label(),
+                Tank(peer)
             )));
         };
         wire::encode_knowledge(msg, self.cfg.version, &mut self.frame);
