@@ -307,7 +307,7 @@ pub enum KnowledgeKind {
 /// How a kind travels between tanks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Route {
-    /// To every peer, over one many-to-many service.
+    /// To every peer, over the sender's own service (`<service>/agent_<j>`, 1 → N − 1).
     Broadcast,
     /// To the tank that asked only, over that tank's own service (`<service>/agent_<i>`).
     ToAsker,

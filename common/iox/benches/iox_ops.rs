@@ -1,4 +1,4 @@
-//! What one iceoryx2 operation costs on this machine, in one process (`cargo bench -p s2es-common`):
+//! What one iceoryx2 operation costs on this machine, in one process (`cargo bench -p s2es-iox --bench iox_ops`):
 //! the numbers that decide how a round should use the library (how many sends, how many polls).
 
 use iceoryx2::prelude::*;
@@ -68,9 +68,9 @@ fn main() {
         spub.loan_slice_uninit(n).unwrap().write_from_slice(&msgs).send().unwrap();
         black_box(ssub.receive().unwrap());
     });
-    // A knowledge drain at N = 30: every peer published one message this phase. Today: one N × N
-    // service, so each receive scans all N connections. Alternative: one 1 → N service per sender, so a
-    // drain polls each sender's subscriber once.
+    // A knowledge drain at N = 30: every peer published one message this phase. On one N × N service
+    // (the bus's first layout) each receive scans all N connections; on one 1 → N service per sender
+    // (the layout since) a drain polls each sender's subscriber once.
     let many = node
         .service_builder(&"bench/many".try_into().unwrap())
         .publish_subscribe::<WorldMsg>()

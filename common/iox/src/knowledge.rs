@@ -87,7 +87,7 @@ payload!(Answer, Answer);
 /// `Route::Broadcast` on one service per sender (`<service>/agent_<j>`: agent j publishes, every
 /// other agent subscribes). A receive then looks at one connection, not N (on one shared N × N service
 /// every receive scans all N publishers' queues: 2.2× the cost of a drain at N = 30, `cargo bench -p
-/// s2es-common`), no agent receives its own publications, and the drain reads its peers in id order.
+/// s2es-iox --bench iox_ops`), no agent receives its own publications, and the drain reads its peers in id order.
 struct Broadcast<T: Payload> {
     id: usize,
     kind: KnowledgeKind,
@@ -361,7 +361,8 @@ impl AgentKnowledge {
         Ok(())
     }
 
-    /// Everything queued of one kind, own publications skipped, each message checked; never blocks.
+    /// The queued messages of one kind that `from` announces (broadcasts: at most one per announced
+    /// peer; answers: all of them), each checked; never blocks.
     pub(super) fn drain(
         &mut self,
         kind: KnowledgeKind,

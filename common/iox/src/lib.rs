@@ -37,9 +37,10 @@
 //! # Namespace
 //!
 //! Each run has its own namespace: it is the iceoryx2 `global.prefix` (every `/dev/shm` name starts with
-//! it) and it names the run's own iceoryx2 root directory, `<default root>/<namespace>/`
-//! (`/tmp/iceoryx2/<namespace>/`), so two runs never see each other and [`cleanup_namespace`] removes
-//! exactly one run's files.
+//! it) and it names the run's own iceoryx2 root directory, `<user folder>/<namespace>/`, inside a
+//! folder only this user can write (`$S2ES_RUNTIME_DIR`, `$XDG_RUNTIME_DIR/s2es` or `/tmp/s2es-<euid>`,
+//! [`IoxConfig::root_dir`]), so two runs never see each other and [`cleanup_namespace`] removes exactly
+//! one run's files.
 //!
 //! # Protocol version
 //!

@@ -16,7 +16,7 @@ use s2es_transport::{Bounds, TransportError};
 use crate::service::{Ipc, middleware};
 
 /// Longest namespace: it appears twice in the path of every event socket
-/// (`/tmp/iceoryx2/<ns>/<ns><up to 39 digits>.event`), which must stay below 108 bytes.
+/// (`<user folder>/<ns>/<ns><up to 39 digits>.event`), which must stay below 108 bytes.
 pub const MAX_NAMESPACE_LEN: usize = 20;
 
 /// How the iceoryx2 transport of one run is set up; every process of the run must agree on it.
@@ -75,7 +75,7 @@ impl IoxConfig {
         }
     }
 
-    /// The namespace's own iceoryx2 root directory (`/tmp/iceoryx2/<namespace>/`).
+    /// The namespace's own iceoryx2 root directory, `<user folder>/<namespace>/`.
     pub fn root_dir(&self) -> PathBuf {
         root_dir_of(&self.namespace)
     }
@@ -129,8 +129,8 @@ pub(crate) fn check_namespace(ns: &str) -> Result<(), TransportError> {
     }
 }
 
-/// A namespace's iceoryx2 root: `<tmp>/s2es-<euid>/<namespace>`, inside a folder only this user
-/// can write (see [`private_user_dir`]), so another user can neither block nor touch its runs.
+/// A namespace's iceoryx2 root: `<user folder>/<namespace>` ([`user_dir`]), inside a folder only this
+/// user can write (see [`private_user_dir`]), so another user can neither block nor touch its runs.
 pub(crate) fn root_dir_of(namespace: &str) -> PathBuf {
     user_dir().join(namespace)
 }
