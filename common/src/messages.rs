@@ -12,7 +12,7 @@ pub const N_ACTIONS: usize = 5;
 pub type Observation = [f32; OBS_LEN];
 /// Bumped whenever a payload, the phase protocol or the service layout changes; world and agents
 /// refuse a mismatch.
-pub const PROTOCOL_VERSION: u32 = 6;
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// Which phase a world message opens (docs/architecture.md, "One time step, in phases"). After every
 /// phase that ends with a tank ready to act (Start, Outcome without sharing, Learn) the tank either

@@ -62,7 +62,6 @@
 //! timeout is a [`TransportError::Timeout`].
 
 use std::collections::HashMap;
-use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config as IceConfig;
@@ -95,6 +94,7 @@ use service::{
 };
 pub use service::{NODE_MARGIN, PROTOCOL_ATTRIBUTE};
 use slots::{Inbox, Outbox, SlotSpec};
+pub use slots::{Slotted, Stamped};
 
 /// Node name of the world process.
 pub const WORLD_NODE: &str = s2es_common::names::WORLD;
@@ -181,7 +181,7 @@ pub fn poll_pause(mode: WaitMode, quiet_since: Instant) -> Option<fn()> {
 /// of polls) or wait once for an event. True if a polled slot moved: then only moved slots are worth a
 /// read; otherwise the caller reads every slot it waits on. The caller checks its clock and its peers
 /// after each call; `quiet_since` is when the last progress (or the wait) started.
-fn pause<T: ZeroCopySend + Copy + Debug + 'static>(
+fn pause<T: Slotted>(
     mode: WaitMode,
     listener: &Listener<Ipc>,
     quiet_since: Instant,

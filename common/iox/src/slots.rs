@@ -12,6 +12,7 @@
 //! once, when it carries the round it expects; the value it already took is no news (a blackboard read
 //! may report a move that was not one); any other number is refused, naming the sender.
 
+use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
 use iceoryx2::identifiers::UniqueNodeId;
@@ -29,16 +30,41 @@ use crate::service::{
     version_verifier,
 };
 
-/// The service attribute that carries the digest of the run configuration of the process that made it.
-pub const CONFIG_ATTRIBUTE: &str = "s2es.config";
+use s2es_common::messages::{AgentMsg, WorldMsg};
 use s2es_transport::TransportError;
 
+/// The service attribute that carries the digest of the run configuration of the process that made it.
+pub const CONFIG_ATTRIBUTE: &str = "s2es.config";
+
 /// A slot's value: a message and the round it belongs to (rounds count from 1; 0 is "none yet").
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy)]
 #[repr(C)]
-pub struct Stamped<T: ZeroCopySend> {
+pub struct Stamped<T: Slotted> {
     pub seq: u64,
     pub msg: T,
+}
+
+/// A message that travels in a slot, and the protocol's type name of its slot value.
+pub trait Slotted: ZeroCopySend + Copy + Debug + 'static {
+    /// `s2es::Stamped<` + the message's own type name + `>`.
+    const STAMPED: &'static str;
+}
+
+impl Slotted for WorldMsg {
+    const STAMPED: &'static str = "s2es::Stamped<s2es::WorldMsg>";
+}
+
+impl Slotted for AgentMsg {
+    const STAMPED: &'static str = "s2es::Stamped<s2es::AgentMsg>";
+}
+
+// SAFETY: `#[repr(C)]`, a u64 and a `ZeroCopySend` message: self-contained, no pointers. By hand, not
+// derived: the derive's `#[type_name]` gives every instantiation one name, and without it iceoryx2
+// names the value by its Rust module path, which a refactor changes under every foreign tank.
+unsafe impl<T: Slotted> ZeroCopySend for Stamped<T> {
+    unsafe fn type_name() -> &'static str {
+        T::STAMPED
+    }
 }
 
 type Board = PortFactory<Ipc, u64>;
@@ -60,14 +86,14 @@ pub struct SlotSpec<'a> {
 }
 
 /// The writing side of every slot of one service.
-pub struct Outbox<T: ZeroCopySend + Copy + 'static> {
+pub struct Outbox<T: Slotted> {
     entries: Vec<EntryHandleMut<Ipc, u64, Stamped<T>>>,
     /// Kept: a dropped port leaves the service's port count.
     _writer: Writer<Ipc, u64>,
     board: Board,
 }
 
-impl<T: ZeroCopySend + Copy + std::fmt::Debug + 'static> Outbox<T> {
+impl<T: Slotted> Outbox<T> {
     /// The one writer of `place`; `empty` fills the slots until the first write.
     pub fn open(node: &Node<Ipc>, place: SlotSpec, empty: T) -> Result<Outbox<T>, TransportError> {
         let board = open_board(node, place, empty)?;
@@ -104,7 +130,7 @@ impl<T: ZeroCopySend + Copy + std::fmt::Debug + 'static> Outbox<T> {
 }
 
 /// The reading side of one slot.
-pub struct Inbox<T: ZeroCopySend + Copy + 'static> {
+pub struct Inbox<T: Slotted> {
     entry: EntryHandle<Ipc, u64, Stamped<T>>,
     /// The value at the last read (None: not read yet, so the value there is news).
     last: Option<BlackboardValue<Stamped<T>>>,
@@ -115,7 +141,7 @@ pub struct Inbox<T: ZeroCopySend + Copy + 'static> {
     board: Board,
 }
 
-impl<T: ZeroCopySend + Copy + std::fmt::Debug + 'static> Inbox<T> {
+impl<T: Slotted> Inbox<T> {
     /// A reader of slot `key` of `place`.
     pub fn open(node: &Node<Ipc>, place: SlotSpec, key: usize, empty: T) -> Result<Inbox<T>, TransportError> {
         let board = open_board(node, place, empty)?;
@@ -171,12 +197,7 @@ impl<T: ZeroCopySend + Copy + std::fmt::Debug + 'static> Inbox<T> {
 /// polls; true if one moved. A tight loop on purpose: every poll of a yield follows a context switch,
 /// and what a poll touches after it (code, stack, data pages) adds to what the switch itself costs.
 #[inline(never)]
-pub fn wait_any<T: ZeroCopySend + Copy + std::fmt::Debug + 'static>(
-    inboxes: &[Inbox<T>],
-    want: impl Fn(usize) -> bool,
-    polls: u32,
-    pause: fn(),
-) -> bool {
+pub fn wait_any<T: Slotted>(inboxes: &[Inbox<T>], want: impl Fn(usize) -> bool, polls: u32, pause: fn()) -> bool {
     for _ in 0..polls {
         if inboxes.iter().enumerate().any(|(i, b)| want(i) && b.moved()) {
             return true;
@@ -194,11 +215,7 @@ fn layout(name: &str, e: String) -> TransportError {
 
 /// Open the service of `place`, or create it if no process has yet; every process of the run calls
 /// this with the same place, in any order.
-fn open_board<T: ZeroCopySend + Copy + std::fmt::Debug + 'static>(
-    node: &Node<Ipc>,
-    place: SlotSpec,
-    empty: T,
-) -> Result<Board, TransportError> {
+fn open_board<T: Slotted>(node: &Node<Ipc>, place: SlotSpec, empty: T) -> Result<Board, TransportError> {
     let SlotSpec { name, keys, readers, version, config, timeout } = place;
     let nodes = readers + 1 + NODE_MARGIN;
     let key = AttributeKey::try_from(PROTOCOL_ATTRIBUTE).map_err(|e| middleware(format!("{e:?}")))?;
