@@ -27,6 +27,20 @@ pub struct Config {
     pub etl: EtlConfig,
     pub transport: TransportConfig,
     pub records: RecordsConfig,
+    /// Where it was read from, for [`Config::digest`]; never written.
+    #[serde(skip)]
+    read_from: Source,
+}
+
+/// FNV-1a of the `config.toml` bytes a configuration was read from ([`build::from_toml`]). Provenance,
+/// not a setting: two configurations of the same settings are equal whatever file each came from.
+#[derive(Debug, Clone, Copy, Default)]
+struct Source(Option<u64>);
+
+impl PartialEq for Source {
+    fn eq(&self, _: &Source) -> bool {
+        true
+    }
 }
 
 /// How the record files are stored (their content is the same either way).
@@ -576,10 +590,12 @@ pub fn default_max_steps(size: u32) -> u32 {
 }
 
 impl Config {
-    /// A digest of the resolved configuration (FNV-1a of its TOML): every process of a run announces
-    /// it, so a process that read another `config.toml` than its peers is refused before the run starts.
+    /// The digest every process of a run announces, so that one which read another `config.toml` than
+    /// its peers is refused before the run starts: FNV-1a of the bytes of the file it was read from, which
+    /// a tank in any language computes from the file it read (docs/protocol.md §3.4). One built otherwise
+    /// has the digest of the file `s2es run` writes for it ([`build::to_toml`]).
     pub fn digest(&self) -> u64 {
-        crate::digest::fnv1a(build::to_toml(self).as_bytes())
+        self.read_from.0.unwrap_or_else(|| crate::digest::fnv1a(build::to_toml(self).as_bytes()))
     }
 
     /// The sections of a configuration file, in the order `config.toml` writes them; for help texts
@@ -1018,7 +1034,7 @@ pub mod build {
     pub fn from_toml(text: &str, origin: &str) -> Result<Config, ConfigError> {
         let mut b = ConfigBuilder::new();
         b.merge_toml(text, origin)?;
-        b.build()
+        Ok(Config { read_from: Source(Some(crate::digest::fnv1a(text.as_bytes()))), ..b.build()? })
     }
 }
 
@@ -1121,6 +1137,19 @@ mod tests {
         let old = from_toml(&old, "config.toml").unwrap().records;
         assert_eq!((old.traffic, old.episodes), (RecordFormat::Csv, RecordFormat::Csv));
         assert_eq!(c.transfer().learned, Learned::Replay);
+    }
+
+    #[test]
+    fn the_digest_is_fnv1a_of_the_bytes_read() {
+        let c = with(&["run.agents=3"]).unwrap();
+        let text = to_toml(&c);
+        assert_eq!(c.digest(), crate::digest::fnv1a(text.as_bytes()), "built: the digest of the file s2es writes");
+        assert_eq!(from_toml(&text, "config.toml").unwrap().digest(), c.digest());
+        // Edited by hand: the same settings, the digest of the bytes as they are.
+        let edited = format!("# by hand\n{text}");
+        let read = from_toml(&edited, "config.toml").unwrap();
+        assert_eq!(read, c);
+        assert_eq!(read.digest(), crate::digest::fnv1a(edited.as_bytes()));
     }
 
     #[test]
