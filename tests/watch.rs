@@ -7,6 +7,9 @@ use std::process::{Command, Output};
 use std::time::Duration;
 use support::*;
 
+/// Long enough that the watch draws the run while it runs, on a fast machine too (~3 s here).
+const EPISODES: u32 = 120_000;
+
 /// A tmux server of this test's own (its own socket), killed when dropped.
 struct Tmux {
     socket: String,
@@ -57,7 +60,8 @@ fn listing(dir: &Path) -> Vec<PathBuf> {
 fn watch_follows_a_live_run_until_complete_and_quits_on_q() {
     let dir = Scratch::new("watch");
     let run = dir.path("run");
-    let mut bg = Background::start(&run, &["--transport", "inproc", "--episodes", "40000", "--seed", "2"]);
+    let mut bg =
+        Background::start(&run, &["--transport", "inproc", "--episodes", &EPISODES.to_string(), "--seed", "2"]);
     assert!(wait_until(Duration::from_secs(20), || run.join("summary.json").is_file()), "the run folder is prepared");
     let tmux = Tmux::new("watch");
     let exit_file = dir.path("watch.exit");
@@ -67,24 +71,30 @@ fn watch_follows_a_live_run_until_complete_and_quits_on_q() {
     assert!(o.status.success(), "tmux new-session: {}", String::from_utf8_lossy(&o.stderr));
 
     let mut first = None;
-    let grew = wait_until(Duration::from_secs(120), || match (first, episodes_shown(&tmux.screen())) {
-        (None, Some(n)) => {
-            first = Some(n);
-            false
+    // Growth and the running status are read off one screen: a fast machine may end the run between two.
+    let grew = wait_until(Duration::from_secs(120), || {
+        let screen = tmux.screen();
+        match (first, episodes_shown(&screen)) {
+            (None, Some(n)) => {
+                first = Some(n);
+                false
+            }
+            (Some(a), Some(b)) => b > a && b < EPISODES && screen.contains("status: running"),
+            _ => false,
         }
-        (Some(a), Some(b)) => b > a && b < 40_000,
-        _ => false,
     });
     assert!(grew, "the episode count grows while the run runs: first {first:?}, now:\n{}", tmux.screen());
-    assert!(tmux.screen().contains("status: running"), "{}", tmux.screen());
     assert!(bg.wait(Duration::from_secs(300)).success(), "the run completes: {}", bg.stderr_text());
     let done = wait_until(Duration::from_secs(10), || {
         let s = tmux.screen();
-        s.contains("status: complete") && s.contains(" episode 40000/40000 ")
+        s.contains("status: complete") && s.contains(&format!(" episode {EPISODES}/{EPISODES} "))
     });
     let screen = tmux.screen();
     assert!(done, "the status turns complete:\n{screen}");
-    assert!(screen.contains("greedy paths after episode 40000"), "the last checkpoint is played:\n{screen}");
+    assert!(
+        screen.contains(&format!("greedy paths after episode {EPISODES}")),
+        "the last checkpoint is played:\n{screen}"
+    );
     let before = listing(&run);
 
     tmux.run(&["send-keys", "-t", "w", "q"]);
