@@ -4,13 +4,13 @@
 use crate::child::{self, SpawnError};
 use crate::progress::Progress;
 use crate::rundir::{RunDir, RunFailure};
-use crate::tail::EpisodeTail;
 use s2es_common::Config;
 use s2es_common::files;
 use s2es_common::names::{agent_name, namespace_for};
 use s2es_common::records::{RunStatus, RunTotals, Summary};
 use s2es_common::runlock;
 use s2es_common::signals;
+use s2es_common::tail::EpisodeTail;
 use s2es_iox::cleanup_namespace;
 use std::os::fd::RawFd;
 use std::os::unix::process::{CommandExt, ExitStatusExt};

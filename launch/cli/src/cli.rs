@@ -40,7 +40,7 @@ enum Command {
     /// Gather the records a Zenoh run's tank hosts wrote into the world's run folder.
     Collect(s2es_launch::hosts::CollectArgs),
     /// Rewrite the record files of finished runs as gzip at the best level (the same rows, smaller).
-    Compact(s2es_launch::compact::CompactArgs),
+    Compact(crate::compact::CompactArgs),
     /// Watch a run folder, or a folder of runs (a sweep), live in the terminal (q quits).
     #[cfg(feature = "analysis")]
     Watch(s2es_watch::WatchArgs),
@@ -164,7 +164,7 @@ pub fn main() -> i32 {
             Err(e) => failed(e),
         },
         Command::Collect(args) => s2es_launch::hosts::collect_main(args),
-        Command::Compact(args) => s2es_launch::compact::compact_main(args),
+        Command::Compact(args) => crate::compact::main(args),
         #[cfg(feature = "analysis")]
         Command::Watch(args) => s2es_watch::watch_main(args),
     }

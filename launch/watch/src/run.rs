@@ -8,7 +8,7 @@ use s2es_analysis::trajectory::{Trajectory, layout, load_policies, play, run_con
 use s2es_common::Config;
 use s2es_common::files;
 use s2es_common::records::{EpisodeRow, KINDS, KindCounts, RunStatus, Summary, TrafficRow};
-use s2es_launch::tail::{EpisodeTail, RowTail};
+use s2es_common::tail::{EpisodeTail, RowTail};
 use s2es_world::minefield::Params;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

@@ -5,7 +5,7 @@
 use s2es_analysis::runs::{self, Metric, RunRead, RunRecord, Scenario};
 use s2es_common::files;
 use s2es_common::records::{RunStatus, Summary};
-use s2es_launch::tail::EpisodeTail;
+use s2es_common::tail::EpisodeTail;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 

@@ -1,8 +1,8 @@
 //! Following a record file a run appends to (`episodes.csv` for progress, a tank's traffic log for
 //! `s2es watch`): only whole rows, each once, however the writes are cut.
 
-use s2es_common::csvfile;
-use s2es_common::records::{EpisodeRow, TrafficRow};
+use crate::csvfile;
+use crate::records::{EpisodeRow, TrafficRow};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
@@ -66,11 +66,11 @@ impl<R> RowTail<R> {
 
     fn read_plain(&mut self, each: &mut dyn FnMut(&R)) {
         // Only a regular file of the run, and never more than a record file may hold.
-        let Ok(mut f) = s2es_common::bounded::open_regular(&self.path) else { return };
+        let Ok(mut f) = crate::bounded::open_regular(&self.path) else { return };
         if f.seek(SeekFrom::Start(self.offset)).is_err() {
             return;
         }
-        let mut f = f.take(s2es_common::bounded::MAX_RECORD_BYTES);
+        let mut f = f.take(crate::bounded::MAX_RECORD_BYTES);
         let start = self.partial.len();
         let Ok(n) = f.read_to_end(&mut self.partial) else {
             self.partial.truncate(start);
@@ -92,8 +92,8 @@ mod tests {
 
     #[test]
     fn a_compressed_log_is_followed_as_it_grows() {
-        use s2es_common::config::RecordFormat;
-        use s2es_common::csvfile::CsvWriter;
+        use crate::config::RecordFormat;
+        use crate::csvfile::CsvWriter;
         let dir = std::env::temp_dir().join(format!("s2es-tail-gz-{}", std::process::id()));
         let base = dir.join("agent_0.csv");
         let mut w = CsvWriter::<TrafficRow>::create_as(&base, RecordFormat::CsvGz).unwrap();

@@ -1,26 +1,14 @@
-//! `s2es compact DIR…`: the record files of finished runs (`episodes.csv`, the traffic logs), plain
+//! Compaction (`s2es compact DIR…`): the record files of finished runs (`episodes.csv`, the traffic logs), plain
 //! or as the tanks compressed them while running (the fast level, sync-flushed at every flush),
 //! rewritten as one gzip stream at the best level, `….csv.gz`: the same bytes once decoded, which
 //! every reader takes as it takes the run's own (issue 24: a 50-seed study's records in ≤ 3 GB). A
 //! file is replaced only after its new form was written beside it, synced and read back equal.
 
-use clap::Args;
-use s2es_common::config::RecordFormat;
-use s2es_common::records::{RunStatus, Summary};
-use s2es_common::runlock::RunLock;
-use s2es_common::{bounded, csvfile, files};
+use crate::config::RecordFormat;
+use crate::records::{RunStatus, Summary};
+use crate::runlock::RunLock;
+use crate::{bounded, csvfile, files};
 use std::path::{Path, PathBuf};
-
-/// `s2es compact`.
-#[derive(Args)]
-pub struct CompactArgs {
-    /// Run folders, or folders of runs (a sweep, a study): every run folder below them is compacted.
-    #[arg(required = true)]
-    pub dirs: Vec<PathBuf>,
-    /// Runs compacted at once (threads).
-    #[arg(long, default_value_t = 2)]
-    pub jobs: usize,
-}
 
 /// What a compaction did.
 #[derive(Debug, Default, PartialEq)]
@@ -39,7 +27,7 @@ pub struct Compacted {
 /// cannot be read or written is an error naming it, the files compacted so far left compacted (each
 /// is whole).
 pub fn compact(dirs: &[PathBuf], jobs: usize) -> Result<Compacted, String> {
-    let runs: Vec<PathBuf> = dirs.iter().flat_map(|d| s2es_common::records::run_dirs(d)).collect();
+    let runs: Vec<PathBuf> = dirs.iter().flat_map(|d| crate::records::run_dirs(d)).collect();
     let next = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<Result<Compacted, String>> = std::thread::scope(|s| {
         let workers: Vec<_> = (0..jobs.clamp(1, runs.len().max(1)))
@@ -86,7 +74,7 @@ fn compact_run(run: &Path, done: &mut Compacted) -> Result<(), String> {
         done.skipped.push(format!("{}: a live process holds it", run.display()));
         return Ok(());
     };
-    let cfg = s2es_common::config::build::from_run_dir(run).map_err(|e| e.to_string())?;
+    let cfg = crate::config::build::from_run_dir(run).map_err(|e| e.to_string())?;
     let bases = std::iter::once(files::EPISODES.to_string()).chain((0..cfg.run.agents as usize).map(files::traffic));
     for base in bases {
         if let Some((before, after)) = compact_file(&run.join(base))? {
@@ -130,21 +118,4 @@ fn compact_file(base: &Path) -> Result<Option<(u64, u64)>, String> {
         std::fs::remove_file(&path).map_err(named)?;
     }
     Ok(Some((before, best.len() as u64)))
-}
-
-pub fn compact_main(args: CompactArgs) -> i32 {
-    if let Some(d) = args.dirs.iter().find(|d| !d.is_dir()) {
-        return crate::exit::usage(format!("{}: not a folder", d.display()));
-    }
-    match compact(&args.dirs, args.jobs) {
-        Ok(c) => {
-            for s in &c.skipped {
-                eprintln!("skipped {s}");
-            }
-            let mb = |b: u64| b as f64 / 1e6;
-            println!("compacted {} files of {} runs: {:.1} MB → {:.1} MB", c.files, c.runs, mb(c.before), mb(c.after));
-            0
-        }
-        Err(e) => crate::exit::failed(e),
-    }
 }
