@@ -98,29 +98,18 @@ fn zenoh_floor_us(_tls: bool, _rounds: u32, _scratch: &Path) -> Result<f64, Stri
     Err("this build has no Zenoh transport (build with --features zenoh)".into())
 }
 
-/// The answering side of the bench's Zenoh ping–pong (`s2es zenoh-pong`, started by the bench).
-#[cfg(feature = "zenoh")]
-#[derive(clap::Args)]
-pub struct PongArgs {
-    #[arg(long)]
-    endpoint: String,
-    #[arg(long)]
-    prefix: String,
-    /// The credentials folder; none: plain TCP.
-    #[arg(long)]
-    tls: Option<std::path::PathBuf>,
-}
-
+/// The answering side of the bench's Zenoh ping–pong (`s2es zenoh-pong`, started by the bench), at
+/// the router `endpoint` with the key prefix `prefix`; `tls`: the credentials folder, `None` plain TCP.
 ///
 /// # Safety
 ///
 /// It gives the process a tank's Zenoh runtime threads (an environment variable), so the process
 /// must have a single thread until it is called.
 #[cfg(feature = "zenoh")]
-pub unsafe fn pong(args: PongArgs) -> Result<(), String> {
+pub unsafe fn pong(endpoint: &str, prefix: &str, tls: Option<std::path::PathBuf>) -> Result<(), String> {
     // SAFETY: passed on from the caller. The answering side runs as a tank does.
     unsafe { s2es_zenoh::settle_tank_runtime() };
-    s2es_zenoh::pingpong::pong(&s2es_zenoh::pingpong::config(&args.endpoint, &args.prefix, args.tls))
+    s2es_zenoh::pingpong::pong(&s2es_zenoh::pingpong::config(endpoint, prefix, tls))
         .map_err(|e| e.to_string())
 }
 

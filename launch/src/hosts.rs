@@ -2,8 +2,6 @@
 //! key prefix a run uses, the commands that start it on several hosts (`--prepare-only`), and
 //! `s2es collect`, which gathers every host's records into one run folder.
 
-use crate::exit::{failed, usage};
-use clap::Args;
 use s2es_common::Config;
 use s2es_common::config::{RecordFormat, ZenohSettings};
 use s2es_common::names::agent_name;
@@ -84,16 +82,6 @@ pub fn hand_start(cfg: &Config, run: &Path, world: &Path, agent: &Path) -> Strin
          /tmp/<host>/) and gather it: s2es collect {run} /tmp/<host> ...\n"
     ));
     text
-}
-
-/// `s2es collect`.
-#[derive(Args)]
-pub struct CollectArgs {
-    /// The run folder of the world's host (it holds episodes.csv and summary.json).
-    pub into: PathBuf,
-    /// Copies of the other hosts' run folders, each holding the records of its own tanks.
-    #[arg(required = true)]
-    pub from: Vec<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -209,19 +197,4 @@ pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError
         s2es_common::bounded::write_file(&dst, bytes).map_err(io(&dst))?;
     }
     Ok(missing)
-}
-
-pub fn collect_main(args: CollectArgs) -> i32 {
-    match collect(&args.into, &args.from) {
-        Ok(missing) if missing.is_empty() => {
-            println!("collected every tank's records into {}", args.into.display());
-            0
-        }
-        Ok(missing) => {
-            let names: Vec<String> = missing.iter().map(|&i| agent_name(i)).collect();
-            failed(format!("{} still has no traffic log of {}", args.into.display(), names.join(", ")))
-        }
-        Err(e @ (CollectError::NotARun(_) | CollectError::OtherRun { .. })) => usage(e),
-        Err(e) => failed(e),
-    }
 }

@@ -1,10 +1,8 @@
 //! The launcher: one run on processes or in one process, its run folder, supervision, progress and the bench.
 
-pub mod args;
 pub mod barrier;
 pub mod bench;
 pub mod child;
-pub mod exit;
 pub mod hosts;
 pub mod inproc;
 pub mod processes;

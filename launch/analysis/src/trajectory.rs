@@ -29,6 +29,8 @@ pub enum ShowError {
     NoCheckpoint { run: String, episode: u32, saved: String },
     #[error("{path}: not a network checkpoint: {reason}")]
     Corrupt { path: String, reason: String },
+    #[error("{0}")]
+    Plot(#[from] PlotError),
 }
 
 /// The configuration a run was made with.
@@ -348,18 +350,6 @@ impl Figure for TrajectoryFigure<'_> {
     }
 }
 
-/// `s2es show --run DIR --episode K [--seed S] [--png FILE]`.
-pub fn show_main(args: s2es_launch::args::ShowArgs) -> i32 {
-    let run = args.run.expect("--run is given");
-    let episode = args.episode.expect("--episode comes with --run");
-    match show(&run, episode, args.seed, args.png.as_deref()) {
-        Ok(text) => {
-            print!("{text}");
-            0
-        }
-        Err(e) => s2es_launch::exit::usage(e),
-    }
-}
 
 /// The ASCII rendering of checkpoint `episode` of `run`; also the PNG when `png` is given.
 pub fn show(
@@ -367,7 +357,7 @@ pub fn show(
     episode: u32,
     seed: Option<u64>,
     png: Option<&Path>,
-) -> Result<String, Box<dyn std::error::Error>> {
+) -> Result<String, ShowError> {
     let cfg = run_config(run)?;
     let nets = load_policies(run, &cfg, episode)?;
     let params = Params::from_config(&cfg);

@@ -1,7 +1,7 @@
 //! `s2es compact DIR…`: the record files of finished runs rewritten as gzip at the best level
 //! (`s2es_common::compact`).
 
-use s2es_launch::exit::{failed, usage};
+use crate::exit::{failed, usage};
 use clap::Args;
 use std::path::PathBuf;
 

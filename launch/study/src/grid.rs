@@ -15,79 +15,14 @@ pub const VARIABLE_SECTIONS: [&str; 4] = ["world", "learner", "transfer", "etl"]
 /// The experiment name that takes the grid's flags.
 pub const NAME: &str = "grid";
 
-/// The flags of `s2es experiment grid`.
-#[derive(clap::Args, Debug, Default)]
-pub struct GridArgs {
-    #[arg(long = "algo", value_name = "A[,B…]", value_delimiter = ',', help = format!(
-        "grid: algorithms, comma-separated. {}", s2es_launch::args::algo_help()
-    ))]
-    pub algos: Vec<String>,
-    /// grid: scenarios as TANKSxMINES, comma-separated (e.g. 5x10,3x5), on the --size grid.
-    #[arg(long = "scenario", value_name = "TxM[,…]", value_delimiter = ',')]
-    pub scenarios: Vec<String>,
-    /// grid: a configuration key and its values, e.g. transfer.b=1000,5000 (repeatable; every
-    /// combination of every --vary runs).
-    #[arg(long = "vary", value_name = "KEY=V1,V2,…")]
-    pub vary: Vec<String>,
-    /// grid: side of the square grid of every scenario [default: 16].
-    #[arg(long)]
-    pub size: Option<u32>,
-    /// grid: steps before an episode is cut [default: 30, or 50 on grids of side ≥ 25].
-    #[arg(long)]
-    pub max_steps: Option<u32>,
-}
-
-impl GridArgs {
-    /// The first grid flag given, for a named experiment that must refuse it.
-    pub fn given(&self) -> Option<&'static str> {
-        [
-            (!self.algos.is_empty(), "--algo"),
-            (!self.scenarios.is_empty(), "--scenario"),
-            (!self.vary.is_empty(), "--vary"),
-            (self.size.is_some(), "--size"),
-            (self.max_steps.is_some(), "--max-steps"),
-        ]
-        .into_iter()
-        .find_map(|(given, flag)| given.then_some(flag))
-    }
-
-    /// The flags again, as a job script passes them on.
-    pub fn argv(&self) -> Vec<String> {
-        let mut v = Vec::new();
-        if !self.algos.is_empty() {
-            v.extend(["--algo".to_string(), self.algos.join(",")]);
-        }
-        if !self.scenarios.is_empty() {
-            v.extend(["--scenario".to_string(), self.scenarios.join(",")]);
-        }
-        for x in &self.vary {
-            v.extend(["--vary".to_string(), x.clone()]);
-        }
-        if let Some(size) = self.size {
-            v.extend(["--size".to_string(), size.to_string()]);
-        }
-        if let Some(m) = self.max_steps {
-            v.extend(["--max-steps".to_string(), m.to_string()]);
-        }
-        v
-    }
-}
-
 /// The runs of `s2es experiment grid`, its episodes per run and the one-line description of it;
 /// every mistake is found here, before anything runs.
 pub fn plan(
-    args: &GridArgs,
+    grid: &Grid,
     seeds: &Seeds,
     episodes: Option<u32>,
     opts: &crate::runconfig::SweepOptions,
 ) -> Result<(Vec<RunSpec>, u32, String), GridError> {
-    let grid = Grid::parse(
-        &args.algos,
-        &args.scenarios,
-        &args.vary,
-        args.size.unwrap_or(RunConfig::default().size),
-        args.max_steps,
-    )?;
     if let Some(s) =
         opts.sets.iter().find(|s| grid.vary.iter().any(|(k, _)| s.split('=').next().map(str::trim) == Some(k)))
     {

@@ -12,21 +12,6 @@ pub const MAX_TASKS: usize = 1000;
 /// Where each array task's stdout and stderr go, inside the sweep folder.
 pub const LOG_DIR: &str = "slurm-logs";
 
-/// The flags that turn a sweep into a job script.
-#[derive(clap::Args, Debug, Default)]
-pub struct SlurmArgs {
-    /// Write an sbatch job-array script to FILE (one shard per array task) instead of running.
-    #[arg(long, value_name = "FILE")]
-    pub slurm: Option<PathBuf>,
-    /// With --slurm: array tasks [default: one per run, at most 1000].
-    #[arg(long, requires = "slurm")]
-    pub tasks: Option<usize>,
-    /// With --slurm: one more `#SBATCH` line, e.g. --sbatch=--partition=cpu or --sbatch=--time=2:00:00
-    /// (repeatable).
-    #[arg(long = "sbatch", value_name = "OPTION", requires = "slurm", allow_hyphen_values = true)]
-    pub sbatch: Vec<String>,
-}
-
 /// Why no script was written.
 #[derive(Debug, thiserror::Error)]
 pub enum SlurmError {
@@ -96,8 +81,9 @@ impl Job {
     }
 
     /// Write the script (executable) and the log folder; returns what to tell the user.
-    pub fn write(&self, script: &Path, args: &SlurmArgs) -> Result<String, SlurmError> {
-        let tasks = args.tasks.unwrap_or(self.runs.min(MAX_TASKS));
+    /// `tasks`: array tasks (default: one per run, at most [`MAX_TASKS`]); `sbatch`: extra options.
+    pub fn write(&self, script: &Path, tasks: Option<usize>, sbatch: &[String]) -> Result<String, SlurmError> {
+        let tasks = tasks.unwrap_or(self.runs.min(MAX_TASKS));
         let max = self.runs.min(MAX_TASKS);
         if tasks == 0 || tasks > max {
             return Err(SlurmError::Tasks { got: tasks, max });
@@ -106,7 +92,7 @@ impl Job {
         if out.chars().any(|c| c.is_whitespace() || c == '%') {
             return Err(SlurmError::Path { what: "--out", path: out });
         }
-        if let Some(bad) = args.sbatch.iter().find(|o| !o.starts_with('-') || o.contains('\n')) {
+        if let Some(bad) = sbatch.iter().find(|o| !o.starts_with('-') || o.contains('\n')) {
             return Err(SlurmError::Option(bad.clone()));
         }
         let exe = std::env::current_exe().map_err(SlurmError::Exe)?;
@@ -116,7 +102,7 @@ impl Job {
             move |source| SlurmError::Write { path, source }
         };
         std::fs::create_dir_all(&logs).map_err(werr(&logs))?;
-        std::fs::write(script, self.render(&exe, tasks, &args.sbatch)).map_err(werr(script))?;
+        std::fs::write(script, self.render(&exe, tasks, sbatch)).map_err(werr(script))?;
         use std::os::unix::fs::PermissionsExt;
         std::fs::set_permissions(script, std::fs::Permissions::from_mode(0o755)).map_err(werr(script))?;
         Ok(format!(

@@ -4,20 +4,18 @@
 
 use crate::experiment::RunSpec;
 use crate::runconfig::{RECORD_KEYS, SweepOptions, config_for, run_flags};
-use s2es_common::config::build::RUN_FLAGS;
-use s2es_common::config::{Config, ConfigError, TransportKind};
+use s2es_common::config::{Config, ConfigError};
 use s2es_common::files;
 use s2es_common::records::{RunStatus, Summary};
 use s2es_common::signals;
 use s2es_common::tail::EpisodeTail;
 use s2es_launch::child;
-use s2es_launch::exit::{EXIT_FAILED, EXIT_INTERRUPTED, usage};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-/// A mistake found before any run starts (exit code 2).
+/// A mistake found before any run starts.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
     #[error("{0}")]
@@ -290,152 +288,6 @@ pub fn describe(o: &SweepOutcome, out: &Path, elapsed_s: f64) -> String {
     }
     s.push_str(&format!("records: {}   (figures and tables: s2es report {})", out.display(), out.display()));
     s
-}
-
-/// `s2es experiment`: the grid of one experiment of docs/model.md §9, or a grid of any settings.
-#[derive(clap::Args)]
-pub struct ExperimentArgs {
-    /// comparison, ablations or scalability (docs/model.md §9), or grid (--algo, --scenario, --vary).
-    experiment: String,
-    /// Seeds per algorithm and scenario (seed_1 … seed_K).
-    #[arg(long, default_value_t = 50)]
-    runs: u32,
-    /// Instead of --runs: these seeds, as ranges and single seeds, e.g. 11-20 or 1,3,5 or 1-3,10
-    /// (folders stay seed_<k>; extends or replicates a sweep without rerunning its other seeds).
-    #[arg(long, value_name = "A-B|K[,…]", conflicts_with = "runs", allow_hyphen_values = true)]
-    seeds: Option<String>,
-    /// Training episodes per run (default: the paper's, 30 000, or 15 000 for scalability).
-    #[arg(long)]
-    episodes: Option<u32>,
-    /// Runs at a time (a run's world and agent processes count as one; default: number of cores).
-    #[arg(long)]
-    jobs: Option<usize>,
-    /// Only the k-th of m disjoint parts of the sweep, e.g. 3/8 (for a cluster job array).
-    #[arg(long, value_name = "k/m")]
-    shard: Option<String>,
-    /// `processes` (one process per tank, iceoryx2) or `inproc`.
-    #[arg(long, default_value = "processes")]
-    transport: TransportKind,
-    #[arg(long, value_name = "FILE", help = s2es_launch::args::config_help(
-        "A TOML configuration file applied to every run (the grid's settings take precedence)"
-    ))]
-    config: Option<PathBuf>,
-    /// Override one configuration key in every run, e.g. --set transport.wait=hybrid (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
-    /// The sweep folder: one run folder per algorithm, scenario and seed below it.
-    #[arg(long)]
-    out: PathBuf,
-    #[command(flatten)]
-    grid: crate::grid::GridArgs,
-    #[command(flatten)]
-    slurm: crate::slurm::SlurmArgs,
-}
-
-/// Exit codes: 0 every run complete, 1 some run failed, 2 bad arguments, 130 interrupted.
-// Long on purpose: the command line of `s2es experiment` read in order, each step a few lines.
-pub fn experiment_main(args: ExperimentArgs) -> i32 {
-    let shard = match args.shard.as_deref().map(crate::experiment::Shard::parse).transpose() {
-        Ok(s) => s.unwrap_or(crate::experiment::Shard::WHOLE),
-        Err(e) => return usage(e),
-    };
-    if args.runs == 0 {
-        return usage("--runs must be at least 1");
-    }
-    let seeds = match args.seeds.as_deref().map(crate::experiment::Seeds::parse).transpose() {
-        Ok(s) => s.unwrap_or_else(|| crate::experiment::Seeds::first(args.runs)),
-        Err(e) => return usage(e),
-    };
-    if args.jobs == Some(0) {
-        return usage("--jobs must be at least 1");
-    }
-    if args.episodes == Some(0) {
-        return usage("--episodes must be at least 1");
-    }
-    // The grid names each run folder; an override of a grid key would make the name lie.
-    if let Some(s) =
-        args.sets.iter().find(|s| RUN_FLAGS.iter().any(|(k, _)| *k == s.split('=').next().unwrap_or("").trim()))
-    {
-        return usage(format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
-    }
-    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let opts = SweepOptions {
-        out: args.out.clone(),
-        jobs,
-        transport: args.transport,
-        config: args.config.clone(),
-        sets: args.sets.clone(),
-    };
-    let (all, episodes, what) = if args.experiment == crate::grid::NAME {
-        match crate::grid::plan(&args.grid, &seeds, args.episodes, &opts) {
-            Ok(p) => p,
-            Err(e) => return usage(&e),
-        }
-    } else {
-        if let Some(flag) = args.grid.given() {
-            return usage(&format!("{flag} is a flag of `s2es experiment grid` only"));
-        }
-        let exp = match crate::experiment::Experiment::parse(&args.experiment) {
-            Ok(e) => e,
-            Err(e) => return usage(&format!("{e}, or grid")),
-        };
-        let episodes = args.episodes.unwrap_or(exp.default_episodes());
-        let what = format!(
-            "{} algorithms x {} scenarios x {} seeds, {episodes} episodes each",
-            exp.algorithms().len(),
-            exp.scenarios().len(),
-            seeds.len()
-        );
-        (exp.runs(&seeds, episodes), episodes, what)
-    };
-    if let Some(script) = &args.slurm.slurm {
-        let mut argv = vec![args.experiment.clone()];
-        match &args.seeds {
-            Some(s) => argv.extend(["--seeds".into(), s.clone()]),
-            None => argv.extend(["--runs".into(), args.runs.to_string()]),
-        }
-        argv.extend(["--episodes".into(), episodes.to_string(), "--transport".into(), args.transport.name().into()]);
-        argv.extend(args.grid.argv());
-        if let Some(c) = &args.config {
-            argv.extend(["--config".into(), crate::slurm::absolute(c).display().to_string()]);
-        }
-        for s in &args.sets {
-            argv.extend(["--set".into(), s.clone()]);
-        }
-        if args.shard.is_some() {
-            return usage(&"--shard with --slurm: the script gives every array task its own shard");
-        }
-        return match crate::slurm::Job::new(&all, argv, &args.out, args.transport).write(script, &args.slurm) {
-            Ok(text) => {
-                println!("{text}");
-                0
-            }
-            Err(e) => usage(&e),
-        };
-    }
-    let n_all = all.len();
-    let runs = shard.select(all);
-    println!(
-        "experiment {}: {} runs{} ({what}, {})",
-        args.experiment,
-        runs.len(),
-        if shard == crate::experiment::Shard::WHOLE { String::new() } else { format!(" in shard {shard} of {n_all}") },
-        args.transport.name()
-    );
-    let started = Instant::now();
-    match run(&runs, &opts) {
-        Ok(o) => {
-            println!("{}", describe(&o, &args.out, started.elapsed().as_secs_f64()));
-            if o.interrupted {
-                EXIT_INTERRUPTED
-            } else if o.failed.is_empty() {
-                0
-            } else {
-                EXIT_FAILED
-            }
-        }
-        Err(e) => usage(e),
-    }
 }
 
 #[cfg(test)]

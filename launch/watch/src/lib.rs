@@ -8,17 +8,9 @@ pub mod sweep;
 
 use draw::View;
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
-use s2es_launch::exit::{failed, usage};
-use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
-
-/// `s2es watch`.
-#[derive(clap::Args)]
-pub struct WatchArgs {
-    /// A run folder, or a folder holding run folders at any depth (a sweep).
-    pub dir: PathBuf,
-}
 
 /// How often the files are read again.
 const REFRESH: Duration = Duration::from_secs(1);
@@ -67,40 +59,27 @@ impl Target {
     }
 }
 
-pub fn watch_main(args: WatchArgs) -> i32 {
-    let target = match Target::open(&args.dir) {
-        Ok(t) => t,
-        Err(e) => return usage(e),
-    };
-    if !std::io::stdout().is_terminal() {
-        return usage("s2es watch draws on a terminal, and stdout is not one");
-    }
-    show(target)
+/// Why the view could not be shown, or stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    #[error("cannot start the terminal view: {0}")]
+    Start(std::io::Error),
+    #[error("terminal: {0}")]
+    Terminal(std::io::Error),
 }
 
-/// `s2es run … --watch`: the same `s2es run` as a child (without `--watch`), watched in this terminal
-/// once its folder is prepared; its output is held while the view is up and printed after, and its
-/// exit code is ours. `q` leaves the view, not the run.
-pub fn run_and_watch(out: &Path) -> i32 {
-    if !std::io::stdout().is_terminal() {
-        return usage("--watch draws on a terminal, and stdout is not one");
-    }
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--watch").collect();
-    let exe = match std::env::current_exe() {
-        Ok(e) => e,
-        Err(e) => return failed(format!("cannot find the s2es binary: {e}")),
-    };
-    let spawned = std::process::Command::new(exe)
-        .args(&args)
-        .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn();
-    let mut child = match spawned {
-        Ok(c) => c,
-        Err(e) => return failed(format!("cannot start s2es run: {e}")),
-    };
+/// How a run followed by [`follow`] ended: the view's result and the run's own exit status.
+pub struct Followed {
+    pub view: Result<(), ViewError>,
+    pub status: std::io::Result<ExitStatus>,
+}
+
+/// Follow `child`, an `s2es run` writing the run folder `out` with its stdout and stderr piped: the view
+/// starts once the folder is prepared, the child's output is held while the view is up and printed
+/// after, and the child is waited for (`q` leaves the view, not the run).
+pub fn follow(mut child: Child, out: &Path) -> Followed {
     // Ctrl-C after the view is left reaches the run, which stops itself and says so: we wait for it.
+    // SAFETY: a signal's disposition set to ignore has no memory effects.
     unsafe {
         libc::signal(libc::SIGINT, libc::SIG_IGN);
     }
@@ -117,15 +96,11 @@ pub fn run_and_watch(out: &Path) -> i32 {
             .is_some_and(|s| s.status == s2es_common::records::RunStatus::Running);
         target = (live && run::is_run(out)).then(|| Target::open(out).ok()).flatten();
     }
-    let shown = target.map_or(0, show);
+    let view = target.map_or(Ok(()), show);
     held.release();
     let status = child.wait();
     threads.into_iter().for_each(|t| drop(t.join()));
-    match status {
-        Ok(st) if shown != 0 => st.code().unwrap_or(shown),
-        Ok(st) => st.code().unwrap_or(s2es_launch::exit::EXIT_INTERRUPTED),
-        Err(e) => failed(format!("s2es run: {e}")),
-    }
+    Followed { view, status }
 }
 
 /// A child's output, held in memory while the view owns the terminal.
@@ -162,18 +137,12 @@ fn write_out(err: bool, bytes: &[u8]) {
 }
 
 /// The view in this terminal until `q`.
-fn show(mut target: Target) -> i32 {
+pub fn show(mut target: Target) -> Result<(), ViewError> {
     target.refresh();
-    let mut terminal = match ratatui::try_init() {
-        Ok(t) => t,
-        Err(e) => return failed(format!("cannot start the terminal view: {e}")),
-    };
+    let mut terminal = ratatui::try_init().map_err(ViewError::Start)?;
     let result = event_loop(&mut terminal, &mut target);
     ratatui::restore();
-    match result {
-        Ok(()) => 0,
-        Err(e) => failed(format!("terminal: {e}")),
-    }
+    result.map_err(ViewError::Terminal)
 }
 
 /// Draw, wait for a key at most until the next refresh, repeat until `q` (or Ctrl-C).

@@ -21,3 +21,8 @@ pub fn failed(e: impl Display) -> i32 {
     eprintln!("error: {e}");
     EXIT_FAILED
 }
+
+/// What a build without the `analysis` feature (the README's main job) says of the commands it lacks.
+#[cfg(not(feature = "analysis"))]
+pub const NO_ANALYSIS: &str =
+    "this s2es was built without the analysis (report, show --run, watch): build it with `cargo build --release`";
