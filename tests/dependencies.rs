@@ -33,6 +33,8 @@ fn the_logic_links_no_transport() {
         ("s2es-transport", &[][..]),
         ("s2es-world", &["--no-default-features"][..]),
         ("s2es-agent", &["--no-default-features"][..]),
+        // Reading run folders back needs neither the launcher nor a transport (issue 31, item 1).
+        ("s2es-analysis", &[][..]),
     ] {
         let packages = tree(package, extra);
         assert!(packages.len() > 3, "{package}: {packages:?}");
@@ -40,6 +42,15 @@ fn the_logic_links_no_transport() {
     }
     // And the processes do: the test would pass on a tree that lists nothing.
     assert!(!transports_in(&tree("s2es-agent", &[])).is_empty());
+}
+
+#[test]
+fn the_analysis_does_not_depend_on_the_launcher() {
+    let packages = tree("s2es-analysis", &[]);
+    assert!(packages.iter().any(|p| p == "s2es-study"), "{packages:?}");
+    assert!(!packages.iter().any(|p| p == "s2es-launch"), "s2es-analysis depends on s2es-launch: {packages:?}");
+    // The study's sweeps do run processes through the launcher: the check can fail.
+    assert!(tree("s2es-study", &[]).iter().any(|p| p == "s2es-launch"));
 }
 
 #[test]

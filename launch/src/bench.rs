@@ -109,8 +109,7 @@ fn zenoh_floor_us(_tls: bool, _rounds: u32, _scratch: &Path) -> Result<f64, Stri
 pub unsafe fn pong(endpoint: &str, prefix: &str, tls: Option<std::path::PathBuf>) -> Result<(), String> {
     // SAFETY: passed on from the caller. The answering side runs as a tank does.
     unsafe { s2es_zenoh::settle_tank_runtime() };
-    s2es_zenoh::pingpong::pong(&s2es_zenoh::pingpong::config(endpoint, prefix, tls))
-        .map_err(|e| e.to_string())
+    s2es_zenoh::pingpong::pong(&s2es_zenoh::pingpong::config(endpoint, prefix, tls)).map_err(|e| e.to_string())
 }
 
 fn config(plan: &BenchPlan, agents: u32, v: Variant) -> Result<Config, String> {

@@ -541,4 +541,3 @@ fn write_markdown(r: &Input<'_>, preamble: &str, parts: &Parts<'_>) -> Result<()
     }
     write_file(&out.join("report.md"), &md)
 }
-

@@ -350,14 +350,8 @@ impl Figure for TrajectoryFigure<'_> {
     }
 }
 
-
 /// The ASCII rendering of checkpoint `episode` of `run`; also the PNG when `png` is given.
-pub fn show(
-    run: &Path,
-    episode: u32,
-    seed: Option<u64>,
-    png: Option<&Path>,
-) -> Result<String, ShowError> {
+pub fn show(run: &Path, episode: u32, seed: Option<u64>, png: Option<&Path>) -> Result<String, ShowError> {
     let cfg = run_config(run)?;
     let nets = load_policies(run, &cfg, episode)?;
     let params = Params::from_config(&cfg);

@@ -159,4 +159,3 @@ fn print_summary(s: &Summary, dir: &RunDir) {
     );
     println!("records: {}", dir.path().display());
 }
-

@@ -4,4 +4,5 @@ pub mod experiment;
 pub mod grid;
 pub mod runconfig;
 pub mod slurm;
+#[cfg(feature = "sweep")]
 pub mod sweep;
