@@ -846,18 +846,93 @@ pub mod build {
     use crate::bounded::{self, MAX_CONFIG_BYTES};
     use toml::{Table, Value};
 
-    /// The one table of the `s2es run` flags that set a configuration key, in the order `s2es run`
-    /// applies them: each key and its flag. A sweep sets every one of them in each of its runs.
-    pub const RUN_FLAGS: [(&str, &str); 8] = [
-        ("run.algo", "--algo"),
-        ("run.agents", "--agents"),
-        ("run.bombs", "--bombs"),
-        ("run.size", "--size"),
-        ("run.max_steps", "--max-steps"),
-        ("run.episodes", "--episodes"),
-        ("run.seed", "--seed"),
-        ("transport.kind", "--transport"),
-    ];
+    /// The `s2es run` flags that set a configuration key, as the command line gives them and as a sweep
+    /// sets every one of them in each of its runs; `None` leaves the key to the file or the defaults.
+    #[derive(Debug, Clone, Default, PartialEq)]
+    pub struct RunFlags {
+        pub algo: Option<String>,
+        pub agents: Option<u32>,
+        pub bombs: Option<u32>,
+        pub size: Option<u32>,
+        pub max_steps: Option<u32>,
+        pub episodes: Option<u32>,
+        pub seed: Option<u64>,
+        pub transport: Option<String>,
+    }
+
+    impl RunFlags {
+        /// The keys the flags set, which a sweep's `--set` may not override (its grid names the run).
+        pub const KEYS: [&'static str; 8] = [
+            "run.algo",
+            "run.agents",
+            "run.bombs",
+            "run.size",
+            "run.max_steps",
+            "run.episodes",
+            "run.seed",
+            "transport.kind",
+        ];
+
+        /// Each flag that is set: its key, its `s2es run` flag and its value, in the order `s2es run`
+        /// applies them. Every field is named beside its key, so no table can fall out of step with it.
+        pub fn entries(&self) -> Vec<(&'static str, &'static str, Value)> {
+            let text = |v: &Option<String>| v.clone().map(Value::String);
+            let int = |v: Option<u32>| v.map(|v| Value::Integer(v.into()));
+            let all = [
+                ("run.algo", "--algo", text(&self.algo)),
+                ("run.agents", "--agents", int(self.agents)),
+                ("run.bombs", "--bombs", int(self.bombs)),
+                ("run.size", "--size", int(self.size)),
+                ("run.max_steps", "--max-steps", int(self.max_steps)),
+                ("run.episodes", "--episodes", int(self.episodes)),
+                // TOML's integers are i64: a larger seed goes as its digits (`configure` refuses it).
+                (
+                    "run.seed",
+                    "--seed",
+                    self.seed.map(|v| i64::try_from(v).map_or(Value::String(v.to_string()), Value::Integer)),
+                ),
+                ("transport.kind", "--transport", text(&self.transport)),
+            ];
+            all.into_iter().filter_map(|(k, f, v)| v.map(|v| (k, f, v))).collect()
+        }
+
+        /// The `s2es run` arguments that give these flags (`--algo s2es-q --agents 3 …`).
+        pub fn args(&self) -> Vec<String> {
+            let mut out = Vec::new();
+            for (_, flag, value) in self.entries() {
+                out.push(flag.to_string());
+                out.push(match value {
+                    Value::String(s) => s,
+                    v => v.to_string(),
+                });
+            }
+            out
+        }
+
+        /// A run's configuration, the one way `s2es run` and a sweep assemble it: `base` (the defaults,
+        /// or a sweep's with its records' format), then the file, then these flags, then each `key=value`
+        /// of `sets` in order.
+        pub fn configure<S: AsRef<str>>(
+            &self,
+            mut base: ConfigBuilder,
+            file: Option<&std::path::Path>,
+            sets: impl IntoIterator<Item = S>,
+        ) -> Result<Config, ConfigError> {
+            if let Some(seed) = self.seed.filter(|&s| i64::try_from(s).is_err()) {
+                return Err(err("run.seed", format!("{seed} is beyond a TOML integer (at most {})", i64::MAX)));
+            }
+            if let Some(path) = file {
+                base.merge_file(path)?;
+            }
+            for (key, _, value) in self.entries() {
+                base.set_value(key, value)?;
+            }
+            for s in sets {
+                base.set(s.as_ref())?;
+            }
+            base.build()
+        }
+    }
 
     /// Starts from the defaults.
     pub struct ConfigBuilder {
@@ -1042,6 +1117,34 @@ pub mod build {
 mod tests {
     use super::build::*;
     use super::*;
+
+    #[test]
+    fn run_flags_set_their_keys_give_their_arguments_and_rank_below_sets() {
+        let flags = RunFlags {
+            algo: Some("iql".into()),
+            agents: Some(5),
+            bombs: Some(10),
+            size: Some(20),
+            max_steps: Some(40),
+            episodes: Some(7),
+            seed: Some(9),
+            transport: Some("inproc".into()),
+        };
+        let keys: Vec<&str> = flags.entries().iter().map(|(k, _, _)| *k).collect();
+        assert_eq!(keys, RunFlags::KEYS);
+        let sets = ["run.bombs=3"];
+        let c = flags.configure(ConfigBuilder::new(), None, sets).unwrap();
+        assert_eq!((c.run.algo.name(), c.run.agents, c.run.bombs, c.run.size), ("iql", 5, 3, 20));
+        assert_eq!((c.run.max_steps, c.run.episodes, c.run.seed), (40, 7, 9));
+        assert_eq!(c.transport.kind, TransportKind::InProcess);
+        let args = flags.args();
+        assert_eq!(&args[..4], ["--algo", "iql", "--agents", "5"]);
+        assert_eq!(&args[args.len() - 2..], ["--transport", "inproc"]);
+        assert!(RunFlags::default().args().is_empty());
+        let big = RunFlags { seed: Some(u64::MAX), ..RunFlags::default() };
+        let e = big.configure(ConfigBuilder::new(), None, [""; 0]).unwrap_err().to_string();
+        assert!(e.contains("run.seed") && e.contains(&u64::MAX.to_string()), "{e}");
+    }
 
     fn with(sets: &[&str]) -> Result<Config, ConfigError> {
         let mut b = ConfigBuilder::new();

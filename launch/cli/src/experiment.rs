@@ -5,7 +5,7 @@ use crate::args::{algo_help, config_help};
 use crate::exit::{EXIT_FAILED, EXIT_INTERRUPTED, usage};
 use clap::Args;
 use s2es_common::config::TransportKind;
-use s2es_common::config::build::RUN_FLAGS;
+use s2es_common::config::build::RunFlags;
 use s2es_study::experiment::{Experiment, Seeds, Shard};
 use s2es_study::grid::{Grid, NAME};
 use s2es_study::runconfig::SweepOptions;
@@ -153,9 +153,7 @@ pub fn main(args: ExperimentArgs) -> i32 {
         return usage("--episodes must be at least 1");
     }
     // The grid names each run folder; an override of a grid key would make the name lie.
-    if let Some(s) =
-        args.sets.iter().find(|s| RUN_FLAGS.iter().any(|(k, _)| *k == s.split('=').next().unwrap_or("").trim()))
-    {
+    if let Some(s) = args.sets.iter().find(|s| RunFlags::KEYS.contains(&s.split('=').next().unwrap_or("").trim())) {
         return usage(format!("--set {s}: the experiment's grid sets this key (use --runs, --episodes, --transport)"));
     }
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

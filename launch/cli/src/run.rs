@@ -5,12 +5,11 @@ use crate::args::{algo_help, config_help, with_default};
 use crate::exit::{EXIT_INTERRUPTED, failed, usage};
 use clap::Args;
 use s2es_common::Config;
-use s2es_common::config::build::{ConfigBuilder, RUN_FLAGS};
+use s2es_common::config::build::{ConfigBuilder, RunFlags};
 use s2es_common::config::{ConfigError, MAX_AGENTS, TransportKind};
 use s2es_common::records::{RunStatus, Summary};
 use s2es_launch::rundir::{RunDir, RunDirError, RunFailure};
 use std::path::PathBuf;
-use toml::Value;
 
 #[derive(Args)]
 pub struct RunArgs {
@@ -53,31 +52,17 @@ pub struct RunArgs {
 }
 
 fn config_from(args: &RunArgs) -> Result<Config, ConfigError> {
-    let mut b = ConfigBuilder::new();
-    if let Some(path) = &args.config {
-        b.merge_file(path)?;
-    }
-    let int = |v: u64| Value::Integer(v as i64);
-    // In the order of the one flag ↔ key table, which the sweeps' `s2es run` children read too.
-    let values = [
-        args.algo.clone().map(Value::String),
-        args.agents.map(|v| int(v as u64)),
-        args.bombs.map(|v| int(v as u64)),
-        args.size.map(|v| int(v as u64)),
-        args.max_steps.map(|v| int(v as u64)),
-        args.episodes.map(|v| int(v as u64)),
-        args.seed.map(int),
-        args.transport.clone().map(Value::String),
-    ];
-    for ((key, _flag), value) in RUN_FLAGS.iter().zip(values) {
-        if let Some(v) = value {
-            b.set_value(key, v)?;
-        }
-    }
-    for s in &args.sets {
-        b.set(s)?;
-    }
-    b.build()
+    let flags = RunFlags {
+        algo: args.algo.clone(),
+        agents: args.agents,
+        bombs: args.bombs,
+        size: args.size,
+        max_steps: args.max_steps,
+        episodes: args.episodes,
+        seed: args.seed,
+        transport: args.transport.clone(),
+    };
+    flags.configure(ConfigBuilder::new(), args.config.as_deref(), &args.sets)
 }
 
 pub fn main(args: RunArgs) -> i32 {

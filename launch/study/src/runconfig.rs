@@ -2,7 +2,7 @@
 //! it and the `s2es run` child that makes it.
 
 use crate::experiment::RunSpec;
-use s2es_common::config::build::{ConfigBuilder, RUN_FLAGS};
+use s2es_common::config::build::{ConfigBuilder, RunFlags};
 use s2es_common::config::{Config, ConfigError, RecordFormat, TransportKind};
 use std::path::PathBuf;
 use toml::Value;
@@ -31,41 +31,25 @@ pub const RECORD_KEYS: [&str; 2] = ["records.traffic", "records.episodes"];
 
 /// The resolved configuration of one run of the sweep, exactly as its `s2es run` child builds it.
 pub fn config_for(run: &RunSpec, opts: &SweepOptions) -> Result<Config, ConfigError> {
-    let mut b = ConfigBuilder::new();
+    let mut base = ConfigBuilder::new();
     for key in RECORD_KEYS {
-        b.set_value(key, Value::String(STUDY_RECORDS.name().into()))?;
+        base.set_value(key, Value::String(STUDY_RECORDS.name().into()))?;
     }
-    if let Some(path) = &opts.config {
-        b.merge_file(path)?;
-    }
-    for (key, _, value) in run_flags(run, opts) {
-        let value = match value.parse::<i64>() {
-            Ok(i) => Value::Integer(i),
-            Err(_) => Value::String(value),
-        };
-        b.set_value(key, value)?;
-    }
-    for (key, value) in &run.settings {
-        b.set(&format!("{key}={value}"))?;
-    }
-    for s in &opts.sets {
-        b.set(s)?;
-    }
-    b.build()
+    let grid = run.settings.iter().map(|(key, value)| format!("{key}={value}"));
+    run_flags(run, opts).configure(base, opts.config.as_deref(), grid.chain(opts.sets.iter().cloned()))
 }
 
-/// [`RUN_FLAGS`], which a grid sets in every run, with their values for `run`: (key, flag, value).
-pub fn run_flags(run: &RunSpec, opts: &SweepOptions) -> [(&'static str, &'static str, String); 8] {
+/// The flags a grid sets in every run, with their values for `run`.
+pub fn run_flags(run: &RunSpec, opts: &SweepOptions) -> RunFlags {
     let s = &run.scenario;
-    let values = [
-        run.algo.clone(),
-        s.agents.to_string(),
-        s.bombs.to_string(),
-        s.size.to_string(),
-        run.max_steps.to_string(),
-        run.episodes.to_string(),
-        run.seed.to_string(),
-        opts.transport.name().to_string(),
-    ];
-    std::array::from_fn(|i| (RUN_FLAGS[i].0, RUN_FLAGS[i].1, values[i].clone()))
+    RunFlags {
+        algo: Some(run.algo.clone()),
+        agents: Some(s.agents),
+        bombs: Some(s.bombs),
+        size: Some(s.size),
+        max_steps: Some(run.max_steps),
+        episodes: Some(run.episodes),
+        seed: Some(run.seed),
+        transport: Some(opts.transport.name().to_string()),
+    }
 }

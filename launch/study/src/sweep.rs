@@ -228,9 +228,7 @@ fn start(exe: &Path, run: &RunSpec, opts: &SweepOptions) -> Result<Job, String> 
     std::fs::create_dir_all(&logs).map_err(|e| format!("cannot create {}: {e}", logs.display()))?;
     let mut cmd = Command::new(exe);
     cmd.arg("run");
-    for (_, flag, value) in run_flags(run, opts) {
-        cmd.arg(flag).arg(value);
-    }
+    cmd.args(run_flags(run, opts).args());
     if let Some(c) = &opts.config {
         cmd.arg("--config").arg(c);
     }
