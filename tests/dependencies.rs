@@ -63,3 +63,35 @@ fn the_python_package_links_no_iceoryx2() {
     assert!(found.is_empty(), "python/Cargo.lock holds {found:?}");
     assert!(transports_in(&names).is_empty(), "python/Cargo.lock holds {:?}", transports_in(&names));
 }
+
+#[test]
+fn only_the_link_the_backends_and_the_tests_name_a_backend() {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let o = Command::new(cargo)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["metadata", "--offline", "--locked", "--no-deps", "--format-version", "1"])
+        .output()
+        .expect("cargo metadata runs");
+    assert!(o.status.success(), "cargo metadata: {}", String::from_utf8_lossy(&o.stderr));
+    let meta: serde_json::Value = serde_json::from_slice(&o.stdout).expect("cargo metadata's JSON");
+    let backends = ["iceoryx2", "zenoh", "s2es-iox", "s2es-zenoh"];
+    // The backends themselves (the Zenoh crate's tests run an iceoryx2-free world), the link, and the
+    // end-to-end tests, whose fake tank speaks the wire it attacks.
+    let allowed = ["s2es-iox", "s2es-zenoh", "s2es-link", "s2es-tests"];
+    let mut naming = Vec::new();
+    for p in meta["packages"].as_array().expect("packages") {
+        let name = p["name"].as_str().unwrap_or_default();
+        for d in p["dependencies"].as_array().into_iter().flatten() {
+            let dep = d["name"].as_str().unwrap_or_default();
+            // s2es-common's iceoryx2 is the payloads' derive alone, optional, which s2es-iox turns on.
+            let derive_only = name == "s2es-common" && d["optional"].as_bool() == Some(true);
+            if backends.contains(&dep) && d["kind"].is_null() && !derive_only {
+                naming.push(format!("{name} -> {dep}"));
+            }
+        }
+    }
+    assert!(naming.iter().any(|n| n.starts_with("s2es-link ")), "the check sees the link's: {naming:?}");
+    let strays: Vec<&String> =
+        naming.iter().filter(|n| !allowed.iter().any(|a| n.starts_with(&format!("{a} ")))).collect();
+    assert!(strays.is_empty(), "a crate besides the link and the backends names a backend: {strays:?}");
+}

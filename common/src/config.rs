@@ -392,6 +392,16 @@ pub enum TransportKind {
 }
 
 impl TransportKind {
+    /// Whether this build has the transport: the one place that says a build has no Zenoh.
+    pub fn built(self) -> Result<(), &'static str> {
+        match self {
+            TransportKind::Zenoh if !cfg!(feature = "zenoh") => {
+                Err("this build has no Zenoh transport (build with --features zenoh)")
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// The word users type and records carry (`transport.kind`, `summary.json`).
     pub fn name(self) -> &'static str {
         match self {
@@ -798,9 +808,7 @@ impl Config {
             return Err(err("transport.timeout_ms", "must be at least 1"));
         }
         if self.transport.kind == TransportKind::Zenoh {
-            if !cfg!(feature = "zenoh") {
-                return Err(err("transport.kind", "this build has no Zenoh transport (build with --features zenoh)"));
-            }
+            self.transport.kind.built().map_err(|why| err("transport.kind", why))?;
             self.transport.zenoh.validate()?;
         }
         Ok(())

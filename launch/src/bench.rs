@@ -1,6 +1,6 @@
 //! `s2es bench`: the wall time of the multi-process system against the in-process runner on the same
 //! work, measured in one invocation and reported as ratios (never asserted in tests), beside the
-//! machine's floor (a plain barrier of as many processes, [`crate::barrier`]) and where a step's time
+//! machine's floor (a plain barrier of as many processes, `s2es_iox::barrier`, or Zenoh's ping–pong) and where a step's time
 //! goes in the processes (`transport.profile`).
 
 use crate::rundir::RunDir;
@@ -53,63 +53,8 @@ impl Variant {
     /// The floor under one of its rounds: the barrier of as many processes, or for Zenoh its own
     /// ping–pong between two processes with the same link settings.
     fn floor_us(&self, n: u32, rounds: u32, scratch: &Path) -> Result<f64, String> {
-        match self.kind {
-            TransportKind::Zenoh => zenoh_floor_us(!self.plain, rounds, scratch),
-            _ => crate::barrier::round_us(n, self.wait, rounds),
-        }
+        s2es_link::floor_us(self.kind, n, self.wait, self.plain, rounds, scratch)
     }
-}
-
-/// Zenoh's ping–pong round trip, µs: this process the router, `s2es zenoh-pong` the answering tank.
-#[cfg(feature = "zenoh")]
-fn zenoh_floor_us(tls: bool, rounds: u32, scratch: &Path) -> Result<f64, String> {
-    let dir = scratch.join(if tls { "pingpong_tls" } else { "pingpong_plain" });
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let creds = if tls {
-        s2es_zenoh::tls::issue(&dir, 1, &["127.0.0.1".into()])?;
-        Some(dir.join(files::TLS_DIR))
-    } else {
-        None
-    };
-    let port = std::net::TcpListener::bind(("127.0.0.1", 0))
-        .and_then(|l| l.local_addr())
-        .map_err(|e| format!("no free port for the ping-pong: {e}"))?
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let prefix = format!("s2es/bench_pingpong_{}_{port}", std::process::id());
-    let cfg = s2es_zenoh::pingpong::config(&endpoint, &prefix, creds.clone());
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find s2es itself: {e}"))?;
-    let start = || {
-        let mut c = std::process::Command::new(&exe);
-        c.args(["zenoh-pong", "--endpoint", &endpoint, "--prefix", &prefix]);
-        if let Some(t) = &creds {
-            c.arg("--tls").arg(t);
-        }
-        c.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn()
-    };
-    let (us, mut pong) =
-        s2es_zenoh::pingpong::ping(&cfg, rounds, start).map_err(|e| format!("zenoh ping-pong: {e}"))?;
-    let _ = pong.wait();
-    Ok(us)
-}
-
-#[cfg(not(feature = "zenoh"))]
-fn zenoh_floor_us(_tls: bool, _rounds: u32, _scratch: &Path) -> Result<f64, String> {
-    Err("this build has no Zenoh transport (build with --features zenoh)".into())
-}
-
-/// The answering side of the bench's Zenoh ping–pong (`s2es zenoh-pong`, started by the bench), at
-/// the router `endpoint` with the key prefix `prefix`; `tls`: the credentials folder, `None` plain TCP.
-///
-/// # Safety
-///
-/// It gives the process a tank's Zenoh runtime threads (an environment variable), so the process
-/// must have a single thread until it is called.
-#[cfg(feature = "zenoh")]
-pub unsafe fn pong(endpoint: &str, prefix: &str, tls: Option<std::path::PathBuf>) -> Result<(), String> {
-    // SAFETY: passed on from the caller. The answering side runs as a tank does.
-    unsafe { s2es_zenoh::settle_tank_runtime() };
-    s2es_zenoh::pingpong::pong(&s2es_zenoh::pingpong::config(endpoint, prefix, tls)).map_err(|e| e.to_string())
 }
 
 fn config(plan: &BenchPlan, agents: u32, v: Variant) -> Result<Config, String> {

@@ -1,6 +1,5 @@
 //! The launcher: one run on processes or in one process, its run folder, supervision, progress and the bench.
 
-pub mod barrier;
 pub mod bench;
 pub mod child;
 pub mod hosts;

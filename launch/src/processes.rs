@@ -11,7 +11,6 @@ use s2es_common::records::{RunStatus, RunTotals, Summary};
 use s2es_common::runlock;
 use s2es_common::signals;
 use s2es_common::tail::EpisodeTail;
-use s2es_iox::cleanup_namespace;
 use std::os::fd::RawFd;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
@@ -142,14 +141,14 @@ pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, R
     })?;
     let (outcome, seen) = supervise(cfg, &launched.run_dir, &mut launched.procs, show_progress);
     stop_all(&mut launched.procs);
-    cleanup_namespace(&launched.namespace);
+    s2es_link::clean_namespace(&launched.namespace);
     finish(cfg, &launched.run_dir, &launched.procs, outcome, &seen, started.elapsed().as_secs_f64())
 }
 
 /// Remove the stale shared memory of a crashed earlier run of this folder, before any process of a
 /// new one starts; it reports the nodes still alive (a live run of the folder).
-pub fn clean_stale(run_dir: &Path) -> s2es_iox::CleanupReport {
-    cleanup_namespace(&namespace_for(run_dir))
+pub fn clean_stale(run_dir: &Path) -> usize {
+    s2es_link::clean_stale(run_dir)
 }
 
 /// A run's processes, spawned.
@@ -164,7 +163,7 @@ fn launch(cfg: &Config, dir: &RunDir) -> Result<Launched, ProcessRunError> {
     let (world_bin, agent_bin) = binaries()?;
     let run_dir = std::fs::canonicalize(dir.path()).unwrap_or_else(|_| dir.path().to_path_buf());
     let namespace = namespace_for(&run_dir);
-    if clean_stale(&run_dir).alive_nodes > 0 {
+    if clean_stale(&run_dir) > 0 {
         return Err(ProcessRunError::InUse(run_dir.display().to_string()));
     }
     signals::catch_termination();
@@ -181,7 +180,7 @@ fn launch(cfg: &Config, dir: &RunDir) -> Result<Launched, ProcessRunError> {
     })();
     if let Err(e) = spawned {
         procs.iter_mut().for_each(Proc::kill);
-        cleanup_namespace(&namespace);
+        s2es_link::clean_namespace(&namespace);
         return Err(e);
     }
     Ok(Launched { run_dir, namespace, procs })

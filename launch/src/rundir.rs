@@ -23,7 +23,7 @@ pub enum RunDirError {
         "{path} can be written by other users ({why}), who could plant links in it that a run would follow; chmod go-w it, or choose another --out"
     )]
     Shared { path: String, why: String },
-    /// The certificates of a Zenoh run could not be made or written.
+    /// The folder's part of the backend (a Zenoh run's certificates) could not be made or written.
     #[error("{0}")]
     Credentials(String),
 }
@@ -78,11 +78,7 @@ impl RunDir {
             }
         }
         // Before config.toml: a folder whose credentials failed does not look like it holds a run.
-        #[cfg(feature = "zenoh")]
-        if cfg.transport.kind == s2es_common::config::TransportKind::Zenoh && !cfg.transport.zenoh.insecure {
-            let names = s2es_zenoh::ZenohConfig::from_run(cfg, path).world_names();
-            s2es_zenoh::tls::issue(path, cfg.run.agents as usize, &names).map_err(RunDirError::Credentials)?;
-        }
+        s2es_link::prepare(cfg, path).map_err(RunDirError::Credentials)?;
         let config = path.join(files::CONFIG);
         if let Err(source) = s2es_common::bounded::write_file(&config, to_toml(cfg)) {
             // A half-written config.toml would make the folder look like it holds a run.

@@ -79,6 +79,8 @@ use s2es_transport::{
     millis, next_world_msg, own_reply, wait_ready, world_round,
 };
 
+/// The machine's floor under an iceoryx2 round, for `s2es bench`.
+pub mod barrier;
 mod knowledge;
 mod namespace;
 mod service;

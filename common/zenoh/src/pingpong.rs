@@ -3,10 +3,11 @@
 //! settings of a run — TLS, its credentials and the router's access control, or plain TCP. The bench
 //! prints it beside the empty round of the transport, as it prints the barrier beside iceoryx2's.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use s2es_common::checks::Limits;
+use s2es_common::files;
 use s2es_common::messages::PROTOCOL_VERSION;
 use s2es_common::names::agent_name;
 use s2es_transport::{TransportError, millis};
@@ -101,4 +102,50 @@ pub fn ping<C>(
     let us = timed.elapsed().as_secs_f64() * 1e6 / rounds.max(1) as f64;
     put(&out, &[])?;
     Ok((us, other))
+}
+
+/// The bench's floor under a Zenoh round: the mean ping–pong round trip, µs, with this process the
+/// router and `s2es zenoh-pong` (this executable, [`answer`]) the answering tank; with `tls`, over a
+/// one-tank run's credentials issued under `scratch`.
+pub fn round_trip_us(tls: bool, rounds: u32, scratch: &Path) -> Result<f64, String> {
+    let dir = scratch.join(if tls { "pingpong_tls" } else { "pingpong_plain" });
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let creds = if tls {
+        crate::tls::issue(&dir, 1, &["127.0.0.1".into()])?;
+        Some(dir.join(files::TLS_DIR))
+    } else {
+        None
+    };
+    let port = std::net::TcpListener::bind(("127.0.0.1", 0))
+        .and_then(|l| l.local_addr())
+        .map_err(|e| format!("no free port for the ping-pong: {e}"))?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let prefix = format!("s2es/bench_pingpong_{}_{port}", std::process::id());
+    let cfg = config(&endpoint, &prefix, creds.clone());
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find s2es itself: {e}"))?;
+    let start = || {
+        let mut c = std::process::Command::new(&exe);
+        c.args(["zenoh-pong", "--endpoint", &endpoint, "--prefix", &prefix]);
+        if let Some(t) = &creds {
+            c.arg("--tls").arg(t);
+        }
+        c.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn()
+    };
+    let (us, mut pong) = ping(&cfg, rounds, start).map_err(|e| format!("zenoh ping-pong: {e}"))?;
+    let _ = pong.wait();
+    Ok(us)
+}
+
+/// The answering side of [`round_trip_us`] (`s2es zenoh-pong`), at the router `endpoint` with the key
+/// prefix `prefix`; `tls`: the credentials folder, `None` plain TCP.
+///
+/// # Safety
+///
+/// It gives the process a tank's Zenoh runtime threads (an environment variable), so the process
+/// must have a single thread until it is called.
+pub unsafe fn answer(endpoint: &str, prefix: &str, tls: Option<PathBuf>) -> Result<(), String> {
+    // SAFETY: passed on from the caller. The answering side runs as a tank does.
+    unsafe { crate::settle_tank_runtime() };
+    pong(&config(endpoint, prefix, tls)).map_err(|e| e.to_string())
 }

@@ -51,8 +51,8 @@ pub fn main(args: BenchArgs) -> i32 {
             _ => return usage(format!("--transport: `{t}` is not a multi-process transport (processes, zenoh)")),
         }
     }
-    if transports.contains(&TransportKind::Zenoh) && !cfg!(feature = "zenoh") {
-        return usage("--transport: this build has no Zenoh transport (build with --features zenoh)");
+    if let Err(why) = transports.iter().try_for_each(|t| t.built()) {
+        return usage(format!("--transport: {why}"));
     }
     let plan = s2es_launch::bench::BenchPlan {
         algo: args.algo,
@@ -92,7 +92,7 @@ pub struct PongArgs {
 #[cfg(feature = "zenoh")]
 pub unsafe fn pong(args: PongArgs) -> i32 {
     // SAFETY: passed on from the caller.
-    match unsafe { s2es_launch::bench::pong(&args.endpoint, &args.prefix, args.tls) } {
+    match unsafe { s2es_link::zenoh_pong(&args.endpoint, &args.prefix, args.tls) } {
         Ok(()) => 0,
         Err(e) => failed(e),
     }

@@ -7,8 +7,8 @@
 //! polling, sees all N answers. Processes are forked (they only touch atomics, yield, sleep and
 //! `_exit`, all async-signal-safe), so no binary or allocator is involved.
 
+use crate::poll_pause;
 use s2es_common::config::WaitMode;
-use s2es_iox::poll_pause;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
 
