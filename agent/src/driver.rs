@@ -11,6 +11,7 @@ use crate::learner::{Decision, Experience, Learner, Target};
 use s2es_common::bounded;
 use s2es_common::config::{EtlConfig, Shared};
 use s2es_common::csvfile::CsvWriter;
+use s2es_common::failure::{Failure, What};
 use s2es_common::files;
 use s2es_common::messages::is_sender;
 use s2es_common::names::Tank;
@@ -36,6 +37,18 @@ pub enum AgentError {
     /// Fewer (or more) peer experiences than the world announced: never learn from a partial batch.
     #[error("{who}: episode {episode} step {step}: expected {expected} knowledge messages from peers, drained {got}")]
     Shortfall { who: String, episode: u32, step: u32, expected: u32, got: usize },
+}
+
+impl AgentError {
+    /// The cause as a record, as tank `me` saw it.
+    pub fn failure(&self, me: &str) -> Failure {
+        let (who, what) = match self {
+            AgentError::Transport(e) => return e.failure(me),
+            AgentError::Record(_) => (me, What::Io),
+            AgentError::Protocol { who, .. } | AgentError::Shortfall { who, .. } => (who.as_str(), What::Protocol),
+        };
+        Failure::new(who, what, self, me)
+    }
 }
 
 /// Where a tank is between two world messages.
@@ -160,6 +173,11 @@ impl AgentDriver {
 
     pub fn state(&self) -> &State {
         &self.state
+    }
+
+    /// The episode under way (the last one the world named).
+    pub fn episode(&self) -> u32 {
+        self.at.0
     }
 
     fn who(&self) -> String {

@@ -69,7 +69,7 @@ pub fn run(run_dir: &Path, id: usize, namespace: Option<String>) -> Result<(), A
     result
 }
 
-/// Serve the world over either transport, leaving the profile and the line of a failure behind.
+/// Serve the world over either transport, leaving the profile and the record of a failure behind.
 fn drive<L: AgentLink + ?Sized, B: KnowledgeBus + ?Sized>(
     cfg: &Config,
     id: usize,
@@ -87,7 +87,7 @@ fn drive<L: AgentLink + ?Sized, B: KnowledgeBus + ?Sized>(
     if let Err(e) = &served {
         // Written while this tank's node is still alive: once the world sees it gone, the
         // cause is on disk for the world to name.
-        let _ = s2es_common::bounded::write_file(&run_dir.join(files::failure(&me)), format!("{e}\n"));
+        let _ = e.failure(&me).in_episode(Some(driver.episode())).write(run_dir, &me);
     }
     Ok(served?)
 }

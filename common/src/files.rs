@@ -10,8 +10,8 @@ pub const LOGS_DIR: &str = "logs";
 pub fn traffic(agent: usize) -> String {
     format!("{TRAFFIC_DIR}/{}.csv", crate::names::Tank(agent))
 }
-/// The one-line cause a process leaves when it stops the run (e.g. a message it rejected), so
-/// the world can name it in the summary instead of only "agent_1 is dead".
+/// The cause a tank records when it stops the run (e.g. a message it rejected), so
+/// the world can name it in the summary instead of only "agent_1 is dead" (a [`crate::failure::Failure`] as JSON).
 pub fn failure(role: &str) -> String {
     format!("{LOGS_DIR}/{role}.failure")
 }

@@ -7,6 +7,7 @@ pub mod compact;
 pub mod config;
 pub mod csvfile;
 pub mod digest;
+pub mod failure;
 pub mod files;
 pub mod kinds;
 pub mod logging;

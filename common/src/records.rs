@@ -3,6 +3,7 @@
 
 use crate::config::Config;
 use crate::csvfile::{self, CsvRow, Field};
+use crate::failure::Failure;
 use crate::files;
 use crate::messages::KnowledgeKind;
 use crate::names::Tank;
@@ -288,8 +289,12 @@ impl Scenario {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub status: RunStatus,
+    /// A failed run's line for people, as `s2es run` printed it: the cause and what followed from it.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub error: Option<String>,
+    /// A failed run's cause as a record, for programs (absent in summaries written before there was one).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub failure: Option<Failure>,
     pub algo: String,
     pub agents: u32,
     pub bombs: u32,
@@ -355,14 +360,16 @@ impl Summary {
         Scenario { size: self.size, agents: self.agents, bombs: self.bombs }
     }
 
-    /// The summary of a run configured by `cfg` from what the world counted.
-    pub fn new(cfg: &Config, status: RunStatus, error: Option<String>, t: &RunTotals, wall_s: f64) -> Summary {
+    /// The summary of a run configured by `cfg` from what the world counted; a failure's line is its
+    /// record's until the launcher adds what followed.
+    pub fn new(cfg: &Config, status: RunStatus, failure: Option<Failure>, t: &RunTotals, wall_s: f64) -> Summary {
         let per_episode = |v: u64| if t.episodes == 0 { 0.0 } else { v as f64 / t.episodes as f64 };
         let (f500, l500) = first_last_mean(&t.success_rates, 500);
         let (f1000, l1000) = first_last_mean(&t.success_rates, 1000);
         Summary {
             status,
-            error,
+            error: failure.as_ref().map(Failure::to_string),
+            failure,
             algo: cfg.run.algo.name().to_string(),
             agents: cfg.run.agents,
             bombs: cfg.run.bombs,
@@ -518,6 +525,34 @@ mod tests {
         let cut = &line[..line.len() - 3];
         let damaged = format!("{text}{}\n{cut}", line.replacen("2,", "x,", 1));
         assert_eq!(TrafficRow::read_all(damaged.as_bytes()), vec![row]);
+    }
+
+    /// A summary written before failures were records (its cause a line only) still reads; a new one
+    /// carries the record, and a complete one neither field, as before.
+    #[test]
+    fn old_and_new_summaries_read() {
+        let old = r#"{"status":"failed","error":"agent_1 is dead (its process exited or was killed)","algo":"iql",
+            "agents":3,"bombs":5,"size":16,"seed":1,"transport":"processes","episodes_planned":100,"episodes_done":4,
+            "steps":9,"packets":0,"communications":0,"coordination":0,"packets_per_episode":0.0,
+            "communications_per_episode":0.0,"success_rate_first_500":0.0,"success_rate_last_500":0.0,
+            "success_rate_first_1000":0.0,"success_rate_last_1000":0.0,"wall_s":1.0,"steps_per_s":9.0}"#;
+        let s: Summary = serde_json::from_str(old).unwrap();
+        assert_eq!(
+            (s.status, s.error.as_deref(), &s.failure),
+            (RunStatus::Failed, Some("agent_1 is dead (its process exited or was killed)"), &None)
+        );
+        let cause = Failure::new("agent_1", crate::failure::What::Dead, "agent_1 is dead", crate::names::WORLD);
+        let cfg = crate::config::build::from_toml("", "config.toml").unwrap();
+        let new = Summary::new(&cfg, RunStatus::Failed, Some(cause.clone()), &RunTotals::default(), 1.0);
+        let json: serde_json::Value = serde_json::to_value(&new).unwrap();
+        assert_eq!(
+            (json["error"].as_str(), json["failure"]["what"]["kind"].as_str()),
+            (Some("agent_1 is dead"), Some("dead"))
+        );
+        assert_eq!(serde_json::from_value::<Summary>(json).unwrap().failure, Some(cause));
+        let complete =
+            serde_json::to_value(Summary::new(&cfg, RunStatus::Complete, None, &RunTotals::default(), 1.0)).unwrap();
+        assert!(complete.get("error").is_none() && complete.get("failure").is_none(), "{complete}");
     }
 
     #[test]

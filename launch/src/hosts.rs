@@ -4,6 +4,7 @@
 
 use s2es_common::Config;
 use s2es_common::config::{RecordFormat, ZenohSettings};
+use s2es_common::failure::Failure;
 use s2es_common::names::agent_name;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary, TrafficRow, check_traffic};
 use s2es_common::{csvfile, files};
@@ -132,8 +133,9 @@ fn tank_files(dir: &Path, agents: u32) -> Vec<PathBuf> {
 
 /// Copy every tank's records of each `from` folder into `into`; a file that is there already must be
 /// the same, and once every tank's traffic log is there, the logs must agree with the world's episode
-/// rows ([`check_traffic`]): nothing is written otherwise. Returns the tanks whose traffic log is still
-/// missing afterwards.
+/// rows ([`check_traffic`]): nothing is written otherwise. A summary that names a tank seen dead takes
+/// the tank's own record of why, once collected. Returns the tanks whose traffic log is still missing
+/// afterwards.
 pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError> {
     let config = |d: &Path| {
         std::fs::read_to_string(d.join(files::CONFIG)).map_err(|_| CollectError::NotARun(d.display().to_string()))
@@ -196,5 +198,57 @@ pub fn collect(into: &Path, from: &[PathBuf]) -> Result<Vec<usize>, CollectError
         }
         s2es_common::bounded::write_file(&dst, bytes).map_err(io(&dst))?;
     }
+    name_the_cause(into, cfg.run.agents)
+        .map_err(|e| CollectError::Io { path: e.path.display().to_string(), source: e.source })?;
     Ok(missing)
+}
+
+/// A tank on another host that said why it stopped: the world there only saw it go, so its summary
+/// names a dead tank; the tank's own record, now collected, is the cause (the world's line follows it).
+fn name_the_cause(into: &Path, agents: u32) -> Result<(), s2es_common::records::RecordError> {
+    let Some(mut summary) = Summary::read(into) else { return Ok(()) };
+    let Some(seen) = summary.failure.clone().filter(Failure::is_dead_unexplained) else { return Ok(()) };
+    // Only a record of this run: since it started, and before the world saw the tank go.
+    let since = seen.unix_ms.saturating_sub((summary.wall_s * 1e3) as u64);
+    let own = Failure::earliest(into, (0..agents as usize).map(agent_name), since);
+    let Some(own) = own.filter(|own| own.unix_ms <= seen.unix_ms && *own != seen) else { return Ok(()) };
+    summary.error = Some(format!("{own} (then: {})", summary.error.as_deref().unwrap_or(&seen.message)));
+    summary.failure = Some(own);
+    summary.write(into)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use s2es_common::failure::What;
+    use s2es_common::names::WORLD;
+
+    fn run_folder(dir: &Path) {
+        std::fs::create_dir_all(dir.join(files::LOGS_DIR)).unwrap();
+        std::fs::write(dir.join(files::CONFIG), "[run]\nagents = 2\n").unwrap();
+    }
+
+    /// Over hosts, the world only saw the tank go; the tank's record, collected, is the cause.
+    #[test]
+    fn collect_names_a_dead_tank_by_its_own_record() {
+        let root = std::env::temp_dir().join(format!("s2es-collect-cause-{}", std::process::id()));
+        let (into, host) = (root.join("world"), root.join("host"));
+        run_folder(&into);
+        run_folder(&host);
+        let cfg = s2es_common::config::build::from_toml("[run]\nagents = 2\n", files::CONFIG).unwrap();
+        let own = Failure::new("agent_1", What::Io, "agent_1: No space left on device", "agent_1").in_episode(Some(3));
+        own.write(&host, "agent_1").unwrap();
+        let seen =
+            Failure { unix_ms: own.unix_ms + 10, ..Failure::new("agent_1", What::Dead, "agent_1 is dead", WORLD) };
+        let failed = Summary::new(&cfg, RunStatus::Failed, Some(seen.clone()), &Default::default(), 5.0);
+        failed.write(&into).unwrap();
+        assert_eq!(collect(&into, std::slice::from_ref(&host)).unwrap(), vec![0, 1], "no traffic logs");
+        let s = Summary::read(&into).unwrap();
+        assert_eq!(s.failure.as_ref(), Some(&own));
+        assert_eq!(s.error.as_deref(), Some("agent_1: No space left on device (then: agent_1 is dead)"));
+        // Collecting again changes nothing.
+        collect(&into, std::slice::from_ref(&host)).unwrap();
+        assert_eq!(Summary::read(&into).unwrap(), s);
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }

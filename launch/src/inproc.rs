@@ -5,6 +5,7 @@ use crate::progress::Progress;
 use crate::rundir::{RunDir, RunFailure};
 use s2es_agent::driver::AgentDriver;
 use s2es_common::Config;
+use s2es_common::failure::{Failure, LAUNCHER, What};
 use s2es_common::records::{RunStatus, Summary};
 use s2es_transport::InProcess;
 use s2es_world::driver::{WorldDriver, WorldError};
@@ -34,15 +35,19 @@ pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, R
     progress.finish();
     drop(link); // flushes every traffic log
     let wall_s = started.elapsed().as_secs_f64();
-    let error = match &result {
+    let failure = match &result {
         Ok(Ok(())) => None,
-        Ok(Err(e)) => Some(e.to_string()),
-        Err(panic) => Some(format!("panic: {}", s2es_common::signals::panic_text(panic.as_ref()))),
+        Ok(Err(e)) => Some(e.failure()),
+        Err(panic) => {
+            let line = format!("panic: {}", s2es_common::signals::panic_text(panic.as_ref()));
+            Some(Failure::new(LAUNCHER, What::Other, line, LAUNCHER))
+        }
     };
-    let status = if error.is_none() { RunStatus::Complete } else { RunStatus::Failed };
-    let summary = Summary::new(cfg, status, error.clone(), world.totals(), wall_s);
+    let failure = failure.map(|f| f.in_episode(Some(world.totals().episodes)));
+    let status = if failure.is_none() { RunStatus::Complete } else { RunStatus::Failed };
+    let summary = Summary::new(cfg, status, failure, world.totals(), wall_s);
     let written = summary.write(dir.path());
-    match (result, error) {
+    match (result, summary.error.clone()) {
         (Ok(Err(e @ WorldError::Interrupted(_))), _) => Err(RunFailure::Interrupted(e.to_string())),
         (_, Some(line)) => Err(RunFailure::Failed(line)),
         (_, None) => written.map(|_| summary).map_err(|e| RunFailure::Failed(e.to_string())),

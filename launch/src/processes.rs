@@ -5,8 +5,9 @@ use crate::child::{self, SpawnError};
 use crate::progress::Progress;
 use crate::rundir::{RunDir, RunFailure};
 use s2es_common::Config;
+use s2es_common::failure::{Failure, LAUNCHER, What};
 use s2es_common::files;
-use s2es_common::names::{agent_name, namespace_for};
+use s2es_common::names::{WORLD, agent_name, namespace_for};
 use s2es_common::records::{RunStatus, RunTotals, Summary};
 use s2es_common::runlock;
 use s2es_common::signals;
@@ -73,25 +74,28 @@ impl Proc {
             self.exit = self.child.wait().ok();
         }
     }
-    /// How it ended, if not well; with `detail`, its last stderr line too (its own error or panic).
-    fn describe(&self, detail: bool) -> Option<String> {
+    /// How it ended, if not well, as the launcher saw it; with `detail`, its last stderr line too (its
+    /// own error or panic), and whether there was one.
+    fn describe(&self, detail: bool) -> Option<(Failure, bool)> {
         let st = self.exit?;
         if st.success() {
             return None;
         }
-        let what = match (st.code(), st.signal()) {
-            (_, Some(sig)) => format!("{} was killed by signal {sig}", self.who),
-            (Some(code), _) => format!("{} exited with code {code}", self.who),
-            _ => format!("{} ended abnormally", self.who),
+        let (what, text) = match (st.code(), st.signal()) {
+            (_, Some(signal)) => (What::Killed { signal }, format!("{} was killed by signal {signal}", self.who)),
+            (Some(code), _) => (What::Exited { code }, format!("{} exited with code {code}", self.who)),
+            _ => (What::Other, format!("{} ended abnormally", self.who)),
         };
         let prefix = format!("{}: ", self.who);
-        Some(match child::last_line(&self.stderr).filter(|_| detail) {
+        let said = child::last_line(&self.stderr).filter(|_| detail);
+        let message = match &said {
             Some(line) => {
-                let line = line.strip_prefix(&prefix).unwrap_or(&line);
-                format!("{what}: {}", line.strip_prefix("error: ").unwrap_or(line))
+                let line = line.strip_prefix(&prefix).unwrap_or(line);
+                format!("{text}: {}", line.strip_prefix("error: ").unwrap_or(line))
             }
-            None => what,
-        })
+            None => text,
+        };
+        Some((Failure::new(&self.who, what, message, LAUNCHER), said.is_some()))
     }
 }
 
@@ -135,9 +139,13 @@ pub fn run(cfg: &Config, dir: &RunDir, show_progress: bool) -> Result<Summary, R
     let started = Instant::now();
     let mut launched = launch(cfg, dir).map_err(|e| {
         // A run that could not start says so in its summary too.
-        let line = e.to_string();
-        let _ = Summary::new(cfg, RunStatus::Failed, Some(line.clone()), &RunTotals::default(), 0.0).write(dir.path());
-        RunFailure::Failed(line)
+        let what = match e {
+            ProcessRunError::MissingBinary { .. } | ProcessRunError::InUse(_) => What::Config,
+            ProcessRunError::Spawn(_) => What::Other,
+        };
+        let failure = Failure::new(LAUNCHER, what, &e, LAUNCHER);
+        let _ = Summary::new(cfg, RunStatus::Failed, Some(failure), &RunTotals::default(), 0.0).write(dir.path());
+        RunFailure::Failed(e.to_string())
     })?;
     let (outcome, seen) = supervise(cfg, &launched.run_dir, &mut launched.procs, show_progress);
     stop_all(&mut launched.procs);
@@ -247,10 +255,16 @@ fn finish(
 ) -> Result<Summary, RunFailure> {
     // A `running` summary is the launcher's own from before the start: the world wrote none.
     let world_summary = Summary::read(run_dir).filter(|s| s.status != RunStatus::Running);
-    // A world that wrote its error into the summary need not repeat it from its stderr.
-    let world_said = world_summary.as_ref().is_some_and(|s| s.error.is_some());
-    let mut causes: Vec<(usize, String)> =
-        procs.iter().enumerate().filter_map(|(i, p)| Some((i, p.describe(!(i == 0 && world_said))?))).collect();
+    // A world that wrote its failure into the summary need not repeat it from its stderr.
+    let world_said = world_summary.as_ref().is_some_and(|s| s.failure.is_some());
+    let mut causes: Vec<(usize, Failure, bool)> = procs
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let (failure, said) = p.describe(!(i == 0 && world_said))?;
+            Some((i, failure, said))
+        })
+        .collect();
     let mut summary = world_summary.clone().unwrap_or_else(|| Summary::new(cfg, RunStatus::Failed, None, seen, wall_s));
     summary.wall_s = wall_s;
     summary.steps_per_s = if wall_s > 0.0 { summary.steps as f64 / wall_s } else { 0.0 };
@@ -260,25 +274,34 @@ fn finish(
         return Ok(summary);
     }
     summary.status = RunStatus::Failed;
-    let world_error = world_summary.and_then(|s| s.error);
+    let world_failure = world_summary.and_then(|s| s.failure);
     // A tank the world found dead that said why itself (a full disk, a panic) is the root cause.
-    let first = world_error.as_ref().and_then(|e| {
-        let said = |i: &usize| procs[*i].exit.is_some_and(|st| st.code().is_some()) && *i > 0;
+    let first = world_failure.as_ref().filter(|w| w.is_dead_unexplained()).and_then(|w| {
         causes
             .iter()
-            .position(|(i, c)| said(i) && e.starts_with(&format!("{} is dead", procs[*i].who)) && c.contains(": "))
+            .position(|(i, c, said)| *i > 0 && *said && matches!(c.what, What::Exited { .. }) && c.who == w.who)
     });
-    let line = match (&world_error, first) {
-        (Some(e), Some(k)) => {
-            let (_, blamed) = causes.remove(k);
-            let rest: Vec<String> = std::iter::once(e.clone()).chain(causes.into_iter().map(|(_, c)| c)).collect();
-            format!("{blamed} (then: {})", rest.join("; "))
+    let lines = |causes: Vec<(usize, Failure, bool)>| causes.into_iter().map(|(_, c, _)| c.message);
+    let (failure, line) = match (world_failure, first) {
+        (Some(w), Some(k)) => {
+            let (_, blamed, _) = causes.remove(k);
+            let rest: Vec<String> = std::iter::once(w.message.clone()).chain(lines(causes)).collect();
+            let line = format!("{blamed} (then: {})", rest.join("; "));
+            (blamed.in_episode(w.episode), line)
         }
-        (Some(e), None) if causes.is_empty() => e.clone(),
-        (Some(e), None) => format!("{e} ({})", causes.into_iter().map(|(_, c)| c).collect::<Vec<_>>().join("; ")),
-        (None, _) if !causes.is_empty() => causes.into_iter().map(|(_, c)| c).collect::<Vec<_>>().join("; "),
-        (None, _) => "the world ended without a summary".to_string(),
+        (Some(w), None) if causes.is_empty() => (w.clone(), w.message),
+        (Some(w), None) => {
+            let line = format!("{w} ({})", lines(causes).collect::<Vec<_>>().join("; "));
+            (w, line)
+        }
+        // The world said nothing: the first process to end badly (the world first) is the cause.
+        (None, _) if !causes.is_empty() => (causes[0].1.clone(), lines(causes).collect::<Vec<_>>().join("; ")),
+        (None, _) => {
+            let line = "the world ended without a summary";
+            (Failure::new(WORLD, What::Other, line, LAUNCHER), line.to_string())
+        }
     };
+    summary.failure = Some(failure);
     summary.error = Some(line.clone());
     let _ = summary.write(run_dir);
     match ended {

@@ -6,8 +6,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use s2es_common::config::RecordFormat;
 use s2es_common::csvfile::CsvWriter;
+use s2es_common::failure::{Failure, What};
 use s2es_common::files;
-use s2es_common::names::Tank;
+use s2es_common::names::{Tank, WORLD};
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{EpisodeRow, RecordError, RunTotals};
 use s2es_common::schedule::Schedule;
@@ -27,6 +28,19 @@ pub enum WorldError {
     Protocol { who: String, what: String },
     #[error("stopped by a termination signal after {0} episodes")]
     Interrupted(u32),
+}
+
+impl WorldError {
+    /// The cause as a record, as the world saw it.
+    pub fn failure(&self) -> Failure {
+        let (who, what) = match self {
+            WorldError::Transport(e) => return e.failure(WORLD),
+            WorldError::Protocol { who, .. } => (who.as_str(), What::Protocol),
+            WorldError::Record(_) => (WORLD, What::Io),
+            WorldError::Interrupted(_) => (WORLD, What::Stopped),
+        };
+        Failure::new(who, what, self, WORLD)
+    }
 }
 
 /// The world side of a run: minefield state, its RNG, and the message buffers of one round.

@@ -4,15 +4,15 @@
 
 use crate::driver::{WorldDriver, WorldError};
 use s2es_common::config::ConfigError;
-use s2es_common::files;
-use s2es_common::names::namespace_for;
+use s2es_common::failure::{Failure, LAUNCHER, What, unix_ms_now};
+use s2es_common::names::{WORLD, agent_name, namespace_for};
 use s2es_common::records::{RecordError, RunStatus, Summary};
 use s2es_common::runlock::{LockError, RunLock};
 use s2es_common::signals::Launcher;
 use s2es_common::{config::build::from_run_dir, logging, signals};
 use s2es_transport::{TransportError, WorldLink};
 use std::path::Path;
-use std::time::{Instant, SystemTime};
+use std::time::Instant;
 
 #[derive(Debug, thiserror::Error)]
 pub enum WorldProcessError {
@@ -31,6 +31,18 @@ pub enum WorldProcessError {
 }
 
 impl WorldProcessError {
+    /// The cause as a record, as the world saw it.
+    pub fn failure(&self) -> Failure {
+        let (who, what) = match self {
+            WorldProcessError::World(e) => return e.failure(),
+            WorldProcessError::Transport(e) => return e.failure(WORLD),
+            WorldProcessError::Record(_) => (WORLD, What::Io),
+            WorldProcessError::Config(_) | WorldProcessError::Lock(_) => (WORLD, What::Config),
+            WorldProcessError::LauncherGone(_) => (LAUNCHER, What::Dead),
+        };
+        Failure::new(who, what, self, WORLD)
+    }
+
     /// 2 for a transport that cannot start as configured (a bad endpoint), 1 for everything else.
     pub fn exit_code(&self) -> u8 {
         match self {
@@ -52,15 +64,15 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     let namespace = namespace.unwrap_or_else(|| namespace_for(run_dir));
     tracing::info!(%namespace, agents = cfg.run.agents, "world starting");
     let started = Instant::now();
-    let since = SystemTime::now();
+    let since = unix_ms_now();
     let mut world = WorldDriver::new(&cfg);
-    // A tank's own line of why it stopped the run, read while the world's node is still alive: once it
-    // is gone, every tank leaves with "world is dead", which is a consequence, not the cause.
+    // A tank's own record of why it stopped the run, read while the world's node is still alive: once
+    // it is gone, every tank leaves with "world is dead", which is a consequence, not the cause.
     let mut named = None;
     let mut drive = |mut link: &mut dyn WorldLink| {
         let ran = world.run(&mut link, run_dir, &mut |_| !signals::stop_requested() && launcher.gone().is_none());
-        if let Err(e) = &ran {
-            named = tank_cause(run_dir, e, since);
+        if let Err(WorldError::Transport(TransportError::PeerDead { .. })) = &ran {
+            named = Failure::earliest(run_dir, (0..cfg.run.agents as usize).map(agent_name), since);
         }
         ran
     };
@@ -73,12 +85,13 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
         (Err(e), Some(gone)) => Err(WorldProcessError::LauncherGone(format!("{gone}; the world stopped: {e}"))),
         (r, _) => r,
     };
-    let (status, error) = match &result {
+    // A tank killed without a word is named by the world, which lost it, in the episode under way.
+    let (status, failure) = match &result {
         Ok(()) => (RunStatus::Complete, None),
         Err(WorldProcessError::World(_)) if named.is_some() => (RunStatus::Failed, named),
-        Err(e) => (RunStatus::Failed, Some(e.to_string())),
+        Err(e) => (RunStatus::Failed, Some(e.failure().in_episode(Some(world.totals().episodes)))),
     };
-    let summary = Summary::new(&cfg, status, error, world.totals(), started.elapsed().as_secs_f64());
+    let summary = Summary::new(&cfg, status, failure, world.totals(), started.elapsed().as_secs_f64());
     let written = summary.write(run_dir);
     s2es_link::clean_up(&cfg, &namespace);
     tracing::info!(?status, "world done");
@@ -86,22 +99,4 @@ pub fn run(run_dir: &Path, namespace: Option<String>) -> Result<Summary, WorldPr
     result?;
     written?;
     Ok(summary)
-}
-
-/// The line that says why the run failed, when a tank is gone: the first tank that stopped the run on
-/// purpose (it rejected a message, or found one missing) left its line before it went, and what the
-/// others found after that is a consequence, so the earliest line since the world started is named.
-fn tank_cause(run_dir: &Path, e: &WorldError, since: SystemTime) -> Option<String> {
-    let WorldError::Transport(TransportError::PeerDead { .. }) = e else { return None };
-    let first = std::fs::read_dir(run_dir.join(files::LOGS_DIR))
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter(|f| f.path().extension().is_some_and(|x| x == "failure"))
-        .filter_map(|f| Some((f.metadata().ok()?.modified().ok()?, f.path())))
-        .filter(|(at, _)| *at >= since)
-        .min()
-        .and_then(|(_, path)| std::fs::read_to_string(path).ok())?;
-    let line = first.trim();
-    (!line.is_empty()).then(|| line.to_string())
 }

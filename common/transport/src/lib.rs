@@ -5,6 +5,7 @@
 //! A driver sees only these traits, so the in-process runner and the processes run the same code.
 
 use s2es_common::checks::{Limits, Rejection};
+use s2es_common::failure::{Failure, What};
 use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
 use s2es_common::names::Tank;
 
@@ -50,6 +51,27 @@ pub enum TransportError {
     /// This process was asked to stop (SIGTERM) while it waited; it leaves with its records flushed.
     #[error("stopped by a termination signal")]
     Stopped,
+}
+
+impl TransportError {
+    /// The cause as a record, as `me` saw it: a dead or silent peer is named by `me`, the one that
+    /// lost it; a rejected message names its sender.
+    pub fn failure(&self, me: &str) -> Failure {
+        let (who, what) = match self {
+            TransportError::Timeout { who, waited_ms } => (who.as_str(), What::Stalled { waited_ms: *waited_ms }),
+            TransportError::PeerDead { who } => (who.as_str(), What::Dead),
+            TransportError::Protocol(_) => (me, What::Protocol),
+            TransportError::Rejected { sender, kind, .. } => {
+                (sender.as_str(), What::Rejected { message_kind: kind.to_string() })
+            }
+            TransportError::Undelivered { .. }
+            | TransportError::Handler(_)
+            | TransportError::Unusable(_)
+            | TransportError::Middleware(_) => (me, What::Transport),
+            TransportError::Stopped => (me, What::Stopped),
+        };
+        Failure::new(who, what, self, me)
+    }
 }
 
 /// The world's end of coordination.

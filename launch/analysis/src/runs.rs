@@ -157,7 +157,12 @@ pub fn read_run(dir: &Path) -> Result<RunRead, ReportError> {
         Err(why) => return loud(why),
     };
     if summary.status != RunStatus::Complete {
-        let why = format!("{:?}", summary.status).to_lowercase();
+        let status = format!("{:?}", summary.status).to_lowercase();
+        // How far a failed run got, from its record (a summary older than records has only its line).
+        let why = match summary.failure.as_ref().and_then(|f| f.episode) {
+            Some(episode) => format!("{status} in episode {episode}"),
+            None => status,
+        };
         return quiet(summary.error.map_or(why.clone(), |e| format!("{why}: {e}")));
     }
     // A damaged or planted record file names itself and leaves its run out, not the whole report.

@@ -13,8 +13,10 @@ use s2es_agent::learner::Learner;
 use s2es_common::Config;
 use s2es_common::config::build::ConfigBuilder;
 use s2es_common::csvfile::CsvWriter;
+use s2es_common::failure::{Failure, What};
 use s2es_common::files;
 use s2es_common::messages::KnowledgeKind;
+use s2es_common::names::WORLD;
 use s2es_common::records::{EpisodeRow, RunStatus, RunTotals, Summary, TrafficRow};
 use s2es_launch::rundir::RunDir;
 use std::path::{Path, PathBuf};
@@ -75,7 +77,9 @@ fn make_run(dir: &Path, cfg: &Config, done: u32, tank_rows: &[u32], status: RunS
             std::fs::write(p, &net).unwrap();
         }
     }
-    Summary::new(cfg, status, error.map(String::from), &totals, 2.0).write(dir).unwrap();
+    // The watch shows a failure's line; who and what do not matter here.
+    let failure = error.map(|line| Failure::new(WORLD, What::Other, line, WORLD));
+    Summary::new(cfg, status, failure, &totals, 2.0).write(dir).unwrap();
 }
 
 /// A run folder made by `make_run` under a fresh scratch folder (`dir`), read once.
