@@ -83,7 +83,15 @@ fn a_killed_agent_fails_the_run_naming_it() {
     let s = summary(&bg.run);
     assert_eq!(s["status"], "failed");
     assert!(s["error"].as_str().unwrap().contains("agent_1"), "{s}");
+    // Killed without a word: the record is the world's, which saw it go, in the episode under way.
+    let f = &s["failure"];
+    assert_eq!(
+        (f["who"].as_str(), f["what"]["kind"].as_str(), f["seen_by"].as_str()),
+        (Some("agent_1"), Some("dead"), Some("world")),
+        "{s}"
+    );
     let (rows, partial) = check_kept_rows(&bg.run);
+    assert!(f["episode"].as_u64().is_some_and(|e| e <= rows as u64) && f["unix_ms"].as_u64() > Some(0), "{s}");
     assert!(!partial, "the world ended cleanly: its last line is whole");
     assert_eq!(s["episodes_done"], rows as u64, "the summary counts the rows on disk");
     assert_nothing_of_the_run_left(&bg.run);
@@ -108,6 +116,10 @@ fn a_killed_world_stops_the_agents_and_fails_the_run_naming_it() {
     let s = summary(&bg.run);
     assert_eq!(s["status"], "failed");
     assert!(s["error"].as_str().unwrap().contains("world"), "{s}");
+    // The world wrote no summary: the launcher, which reaped it, records how it went.
+    let f = &s["failure"];
+    assert_eq!((f["who"].as_str(), f["seen_by"].as_str()), (Some("world"), Some("launcher")), "{s}");
+    assert_eq!(f["what"], serde_json::json!({"kind": "killed", "signal": 9}), "{s}");
     // A world killed mid-write may leave half a line after its last flush; every whole line is kept.
     let (rows, _) = check_kept_rows(&bg.run);
     assert_eq!(s["episodes_done"], rows as u64, "the summary counts the rows on disk: {s}");

@@ -59,6 +59,13 @@ fn hostile_run(tag: &str, algo: &str, sets: &[&str], corrupt: &str) -> (String, 
     assert_no_shm_left(&run);
     let summary = summary(&run);
     assert_eq!(summary["status"], "failed", "{corrupt}");
+    // The record names the sender of the bad message, whoever rejected it.
+    let failure = &summary["failure"];
+    assert_eq!(
+        (failure["who"].as_str(), failure["what"]["kind"].as_str()),
+        (Some("agent_2"), Some("rejected")),
+        "{corrupt}: {summary}"
+    );
     (summary["error"].as_str().unwrap_or_default().to_string(), stderr)
 }
 

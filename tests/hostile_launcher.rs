@@ -101,6 +101,12 @@ fn a_killed_launcher_takes_its_processes_down_and_leaves_a_failed_summary() {
     assert_eq!(s["status"], "failed");
     let error = s["error"].as_str().unwrap_or_default();
     assert!(error.contains(&format!("the launcher (pid {launcher}) is gone")), "{error}");
+    let f = &s["failure"];
+    assert_eq!(
+        (f["who"].as_str(), f["what"]["kind"].as_str(), f["seen_by"].as_str()),
+        (Some("launcher"), Some("dead"), Some("world")),
+        "{s}"
+    );
     assert!(wait_until(Duration::from_secs(5), || shm_leftovers(&run).is_empty()), "{:?}", shm_leftovers(&run));
     // The folder is free again: a --force run takes it.
     let out = run.display().to_string();
@@ -179,6 +185,9 @@ fn a_stopped_tank_fails_the_run_after_stall_ms_and_keeps_its_rows() {
     let s = summary(&run);
     assert_eq!(s["status"], "failed");
     assert!(s["error"].as_str().unwrap_or_default().contains("agent_1"), "{s}");
+    let f = &s["failure"];
+    assert_eq!((f["who"].as_str(), f["what"]["kind"].as_str()), (Some("agent_1"), Some("stalled")), "{s}");
+    assert!(f["what"]["waited_ms"].as_u64().is_some_and(|ms| (1500..60000).contains(&ms)), "stalled for stall_ms: {s}");
     // The tank was told to stop (SIGTERM, SIGCONT) and flushed: no row it wrote is lost.
     let kept = rows(&run, "traffic/agent_1.csv");
     assert!(kept >= rows_at_stop && kept > 0, "agent_1 kept {kept} rows, {rows_at_stop} were on disk at its stop");

@@ -149,6 +149,12 @@ fn a_killed_tank_is_named_and_the_run_keeps_its_records() {
     let s = summary(&bg.run);
     assert_eq!(s["status"], "failed");
     assert!(s["error"].as_str().unwrap().starts_with("agent_1 is dead"), "{s}");
+    let f = &s["failure"];
+    assert_eq!(
+        (f["who"].as_str(), f["what"]["kind"].as_str(), f["seen_by"].as_str()),
+        (Some("agent_1"), Some("dead"), Some("world")),
+        "{s}"
+    );
     let rows = csv_without_timing(&bg.run.join("episodes.csv")).1.len();
     assert!(rows >= 20, "rows kept: {rows}");
     assert!(csv_without_timing(&bg.run.join("traffic/agent_0.csv")).1.len() >= 19);
