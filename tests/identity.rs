@@ -14,8 +14,8 @@ fn a_second_tank_1_is_refused_in_one_line_and_touches_nothing() {
     let out =
         s2es(&["run", "--prepare-only", "--agents", "2", "--episodes", "3", "--seed", "1", "--out", &tmp.s("run")]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let transports: &[&str] = if cfg!(feature = "zenoh") { &["processes", "zenoh"] } else { &["processes"] };
-    let mut was = "processes";
+    let transports: &[&str] = if cfg!(feature = "zenoh") { &["iceoryx2", "zenoh"] } else { &["iceoryx2"] };
+    let mut was = "iceoryx2";
     for &transport in transports {
         // The live tank 1 of the run holds its lock (here the test stands in for it).
         let live = RunLock::tank(&run, 1).expect("the first agent_1's lock");

@@ -30,7 +30,7 @@ fn processes_and_inproc_write_the_same_records() {
             let procs = run_with(&dir, &format!("{name}-processes"), "processes", &args);
             assert_same_records(&inproc, &procs, agents);
             assert_eq!(csv_without_timing(&procs.join("episodes.csv")).1.len(), 200, "{name}");
-            assert_eq!(summary(&procs)["transport"], "processes");
+            assert_eq!(summary(&procs)["transport"], "iceoryx2");
             assert_no_shm_left(&procs);
         }
     }

@@ -229,7 +229,7 @@ fn a_small_sweep_on_real_processes() {
     assert_eq!(done.len(), 8, "{done:?}");
     for run in &done {
         let s = summary(&out.join(run));
-        assert_eq!(s["transport"], "processes");
+        assert_eq!(s["transport"], "iceoryx2");
         assert_eq!(s["agents"], 5);
         assert_eq!(s["episodes_done"], 4);
     }

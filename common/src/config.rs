@@ -377,11 +377,13 @@ impl Default for TransportConfig {
     }
 }
 
-/// What carries a run, named for what it is; the words users type stay `processes`, `inproc`, `zenoh`.
+/// What carries a run, named for what it is and written so: `iceoryx2`, `inproc`, `zenoh`. Zenoh runs
+/// processes too, so iceoryx2's old word `processes` is only read, as an alias, and folders and study
+/// trees written with it stay readable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum TransportKind {
     /// One world and N agent processes on this host over iceoryx2 shared memory.
-    #[serde(rename = "processes")]
+    #[serde(rename = "iceoryx2", alias = "processes")]
     Iceoryx,
     /// World and every tank in one process over the in-memory bus.
     #[serde(rename = "inproc")]
@@ -402,10 +404,18 @@ impl TransportKind {
         }
     }
 
+    /// iceoryx2's word before it was named: read, never written.
+    pub const OLD_ICEORYX2: &'static str = "processes";
+
+    /// A transport's word as records carry it now: `processes` read as `iceoryx2`, any other kept.
+    pub fn normalized(word: &str) -> String {
+        word.parse::<TransportKind>().map_or_else(|_| word.to_string(), |k| k.name().to_string())
+    }
+
     /// The word users type and records carry (`transport.kind`, `summary.json`).
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
-            TransportKind::Iceoryx => "processes",
+            TransportKind::Iceoryx => "iceoryx2",
             TransportKind::InProcess => "inproc",
             TransportKind::Zenoh => "zenoh",
         }
@@ -414,12 +424,15 @@ impl TransportKind {
 
 impl std::str::FromStr for TransportKind {
     type Err = String;
-    /// By the word users type (`TransportKind::name`).
+    /// By the word users type (`TransportKind::name`), or iceoryx2's old `processes`.
     fn from_str(s: &str) -> Result<TransportKind, String> {
+        if s == TransportKind::OLD_ICEORYX2 {
+            return Ok(TransportKind::Iceoryx);
+        }
         [TransportKind::Iceoryx, TransportKind::InProcess, TransportKind::Zenoh]
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| format!("`{s}` is not a transport (processes, inproc, zenoh)"))
+            .ok_or_else(|| format!("`{s}` is not a transport (iceoryx2, inproc, zenoh)"))
     }
 }
 
@@ -1152,6 +1165,21 @@ mod tests {
         let big = RunFlags { seed: Some(u64::MAX), ..RunFlags::default() };
         let e = big.configure(ConfigBuilder::new(), None, [""; 0]).unwrap_err().to_string();
         assert!(e.contains("run.seed") && e.contains(&u64::MAX.to_string()), "{e}");
+    }
+
+    #[test]
+    fn iceoryx2_is_written_so_and_its_old_word_still_read() {
+        for word in ["iceoryx2", "processes"] {
+            let c = with(&[&format!("transport.kind={word}")]).unwrap();
+            assert_eq!(c.transport.kind, TransportKind::Iceoryx, "{word}");
+            assert_eq!(word.parse::<TransportKind>(), Ok(TransportKind::Iceoryx));
+            let file = build::from_toml(&format!("[transport]\nkind = \"{word}\"\n"), "config.toml").unwrap();
+            assert_eq!(file.transport.kind, TransportKind::Iceoryx, "{word} in a file");
+        }
+        let written = toml::to_string(&with(&["transport.kind=processes"]).unwrap()).unwrap();
+        assert!(written.contains("kind = \"iceoryx2\"") && !written.contains("processes"), "{written}");
+        assert_eq!(TransportKind::normalized("processes"), "iceoryx2");
+        assert_eq!(TransportKind::normalized("carrier pigeon"), "carrier pigeon");
     }
 
     fn with(sets: &[&str]) -> Result<Config, ConfigError> {

@@ -300,6 +300,9 @@ pub struct Summary {
     pub bombs: u32,
     pub size: u32,
     pub seed: u64,
+    /// `transport.kind`'s word; a summary that says `processes` (before iceoryx2 was named) reads as
+    /// `iceoryx2`.
+    #[serde(deserialize_with = "transport_word")]
     pub transport: String,
     pub episodes_planned: u32,
     pub episodes_done: u32,
@@ -352,6 +355,11 @@ impl RunTotals {
         self.success_rates.push(row.success_rate);
         self.elapsed_ms = row.elapsed_ms;
     }
+}
+
+fn transport_word<'de, D: serde::Deserializer<'de>>(d: D) -> Result<String, D::Error> {
+    let word = <String as serde::Deserialize>::deserialize(d)?;
+    Ok(crate::config::TransportKind::normalized(&word))
 }
 
 impl Summary {
@@ -541,6 +549,8 @@ mod tests {
             (s.status, s.error.as_deref(), &s.failure),
             (RunStatus::Failed, Some("agent_1 is dead (its process exited or was killed)"), &None)
         );
+        // Written before iceoryx2 was named: its old word reads as the new one.
+        assert_eq!(s.transport, "iceoryx2");
         let cause = Failure::new("agent_1", crate::failure::What::Dead, "agent_1 is dead", crate::names::WORLD);
         let cfg = crate::config::build::from_toml("", "config.toml").unwrap();
         let new = Summary::new(&cfg, RunStatus::Failed, Some(cause.clone()), &RunTotals::default(), 1.0);

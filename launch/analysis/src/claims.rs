@@ -447,6 +447,7 @@ fn growth(o: &mut Outcome, records: &Records, algo: &'static str, size: u32, bom
 #[cfg(test)]
 mod tests {
     use super::*;
+    use s2es_common::config::TransportKind;
     use s2es_common::records::Summary;
 
     const SC: Scenario = Scenario { size: 16, agents: 3, bombs: 5 };
@@ -585,7 +586,7 @@ mod tests {
                 rs.push(run("etl", sc, seed, 0.5, (n * n) as f64 * noise, (n * n) as f64 * noise));
                 if seed <= 3 {
                     let mut p = run("etl", sc, seed, 0.5, (n * n) as f64 * noise, n as f64 * noise);
-                    p.summary.transport = "processes".into();
+                    p.summary.transport = TransportKind::Iceoryx.name().into();
                     rs.push(p);
                 }
             }
@@ -601,7 +602,7 @@ mod tests {
             r.summary.stepping_s = r.summary.wall_s;
         }
         let g = crate::runs::transport_growth(&rs, "etl", 25, 10);
-        let (p, i) = (g["processes"].0.unwrap(), g["inproc"].0.unwrap());
+        let (p, i) = (g[TransportKind::Iceoryx.name()].0.unwrap(), g["inproc"].0.unwrap());
         assert!((p - 1.0).abs() < 0.05 && (i - 2.0).abs() < 0.05, "processes n^{p}, in one process n^{i}");
     }
 

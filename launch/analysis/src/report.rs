@@ -10,7 +10,8 @@
 
 use crate::plot::{BoxGroup, BoxPanel, CurveFigure, Panel, PowerPanel, ScalingFigure, Series, algo_color, save_both};
 use crate::runs::{
-    CurvePoint, GroupKey, Metric, ReportError, RunRecord, Scenario, curve, find_runs, group, timed, transport_growth,
+    CurvePoint, GroupKey, ICEORYX2, Metric, ReportError, RunRecord, Scenario, curve, find_runs, group, timed,
+    transport_growth,
 };
 use crate::stats::{power_fit, stat};
 use plotters::prelude::SeriesLabelPosition;
@@ -372,14 +373,14 @@ fn write_scalability(r: &Input<'_>) -> Result<(Figures, String, String), ReportE
                     )
                 })
             };
-            let ratio = match (growth.get("processes"), growth.get("inproc")) {
+            let ratio = match (growth.get(ICEORYX2), growth.get("inproc")) {
                 (Some((_, p)), Some((_, i))) => format!("{:.1}", p / i),
                 _ => "-".into(),
             };
             let _ = writeln!(
                 transport_notes,
                 "| {algo} | {size}x{size}, {bombs} mines | {} | {} | {ratio} |",
-                cell("processes"),
+                cell(ICEORYX2),
                 cell("inproc")
             );
             boxes.push((algo.clone(), algo_color(algo), groups_n));

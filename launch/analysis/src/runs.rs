@@ -5,6 +5,7 @@
 
 use crate::plot::PlotError;
 use crate::stats::{Stat, power_fit, stat};
+use s2es_common::config::TransportKind;
 use s2es_common::files;
 pub use s2es_common::records::Scenario;
 use s2es_common::records::{EpisodeRow, RunStatus, Summary};
@@ -206,7 +207,7 @@ pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
         let members = g.entry(key).or_default();
         match members.iter_mut().find(|m| m.summary.seed == s.seed && m.summary.transport != s.transport) {
             // The run on processes stands for its seed: its times are those of the paper's setting.
-            Some(m) if s.transport == PROCESSES => *m = r,
+            Some(m) if s.transport == ICEORYX2 => *m = r,
             Some(_) => {}
             None => members.push(r),
         }
@@ -214,14 +215,14 @@ pub fn group(runs: &[RunRecord]) -> BTreeMap<GroupKey, Vec<&RunRecord>> {
     g
 }
 
-/// The transport of the paper's setting, one process per tank.
-const PROCESSES: &str = "processes";
+/// The transport of the paper's setting, one process per tank (summaries read `processes` as it).
+pub const ICEORYX2: &str = TransportKind::Iceoryx.name();
 
 /// The runs of a group whose times stand for it: those on processes if it has any, else all. (Its
 /// records are the same on every transport; its times are not, and are not mixed.)
 pub fn timed<'a>(rs: &[&'a RunRecord]) -> Vec<&'a RunRecord> {
-    let on_processes = rs.iter().any(|r| r.summary.transport == PROCESSES);
-    rs.iter().copied().filter(|r| !on_processes || r.summary.transport == PROCESSES).collect()
+    let on_processes = rs.iter().any(|r| r.summary.transport == ICEORYX2);
+    rs.iter().copied().filter(|r| !on_processes || r.summary.transport == ICEORYX2).collect()
 }
 
 /// Time per episode on the world's clock (`stepping_s`: episodes only), in ms.

@@ -30,9 +30,9 @@ pub struct BenchArgs {
     /// Runs of each measurement; medians and spreads are printed.
     #[arg(long, default_value_t = 1)]
     repeat: u32,
-    /// Multi-process transports to measure beside in-process, comma-separated: processes (iceoryx2,
-    /// each --wait mode), zenoh (loopback TCP).
-    #[arg(long, value_delimiter = ',', default_value = "processes")]
+    /// Multi-process transports to measure beside in-process, comma-separated: iceoryx2 (each --wait
+    /// mode; `processes`, its old name, is read too), zenoh (loopback TCP).
+    #[arg(long, value_delimiter = ',', default_value = "iceoryx2")]
     transport: Vec<String>,
 }
 
@@ -48,7 +48,7 @@ pub fn main(args: BenchArgs) -> i32 {
     for t in &args.transport {
         match toml::Value::String(t.clone()).try_into() {
             Ok(kind @ (TransportKind::Iceoryx | TransportKind::Zenoh)) => transports.push(kind),
-            _ => return usage(format!("--transport: `{t}` is not a multi-process transport (processes, zenoh)")),
+            _ => return usage(format!("--transport: `{t}` is not a multi-process transport (iceoryx2, zenoh)")),
         }
     }
     if let Err(why) = transports.iter().try_for_each(|t| t.built()) {

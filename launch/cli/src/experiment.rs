@@ -34,8 +34,9 @@ pub struct ExperimentArgs {
     /// Only the k-th of m disjoint parts of the sweep, e.g. 3/8 (for a cluster job array).
     #[arg(long, value_name = "k/m")]
     shard: Option<String>,
-    /// `processes` (one process per tank, iceoryx2) or `inproc`.
-    #[arg(long, default_value = "processes")]
+    /// `iceoryx2` (one process per tank over shared memory; `processes`, its old name, is read too)
+    /// or `inproc`.
+    #[arg(long, default_value = "iceoryx2")]
     transport: TransportKind,
     #[arg(long, value_name = "FILE", help = config_help(
         "A TOML configuration file applied to every run (the grid's settings take precedence)"

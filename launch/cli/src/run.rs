@@ -28,7 +28,7 @@ pub struct RunArgs {
     episodes: Option<u32>,
     #[arg(long, help = with_default("Run seed", "run.seed"))]
     seed: Option<u64>,
-    #[arg(long, help = with_default("`processes` (one process per tank, iceoryx2), `inproc` (all in this process) or `zenoh` (one process per tank over Zenoh/TCP, on one host or several)", "transport.kind"))]
+    #[arg(long, help = with_default("`iceoryx2` (one process per tank over shared memory; `processes`, its old name, is read too), `inproc` (all in this process) or `zenoh` (one process per tank over Zenoh/TCP, on one host or several)", "transport.kind"))]
     transport: Option<String>,
     #[arg(long, value_name = "FILE", help = config_help("A TOML configuration file"))]
     config: Option<PathBuf>,
