@@ -90,7 +90,7 @@ mod tests;
 
 pub use knowledge::agent_service;
 use knowledge::{AgentKnowledge, CountedService};
-pub use namespace::{CleanupReport, IoxConfig, MAX_NAMESPACE_LEN, cleanup_namespace, seal_namespace};
+pub use namespace::{CleanupReport, IoxConfig, MAX_NAMESPACE_LEN, cleanup_namespace, seal_namespace, services};
 use service::{
     Events, Ipc, Liveness, Size, create_node, is_dead, listener, middleware, node_states, notifier, open_events,
 };

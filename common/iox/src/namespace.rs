@@ -205,6 +205,27 @@ fn iceoryx_config(namespace: &str) -> Result<IceConfig, TransportError> {
     Ok(cfg)
 }
 
+/// The services open in a run's namespace, each with its messaging pattern (`blackboard`,
+/// `publish-subscribe`, `event`), sorted: what a run really opens, beside what the docs say it opens.
+pub fn services(cfg: &IoxConfig) -> Result<Vec<(String, String)>, TransportError> {
+    let icfg = cfg.iceoryx()?;
+    let mut out = Vec::new();
+    <Ipc as iceoryx2::service::Service>::list(&icfg, |details| {
+        use iceoryx2::service::static_config::messaging_pattern::MessagingPattern as Static;
+        let pattern = match details.static_details.messaging_pattern() {
+            Static::Blackboard(_) => "blackboard",
+            Static::PublishSubscribe(_) => "publish-subscribe",
+            Static::Event(_) => "event",
+            _ => "other",
+        };
+        out.push((details.static_details.name().to_string(), pattern.to_string()));
+        CallbackProgression::Continue
+    })
+    .map_err(|e| middleware(format!("listing the services of {}: {e:?}", cfg.namespace)))?;
+    out.sort();
+    Ok(out)
+}
+
 /// Keep iceoryx2 quiet on the console: errors only, unless `IOX2_LOG_LEVEL` says otherwise.
 fn quiet_logs() {
     static ONCE: Once = Once::new();
