@@ -1,13 +1,20 @@
-//! Tests over real processes: the test binary re-executes itself (`current_exe`) with
-//! `S2ES_IOX_TEST_CHILD` naming a role, and `--exact iox::tests::child_process` so the child runs only
-//! that role. After every test nothing of its namespace may remain in `/dev/shm` or the iceoryx2 root.
+//! What only the iceoryx2 backend has: real processes (run in each wait mode, killed with a signal,
+//! stalled, writing lies straight into their reply slots), its namespaces and their cleanup, its
+//! opening checks and its knowledge queues. The contract's cases are the conformance suite's
+//! (`tests/conformance.rs`); the processes here play and are driven with the suite's own helpers.
+//!
+//! The test binary re-executes itself (`current_exe`) with `S2ES_IOX_TEST_CHILD` naming a role, and
+//! `--exact iox::tests::child_process` so the child runs only that role. After every test nothing of
+//! its namespace may remain in `/dev/shm` or the iceoryx2 root.
 
 use super::*;
 use crate::namespace::{check_namespace, root_dir_of};
 use s2es_common::kinds::KnowledgeServices;
-use s2es_common::messages::{AugmentedExperience, EVERY_SENDER, NO_ACTION, OBS_LEN, Phase};
+use s2es_common::messages::{EVERY_SENDER, Phase};
 use s2es_common::names::{DEFAULT_KNOWLEDGE_PER_PHASE, namespace_for};
+use s2es_transport::conformance::{self, Move, Player, Tally, Tank};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Mutex, MutexGuard};
 
 const CHILD_ENV: &str = "S2ES_IOX_TEST_CHILD";
@@ -90,9 +97,9 @@ impl Procs {
         Procs { ns: ns.to_string(), children: Vec::new() }
     }
 
-    /// Spawn a child role: `agent` (`extra` = the message count after which it stops answering, 0 =
-    /// never) or `world` (rounds forever).
-    fn spawn(&mut self, role: &str, cfg: &IoxConfig, id: usize, extra: u64) -> usize {
+    /// Spawn a child role: `agent` (`extra` = the message from which it stops answering, 0 = never),
+    /// `liar` or `skipper` (`extra` = the message it lies at) or `world` (rounds forever).
+    fn spawn(&mut self, role: &str, cfg: &IoxConfig, id: usize, extra: u32) -> usize {
         let spec = format!(
             "{role}|{}|{}|{id}|{}|{}|{extra}",
             cfg.namespace,
@@ -173,11 +180,11 @@ fn child_process() {
         config: 0,
     };
     let id: usize = f[3].parse().unwrap();
-    let extra: u64 = f[6].parse().unwrap();
+    let extra: u32 = f[6].parse().unwrap();
     let result = match f[0] {
-        "agent" => echo_agent(&cfg, id, extra, 0, Lie::Name),
-        "liar" => echo_agent(&cfg, id, 0, extra, Lie::Name),
-        "skipper" => echo_agent(&cfg, id, 0, extra, Lie::Round),
+        "agent" => suite_agent(&cfg, id, extra),
+        "liar" => liar(&cfg, id, extra, Lie::Name),
+        "skipper" => liar(&cfg, id, extra, Lie::Round),
         "world" => world_forever(&cfg),
         other => Err(TransportError::Handler(format!("unknown child role {other}"))),
     };
@@ -193,28 +200,6 @@ fn child_process() {
     std::process::exit(code);
 }
 
-/// A value in [0, 1) that tells the agents apart (any y a receiver accepts).
-fn tag(id: usize) -> f32 {
-    id as f32 / 64.0
-}
-
-fn experience(id: usize, msg: &WorldMsg) -> Knowledge {
-    Knowledge::Augmented(AugmentedExperience {
-        sender: id as u32,
-        episode: msg.episode,
-        step: msg.step,
-        y: tag(id),
-        q: 0.0,
-        action: 0,
-        has_q: 0,
-        _pad: [0; 2],
-        obs: [0.0; OBS_LEN],
-    })
-}
-
-/// Answer every world message; publish one experience per Outcome; on Learn drain and check that
-/// exactly the N − 1 peers' experiences of this step arrived (their count goes back in `packets`).
-/// After `hang_after` messages (0: never) it stops answering.
 /// How an agent lies at its message `lie_at`, past its link's own checks, straight into its reply slot.
 #[derive(Clone, Copy)]
 enum Lie {
@@ -224,75 +209,41 @@ enum Lie {
     Round,
 }
 
-/// An agent that answers every round; it hangs at message `hang_after`, or lies at message `lie_at`
-/// (both: 0 = never).
-fn echo_agent(cfg: &IoxConfig, id: usize, hang_after: u64, lie_at: u64, lie: Lie) -> Result<(), TransportError> {
+/// An honest agent of the conformance suite, that stops answering from message `hang_from` (0: never).
+fn suite_agent(cfg: &IoxConfig, id: usize, hang_from: u32) -> Result<(), TransportError> {
     let mut agent = IoxAgent::create(cfg, id)?;
-    let n = cfg.agents;
-    let mut inbox = Vec::new();
-    let mut seen = 0u64;
+    let (link, bus) = agent.split();
+    let tank = if hang_from > 0 { Tank::SilentFrom(hang_from) } else { Tank::Honest };
+    // Never released: a silent agent stays alive and silent until it is killed.
+    conformance::play_over(id, cfg.agents, tank, link, bus, &AtomicBool::new(false))
+}
+
+/// An honest agent of the conformance suite that tells `lie` at its message `lie_at`.
+fn liar(cfg: &IoxConfig, id: usize, lie_at: u32, lie: Lie) -> Result<(), TransportError> {
+    let mut agent = IoxAgent::create(cfg, id)?;
+    let (link, bus) = agent.split();
+    let mut player = Player::new(id, cfg.agents, Tank::Honest);
+    let mut seen = 0;
     loop {
-        let msg = agent.recv()?;
+        let msg = link.recv()?;
         seen += 1;
-        if hang_after > 0 && seen >= hang_after {
-            std::thread::sleep(Duration::from_secs(60));
-        }
-        let mut reply = AgentMsg::reply_to(id, &msg);
-        match msg.phase() {
-            Some(Phase::Hello) => reply.version = PROTOCOL_VERSION,
-            Some(Phase::Start) => reply.action = 0,
-            Some(Phase::Advise | Phase::Decide | Phase::EpisodeEnd | Phase::Probe) => {}
-            Some(Phase::Outcome) => {
-                if msg.reward != tag(id) {
-                    return Err(TransportError::Protocol(format!("agent_{id} got another agent's message")));
-                }
-                let reached = agent.publish(&experience(id, &msg))?;
-                if reached != n - 1 {
-                    return Err(TransportError::Protocol(format!("published to {reached} of {} peers", n - 1)));
-                }
-                reply.communications = 1;
-                reply.packets = 1;
-            }
-            Some(Phase::Learn) => {
-                inbox.clear();
-                agent.drain(KnowledgeKind::Augmented, msg.senders, &mut inbox)?;
-                let expected = msg.knowledge as usize - 1;
-                let mut senders: Vec<usize> = inbox.iter().map(Knowledge::sender).collect();
-                senders.sort_unstable();
-                senders.dedup();
-                let this_step = inbox.iter().all(|k| match k {
-                    Knowledge::Augmented(m) => {
-                        (m.episode, m.step, m.y) == (msg.episode, msg.step, tag(m.sender as usize))
-                    }
-                    _ => false,
-                });
-                if inbox.len() != expected || senders.len() != expected || senders.contains(&id) || !this_step {
-                    return Err(TransportError::Protocol(format!(
-                        "agent_{id} drained {} experiences from {senders:?}, expected {expected} of this step",
-                        inbox.len()
-                    )));
-                }
-                reply.packets = inbox.len() as u32;
-            }
-            Some(Phase::Stop) => {
-                agent.reply(&reply)?;
-                agent.farewell();
-                return Ok(());
-            }
-            None => unreachable!("recv checks the phase"),
-        }
+        let Move::Reply(mut reply) = player.on(&msg, bus)? else { unreachable!("an honest tank answers") };
         if seen == lie_at {
-            let seq = agent.link.seq;
+            let seq = link.seq;
             match lie {
                 Lie::Name => {
-                    reply.agent = ((id + 1) % n) as u32;
-                    agent.link.outbox.write(0, seq, reply);
+                    reply.agent = ((id + 1) % cfg.agents) as u32;
+                    link.outbox.write(0, seq, reply);
                 }
-                Lie::Round => agent.link.outbox.write(0, seq + 5, reply),
+                Lie::Round => link.outbox.write(0, seq + 5, reply),
             }
             continue;
         }
-        agent.reply(&reply)?;
+        link.reply(&reply)?;
+        if msg.phase() == Some(Phase::Stop) {
+            link.farewell();
+            return Ok(());
+        }
     }
 }
 
@@ -313,50 +264,8 @@ fn world_forever(cfg: &IoxConfig) -> Result<(), TransportError> {
 // ---------------------------------------------------------------------------------------------------
 // The world side of the tests.
 
-fn check_replies(replies: &[AgentMsg], n: usize, phase: Phase, episode: u32, step: u32) {
-    assert_eq!(replies.len(), n);
-    for (i, r) in replies.iter().enumerate() {
-        assert_eq!((r.agent as usize, r.episode, r.step, r.phase), (i, episode, step, phase as u8), "reply {i}");
-    }
-}
-
-/// Hello, `steps` × (Outcome + Learn), Stop: 2 · steps + 2 rounds, every reply and every knowledge
-/// count checked.
-fn drive(world: &mut IoxWorld, n: usize, steps: u32, episode: u32) -> Result<(), TransportError> {
-    let mut replies = Vec::new();
-    world.round(&vec![WorldMsg::new(Phase::Hello, episode, 0); n], &mut replies)?;
-    check_replies(&replies, n, Phase::Hello, episode, 0);
-    assert!(replies.iter().all(|r| r.version == PROTOCOL_VERSION));
-    let mut msgs = Vec::with_capacity(n);
-    let (mut published, mut received) = (0u64, 0u64);
-    for step in 0..steps {
-        msgs.clear();
-        msgs.extend((0..n).map(|i| WorldMsg { reward: tag(i), ..WorldMsg::new(Phase::Outcome, episode, step) }));
-        world.round(&msgs, &mut replies)?;
-        check_replies(&replies, n, Phase::Outcome, episode, step);
-        let sends: u32 = replies.iter().map(|r| r.communications).sum();
-        assert_eq!(sends as usize, n);
-        published += sends as u64;
-        msgs.clear();
-        let senders = replies.iter().filter(|r| r.communications > 0).fold(0u64, |m, r| m | 1 << r.agent);
-        msgs.extend((0..n).map(|_| WorldMsg {
-            knowledge: sends,
-            senders,
-            ..WorldMsg::new(Phase::Learn, episode, step)
-        }));
-        world.round(&msgs, &mut replies)?;
-        check_replies(&replies, n, Phase::Learn, episode, step);
-        assert!(replies.iter().all(|r| r.packets as usize == n - 1 && r.action == NO_ACTION));
-        received += replies.iter().map(|r| r.packets as u64).sum::<u64>();
-    }
-    // Knowledge is conserved: every publication reached every peer exactly once.
-    assert_eq!(received, published * (n as u64 - 1));
-    world.round(&vec![WorldMsg::new(Phase::Stop, episode, 0); n], &mut replies)?;
-    check_replies(&replies, n, Phase::Stop, episode, 0);
-    Ok(())
-}
-
-/// A whole run: N echo agents as processes, the world here; then every agent must exit cleanly.
+/// A whole run: N agents of the conformance suite as processes, the world here driving them as the
+/// suite does; then every agent must exit cleanly.
 fn run_lockstep(ns: &str, n: usize, wait: WaitMode, steps: u32, episode: u32) {
     let cfg = config(ns, n, wait);
     let mut procs = Procs::new(ns);
@@ -365,7 +274,11 @@ fn run_lockstep(ns: &str, n: usize, wait: WaitMode, steps: u32, episode: u32) {
     }
     {
         let mut world = IoxWorld::create(&cfg).expect("world");
-        drive(&mut world, n, steps, episode).expect("lockstep run");
+        let mut tally = Tally::new(n);
+        conformance::drive(&mut world, n, episode, steps, &mut tally).expect("lockstep run");
+        assert_eq!(tally.published, n as u64 * steps as u64);
+        // Knowledge is conserved: every publication reached every peer exactly once.
+        assert_eq!(tally.received, vec![(n as u64 - 1) * steps as u64; n]);
     }
     for k in 0..n {
         assert_eq!(procs.wait(k, Duration::from_secs(10)), Some(EXIT_STOPPED), "agent_{k} exit");
@@ -627,19 +540,6 @@ fn agent_without_world_times_out() {
 }
 
 #[test]
-fn world_without_agents_names_the_first_missing() {
-    let _g = serial();
-    let ns = test_ns("noagnt");
-    let cfg = IoxConfig { timeout: Duration::from_millis(300), ..config(&ns, 2, WaitMode::Yield) };
-    {
-        let _agent0 = IoxAgent::create(&cfg, 0).expect("agent 0");
-        let err = IoxWorld::create(&cfg).err().expect("agent_1 never comes");
-        assert!(matches!(&err, TransportError::Timeout { who, .. } if who == "agent_1"), "got {err}");
-    }
-    assert_clean(&ns);
-}
-
-#[test]
 fn a_process_that_read_another_configuration_is_refused_at_open_by_name() {
     let _g = serial();
     let ns = test_ns("conf");
@@ -689,9 +589,9 @@ fn knowledge_bus_in_one_process() {
     {
         let mut a0 = IoxAgent::create(&cfg, 0).expect("agent 0");
         let mut a1 = IoxAgent::create(&cfg, 1).expect("agent 1");
-        let msg = WorldMsg::new(Phase::Outcome, 3, 4);
-        assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
-        assert_eq!(a0.publish(&experience(0, &msg)).unwrap(), 1);
+        let experience = |sender| conformance::experience(sender, 3, 4);
+        assert_eq!(a0.publish(&experience(0)).unwrap(), 1);
+        assert_eq!(a0.publish(&experience(0)).unwrap(), 1);
         let mut got = Vec::new();
         a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
         assert!(got.is_empty(), "own publications are skipped");
@@ -708,7 +608,7 @@ fn knowledge_bus_in_one_process() {
         assert!(got.is_empty(), "the queue is empty");
         // A publication in someone else's name is for its receivers to refuse: it came over agent 1's
         // own service, so agent 0 names agent 1.
-        a1.publish(&experience(0, &msg)).unwrap();
+        a1.publish(&experience(0)).unwrap();
         let err = a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).expect_err("a peer spoke for agent_0");
         assert!(
             err.to_string()
@@ -716,10 +616,10 @@ fn knowledge_bus_in_one_process() {
             "{err}"
         );
         // More than knowledge_per_phase in one phase cannot be queued: an error after the timeout.
-        a0.publish(&experience(0, &msg)).unwrap();
-        a0.publish(&experience(0, &msg)).unwrap();
+        a0.publish(&experience(0)).unwrap();
+        a0.publish(&experience(0)).unwrap();
         let started = Instant::now();
-        let err = a0.publish(&experience(0, &msg)).expect_err("queues are full");
+        let err = a0.publish(&experience(0)).expect_err("queues are full");
         assert!(matches!(err, TransportError::Undelivered { .. }), "got {err}");
         assert!(started.elapsed() >= cfg.timeout);
         // A second agent_1 cannot take agent_1's place.

@@ -25,7 +25,7 @@ impl Harness for Iox {
     fn play(&self, id: usize, tank: Tank, release: &AtomicBool) -> Result<(), TransportError> {
         let mut end = IoxAgent::create(&self.0, id)?;
         let (link, bus) = end.split();
-        play_over(id, tank, link, bus, release)
+        play_over(id, self.0.agents, tank, link, bus, release)
     }
 }
 

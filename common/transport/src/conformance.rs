@@ -2,15 +2,20 @@
 //! tests: every backend (the in-memory bus, iceoryx2, Zenoh) runs the same cases through a small
 //! [`Harness`], and a backend's tests instantiate all of them with [`conformance_tests!`]:
 //!
-//! - ordering and counting: replies in id order, each answering its round's message; every
-//!   publication drained by every peer exactly once, never by its sender;
+//! - ordering and counting: each tank gets its own message of a round, and replies in id order, each
+//!   answering its round's message; every publication reaches every peer and is drained by every
+//!   peer exactly once, in its step, never by its sender;
 //! - refusal: a reply or a knowledge message in another tank's name never counts as that tank's;
-//! - liveness and stall verdicts: a tank that left is named dead, one that is alive but silent is
-//!   named overdue after the stall bound, and a tank names a world that left;
+//! - liveness and stall verdicts: a tank that never came is named once the timeout passed, one that
+//!   left is named dead, one that is alive but silent is named overdue after the stall bound, and a
+//!   tank names a world that left;
 //! - bounded waits: each of those verdicts comes within its bound.
 //!
 //! A backend whose world and tanks share one process (`Harness::SEPARATE` false) cannot lose a tank
 //! apart from the world; there the liveness cases check that the world names the tank that failed.
+//!
+//! A backend's own tests (real processes killed, stalled or writing lies past their link's checks)
+//! play and drive with the same [`Player`], [`play_over`] and [`drive`].
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -19,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use crate::{AgentLink, Bounds, KnowledgeBus, TransportError, WorldLink};
 use s2es_common::messages::{
-    AgentMsg, AugmentedExperience, Knowledge, KnowledgeKind, OBS_LEN, PROTOCOL_VERSION, Phase, WorldMsg,
+    AgentMsg, AugmentedExperience, Knowledge, KnowledgeKind, NO_ACTION, OBS_LEN, PROTOCOL_VERSION, Phase, WorldMsg,
 };
 
 /// What a backend provides to the suite.
@@ -41,8 +46,10 @@ pub trait Harness: Sized {
 /// What one tank of a case does, message by message (counted from 1, the Hello).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Tank {
-    /// Answers every message: publishes one experience in each Outcome round, drains the announced
-    /// ones in each Learn round and reports how many it got in `packets`.
+    /// Answers every message: publishes one experience in each Outcome round (refusing a message meant
+    /// for another tank, or a publication that did not reach every peer), drains the announced ones in
+    /// each Learn round (refusing anything but exactly one of this step from each announced peer) and
+    /// reports how many it got in `packets`.
     Honest,
     /// Honest until its `k`-th message, which it does not answer: it leaves, its ends dropped, as a
     /// killed process's are.
@@ -53,6 +60,8 @@ pub enum Tank {
     RepliesAsAt(u32, usize),
     /// In its Outcome rounds it publishes experiences labelled as tank `as_`'s.
     PublishesAs(usize),
+    /// Never opens its end (backends apart only).
+    Absent,
 }
 
 /// What a tank does with one message.
@@ -65,17 +74,24 @@ pub enum Move {
 /// A tank's state across the messages of a case; the same for every backend.
 pub struct Player {
     id: usize,
+    agents: usize,
     tank: Tank,
     seen: u32,
 }
 
-/// The experience tank `sender` publishes in Outcome round `step`.
-pub fn experience(sender: usize, step: u32) -> Knowledge {
+/// A value in [0, 1) that tells tank `id` apart: the reward of the Outcome message meant for it and the
+/// target of the experiences it publishes.
+pub fn tag(id: usize) -> f32 {
+    id as f32 / 64.0
+}
+
+/// The experience tank `sender` publishes in the Outcome round of `episode`, `step`.
+pub fn experience(sender: usize, episode: u32, step: u32) -> Knowledge {
     Knowledge::Augmented(AugmentedExperience {
         sender: sender as u32,
-        episode: 0,
+        episode,
         step,
-        y: 0.5,
+        y: tag(sender),
         q: 0.25,
         action: 2,
         has_q: 1,
@@ -85,8 +101,9 @@ pub fn experience(sender: usize, step: u32) -> Knowledge {
 }
 
 impl Player {
-    pub fn new(id: usize, tank: Tank) -> Player {
-        Player { id, tank, seen: 0 }
+    /// Tank `id` of a run of `agents`.
+    pub fn new(id: usize, agents: usize, tank: Tank) -> Player {
+        Player { id, agents, tank, seen: 0 }
     }
 
     /// This tank's move on `msg`.
@@ -101,18 +118,42 @@ impl Player {
         match msg.phase() {
             Some(Phase::Hello) => r.version = PROTOCOL_VERSION,
             Some(Phase::Outcome) => {
+                if msg.reward != tag(self.id) {
+                    return Err(TransportError::Protocol(format!("agent_{} got another agent's message", self.id)));
+                }
                 let sender = match self.tank {
                     Tank::PublishesAs(other) => other,
                     _ => self.id,
                 };
-                bus.publish(&experience(sender, msg.step))?;
+                let reached = bus.publish(&experience(sender, msg.episode, msg.step))?;
+                if reached != self.agents - 1 {
+                    return Err(TransportError::Protocol(format!(
+                        "agent_{} published to {reached} of {} peers",
+                        self.id,
+                        self.agents - 1
+                    )));
+                }
                 r.communications = 1;
                 r.packets = 1;
             }
             Some(Phase::Learn) => {
                 let mut got = Vec::new();
                 bus.drain(KnowledgeKind::Augmented, msg.senders, &mut got)?;
-                assert!(got.iter().all(|k| k.sender() != self.id), "agent_{} drained its own message", self.id);
+                let expected = (msg.senders & !(1u64 << self.id)).count_ones() as usize;
+                let mut senders: Vec<usize> = got.iter().map(Knowledge::sender).collect();
+                senders.sort_unstable();
+                senders.dedup();
+                let this_step = got.iter().all(|k| {
+                    matches!(k, Knowledge::Augmented(m)
+                        if (m.episode, m.step, m.y) == (msg.episode, msg.step, tag(m.sender as usize)))
+                });
+                if got.len() != expected || senders.len() != expected || senders.contains(&self.id) || !this_step {
+                    return Err(TransportError::Protocol(format!(
+                        "agent_{} drained {} experiences from {senders:?}, expected {expected} of this step",
+                        self.id,
+                        got.len()
+                    )));
+                }
                 r.packets = got.len() as u32;
             }
             _ => {}
@@ -126,15 +167,17 @@ impl Player {
     }
 }
 
-/// Play `tank` over one tank's two ends until Stop, a move that leaves, or silence until `release`.
+/// Play `tank`, tank `id` of `agents`, over its two ends until Stop, a move that leaves, or silence
+/// until `release`.
 pub fn play_over(
     id: usize,
+    agents: usize,
     tank: Tank,
     link: &mut dyn AgentLink,
     bus: &mut dyn KnowledgeBus,
     release: &AtomicBool,
 ) -> Result<(), TransportError> {
-    let mut player = Player::new(id, tank);
+    let mut player = Player::new(id, agents, tank);
     loop {
         let msg = link.recv()?;
         match player.on(&msg, bus)? {
@@ -163,9 +206,21 @@ pub struct Outcome {
     pub after: Duration,
     /// Each tank's own end: Ok, or its error.
     pub tanks: Vec<Result<(), TransportError>>,
+    pub tally: Tally,
+}
+
+/// What the rounds of [`drive`] counted.
+pub struct Tally {
+    /// The Outcome rounds' `communications`, summed.
+    pub published: u64,
     /// The Learn rounds' `packets` per tank, summed.
     pub received: Vec<u64>,
-    pub published: u64,
+}
+
+impl Tally {
+    pub fn new(agents: usize) -> Tally {
+        Tally { published: 0, received: vec![0; agents] }
+    }
 }
 
 /// Hello, `steps` × (Outcome, Learn), Stop, over `H`; every reply checked against its round.
@@ -173,11 +228,10 @@ pub fn run<H: Harness + Sync>(agents: usize, bounds: Bounds, tanks: Vec<Tank>, s
     let h = H::new(agents, bounds);
     let release = AtomicBool::new(false);
     let ends: Mutex<Vec<Result<(), TransportError>>> = Mutex::new((0..agents).map(|_| Ok(())).collect());
-    let mut out =
-        Outcome { world: Ok(()), after: Duration::ZERO, tanks: Vec::new(), received: vec![0; agents], published: 0 };
+    let mut out = Outcome { world: Ok(()), after: Duration::ZERO, tanks: Vec::new(), tally: Tally::new(agents) };
     thread::scope(|s| {
         if H::SEPARATE {
-            for (id, &tank) in tanks.iter().enumerate() {
+            for (id, &tank) in tanks.iter().enumerate().filter(|(_, t)| **t != Tank::Absent) {
                 let (h, release, ends) = (&h, &release, &ends);
                 s.spawn(move || {
                     let r = h.play(id, tank, release);
@@ -187,7 +241,7 @@ pub fn run<H: Harness + Sync>(agents: usize, bounds: Bounds, tanks: Vec<Tank>, s
         }
         out.world = h.world(tanks.clone()).and_then(|mut world| {
             let started = Instant::now();
-            let rounds = drive(&mut *world, agents, steps, &mut out);
+            let rounds = drive(&mut *world, agents, 0, steps, &mut out.tally);
             out.after = started.elapsed();
             rounds
         });
@@ -197,38 +251,55 @@ pub fn run<H: Harness + Sync>(agents: usize, bounds: Bounds, tanks: Vec<Tank>, s
     out
 }
 
-fn check(replies: &[AgentMsg], msgs: &[WorldMsg]) {
+/// One reply per tank, in id order, each answering its round's message and advising no action.
+pub fn check(replies: &[AgentMsg], msgs: &[WorldMsg]) {
     assert_eq!(replies.len(), msgs.len(), "one reply per tank");
     for (i, (r, m)) in replies.iter().zip(msgs).enumerate() {
         assert_eq!(
-            (r.agent as usize, r.episode, r.step, r.phase),
-            (i, m.episode, m.step, m.phase),
+            (r.agent as usize, r.episode, r.step, r.phase, r.action),
+            (i, m.episode, m.step, m.phase, NO_ACTION),
             "reply {i} in id order, to its round"
         );
     }
 }
 
-fn drive(world: &mut dyn WorldLink, n: usize, steps: u32, out: &mut Outcome) -> Result<(), TransportError> {
+/// Hello, `steps` × (Outcome, Learn), Stop of `episode` over `n` tanks of [`Player`]s: every reply
+/// [`check`]ed against its round, the Hello's in this protocol, each Outcome message the tank's own
+/// (its [`tag`] as reward) and published by every tank, each Learn round's `packets` the count of peers
+/// the world announced to the tank; the counts go into `tally`.
+pub fn drive(
+    world: &mut dyn WorldLink,
+    n: usize,
+    episode: u32,
+    steps: u32,
+    tally: &mut Tally,
+) -> Result<(), TransportError> {
     let mut replies = Vec::new();
-    let hello = vec![WorldMsg::new(Phase::Hello, 0, 0); n];
+    let hello = vec![WorldMsg::new(Phase::Hello, episode, 0); n];
     world.round(&hello, &mut replies)?;
     check(&replies, &hello);
+    assert!(replies.iter().all(|r| r.version == PROTOCOL_VERSION), "every tank speaks this protocol");
     for step in 0..steps {
-        let outcome = vec![WorldMsg::new(Phase::Outcome, 0, step); n];
+        let outcome: Vec<WorldMsg> =
+            (0..n).map(|i| WorldMsg { reward: tag(i), ..WorldMsg::new(Phase::Outcome, episode, step) }).collect();
         world.round(&outcome, &mut replies)?;
         check(&replies, &outcome);
         let sent: u32 = replies.iter().map(|r| r.communications).sum();
+        assert_eq!(sent as usize, n, "every tank published once in step {step}");
         let senders = replies.iter().filter(|r| r.communications > 0).fold(0u64, |m, r| m | 1 << r.agent);
-        out.published += sent as u64;
-        let learn: Vec<WorldMsg> =
-            (0..n).map(|_| WorldMsg { knowledge: sent, senders, ..WorldMsg::new(Phase::Learn, 0, step) }).collect();
+        tally.published += sent as u64;
+        let learn: Vec<WorldMsg> = (0..n)
+            .map(|_| WorldMsg { knowledge: sent, senders, ..WorldMsg::new(Phase::Learn, episode, step) })
+            .collect();
         world.round(&learn, &mut replies)?;
         check(&replies, &learn);
-        for r in &replies {
-            out.received[r.agent as usize] += r.packets as u64;
+        for (i, r) in replies.iter().enumerate() {
+            let announced = (senders & !(1u64 << i)).count_ones();
+            assert_eq!(r.packets, announced, "agent_{i} drained every announced peer's experience of step {step}");
+            tally.received[i] += r.packets as u64;
         }
     }
-    let stop = vec![WorldMsg::new(Phase::Stop, 0, 0); n];
+    let stop = vec![WorldMsg::new(Phase::Stop, episode, 0); n];
     world.round(&stop, &mut replies)?;
     check(&replies, &stop);
     Ok(())
@@ -253,9 +324,9 @@ pub fn ordering_and_counting<H: Harness + Sync>() {
     let (n, steps) = (3, 20);
     let o = run::<H>(n, bounds(5_000, None), vec![Tank::Honest; n], steps);
     assert!(o.world.is_ok(), "{}: {} (the tanks: {:?})", H::NAME, text(&o.world), o.tanks);
-    assert_eq!(o.published, n as u64 * steps as u64, "{}", H::NAME);
+    assert_eq!(o.tally.published, n as u64 * steps as u64, "{}", H::NAME);
     assert_eq!(
-        o.received,
+        o.tally.received,
         vec![(n as u64 - 1) * steps as u64; n],
         "{}: each tank drains every peer's messages once",
         H::NAME
@@ -283,6 +354,17 @@ pub fn knowledge_in_another_name_is_refused<H: Harness + Sync>() {
     let said = [text(&o.world), text(&o.tanks[0]), text(&o.tanks[1]), text(&o.tanks[2])].join(" | ");
     assert!(o.world.is_err(), "{}: the run went on after forged knowledge ({said})", H::NAME);
     assert!(said.contains("agent_1"), "{}: the forger is not named: {said}", H::NAME);
+}
+
+/// A world whose tank never opened its end names that tank, the first one missing (not merely the
+/// first of the run), once the timeout passed.
+pub fn a_tank_that_never_came_is_named<H: Harness + Sync>() {
+    if !H::SEPARATE {
+        return;
+    }
+    let o = run::<H>(3, bounds(2_000, None), vec![Tank::Honest, Tank::Absent, Tank::Honest], 1);
+    let said = text(&o.world);
+    assert!(matches!(&o.world, Err(TransportError::Timeout { who, .. }) if who == "agent_1"), "{}: {said}", H::NAME);
 }
 
 /// A tank that left is named dead (or, in one process, named as the tank that failed) well within
@@ -371,6 +453,10 @@ macro_rules! conformance_tests {
             $crate::conformance::knowledge_in_another_name_is_refused::<$h>();
         }
         #[test]
+        fn conformance_a_tank_that_never_came_is_named() {
+            $crate::conformance::a_tank_that_never_came_is_named::<$h>();
+        }
+        #[test]
         fn conformance_a_tank_that_left_is_named() {
             $crate::conformance::a_tank_that_left_is_named::<$h>();
         }
@@ -413,7 +499,7 @@ mod memory {
             Memory(agents)
         }
         fn world(&self, tanks: Vec<Tank>) -> Result<Box<dyn WorldLink + '_>, TransportError> {
-            let handlers = tanks.into_iter().enumerate().map(|(i, t)| Handler(Player::new(i, t))).collect();
+            let handlers = tanks.into_iter().enumerate().map(|(i, t)| Handler(Player::new(i, self.0, t))).collect();
             Ok(Box::new(InProcess::new(handlers, Limits::for_agents(self.0))))
         }
         fn play(&self, _: usize, _: Tank, _: &AtomicBool) -> Result<(), TransportError> {

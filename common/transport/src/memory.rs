@@ -119,7 +119,7 @@ mod tests {
     use s2es_common::messages::EVERY_SENDER;
 
     fn exp(sender: u32) -> Knowledge {
-        crate::conformance::experience(sender as usize, 0)
+        crate::conformance::experience(sender as usize, 0, 0)
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! The Zenoh transport over loopback, world and agents as threads of this test (each with its own
-//! session and TCP link, as separate processes would have).
+//! session and TCP link, as separate processes would have): what only this backend has (its opening
+//! handshake, lies written on the wire past a link's checks, TLS and access control, its batches).
+//! The contract's cases are the conformance suite's (`tests/conformance.rs`).
 
 use super::*;
 use s2es_common::checks::Limits;
@@ -50,42 +52,6 @@ fn round(world: &mut ZenohWorld, phase: Phase) -> Result<Vec<AgentMsg>, Transpor
 }
 
 #[test]
-fn a_round_and_knowledge_between_tanks_over_loopback() {
-    let cfg = config(3);
-    let world = world_thread(&cfg);
-    thread::sleep(Duration::from_millis(200));
-    let tanks: Vec<_> = (0..3)
-        .map(|id| {
-            let cfg = cfg.clone();
-            thread::spawn(move || -> Result<Vec<usize>, TransportError> {
-                let mut a = agent(&cfg, id);
-                let (link, bus) = a.split();
-                let hello = link.recv()?;
-                assert_eq!(hello.phase(), Some(Phase::Hello));
-                // Knowledge first, then the reply: it is queued at every peer before the next round.
-                assert_eq!(bus.publish(&s2es_transport::conformance::experience(id, 0))?, 2);
-                link.reply(&AgentMsg::reply_to(id, &hello))?;
-                let learn = link.recv()?;
-                let mut got = Vec::new();
-                bus.drain(KnowledgeKind::Augmented, s2es_common::messages::EVERY_SENDER, &mut got)?;
-                link.reply(&AgentMsg::reply_to(id, &learn))?;
-                Ok(got.iter().map(Knowledge::sender).collect())
-            })
-        })
-        .collect();
-    let mut world = world.join().unwrap().unwrap();
-    let replies = round(&mut world, Phase::Hello).unwrap();
-    assert_eq!(replies.iter().map(|r| r.agent).collect::<Vec<_>>(), vec![0, 1, 2], "answers in id order");
-    round(&mut world, Phase::Stop).unwrap();
-    for (id, t) in tanks.into_iter().enumerate() {
-        let mut senders = t.join().unwrap().unwrap();
-        senders.sort();
-        let peers: Vec<usize> = (0..3).filter(|&j| j != id).collect();
-        assert_eq!(senders, peers, "agent_{id} drains every peer's message and not its own");
-    }
-}
-
-#[test]
 fn another_protocol_version_is_refused_at_start() {
     let cfg = config(1);
     let world = world_thread(&cfg);
@@ -109,22 +75,6 @@ fn a_tank_that_read_another_configuration_is_refused_by_name() {
     let text = err.to_string();
     assert!(matches!(err, TransportError::Protocol(_)), "{text}");
     assert!(text.starts_with("protocol violation: agent_0 read another configuration than world"), "{text}");
-}
-
-#[test]
-fn a_vanished_tank_is_named_within_the_timeout() {
-    let cfg = config(2);
-    let world = world_thread(&cfg);
-    thread::sleep(Duration::from_millis(200));
-    let keep = agent(&cfg, 0);
-    let gone = agent(&cfg, 1);
-    let mut world = world.join().unwrap().unwrap();
-    drop(gone);
-    let started = Instant::now();
-    let err = round(&mut world, Phase::Hello).unwrap_err();
-    assert!(matches!(&err, TransportError::PeerDead { who } if who == "agent_1"), "got {err}");
-    assert!(started.elapsed() < cfg.timeout, "named after {:?}", started.elapsed());
-    drop(keep);
 }
 
 #[test]

@@ -53,7 +53,7 @@ impl Harness for Zenoh {
     fn play(&self, id: usize, tank: Tank, release: &AtomicBool) -> Result<(), TransportError> {
         let mut end = ZenohAgent::create(&self.0, id, KnowledgeServices::experience())?;
         let (link, bus) = end.split();
-        play_over(id, tank, link, bus, release)
+        play_over(id, self.0.agents, tank, link, bus, release)
     }
 }
 
