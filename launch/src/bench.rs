@@ -1,7 +1,8 @@
 //! `s2es bench`: the wall time of the multi-process system against the in-process runner on the same
 //! work, measured in one invocation and reported as ratios (never asserted in tests), beside the
-//! machine's floor (a plain barrier of as many processes, `s2es_iox::barrier`, or Zenoh's ping–pong) and where a step's time
-//! goes in the processes (`transport.profile`).
+//! machine's floor (the backend's, through `s2es_link::floor_us`: a plain barrier of as many processes
+//! for iceoryx2, a ping–pong for Zenoh) and where a step's time goes in the processes
+//! (`transport.profile`).
 
 use crate::rundir::RunDir;
 use s2es_common::Config;

@@ -1,4 +1,4 @@
-//! The multi-process runner: spawn one world and N agent processes over iceoryx2, show progress,
+//! The multi-process runner: spawn one world and N agent processes (iceoryx2 or Zenoh), show progress,
 //! reap them, and turn any crash into one line naming the process, with no shared memory left.
 
 use crate::child::{self, SpawnError};
