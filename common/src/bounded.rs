@@ -53,6 +53,16 @@ pub fn write_file(path: &Path, bytes: impl AsRef<[u8]>) -> io::Result<()> {
     create_file(path)?.write_all(bytes.as_ref())
 }
 
+/// `bytes` as `path`, written to `tmp` beside it and renamed over it, so a reader never sees half a
+/// file and a link planted at `path` is replaced, not followed; `tmp` is removed when that fails.
+pub fn replace_file(path: &Path, tmp: &Path, bytes: impl AsRef<[u8]>) -> io::Result<()> {
+    let written = write_file(tmp, bytes).and_then(|_| std::fs::rename(tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(tmp);
+    }
+    written
+}
+
 /// `dir`, made with mode 0700 if it is not there, as a private folder of this user: a folder (not a
 /// link) of this uid that no one else can write. Otherwise what stands there instead, e.g.
 /// `it is a symbolic link of uid 1002, mode 777`.

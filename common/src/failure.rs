@@ -97,11 +97,7 @@ impl Failure {
         let path = run_dir.join(files::failure(role));
         let tmp = run_dir.join(format!("{}.tmp", files::failure(role)));
         let json = serde_json::to_string(self).expect("a failure serializes") + "\n";
-        let written = bounded::write_file(&tmp, json).and_then(|_| std::fs::rename(&tmp, &path));
-        if written.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        written
+        bounded::replace_file(&path, &tmp, json)
     }
 
     /// `role`'s failure file, if it holds a record: a regular file reached without a link, within

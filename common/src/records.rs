@@ -409,9 +409,7 @@ impl Summary {
         let tmp = dir.join(".summary.json.tmp");
         let text = serde_json::to_string_pretty(self).expect("summary serializes") + "\n";
         // Written aside and renamed, so a reader never sees half a summary.
-        let aside = crate::bounded::write_file(&tmp, &text).and_then(|_| std::fs::rename(&tmp, &path));
-        let Err(source) = aside else { return Ok(()) };
-        let _ = std::fs::remove_file(&tmp);
+        let Err(source) = crate::bounded::replace_file(&path, &tmp, &text) else { return Ok(()) };
         // A full disk has no room for a second copy, but the old summary's blocks take the new one.
         overwrite_in_place(&path, text.as_bytes()).map_err(|_| RecordError { path, source })
     }

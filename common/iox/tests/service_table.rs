@@ -47,6 +47,13 @@ fn documented() -> BTreeSet<(String, String)> {
     services
 }
 
+/// An end (or why it did not open), held until the listing is taken.
+fn hold<T, E>(end: Result<T, E>, opened: &Barrier, listed: &Barrier) -> Result<(), E> {
+    opened.wait();
+    listed.wait();
+    end.map(drop)
+}
+
 #[test]
 fn the_architecture_docs_service_table_is_what_a_run_opens() {
     let ns = format!("s2es_st{}_", std::process::id());
@@ -62,25 +69,11 @@ fn the_architecture_docs_service_table_is_what_a_run_opens() {
     // others); the listing is taken while every end is open, whether or not all opened.
     let (opened, listed) = (Barrier::new(5), Barrier::new(5));
     let listing = std::thread::scope(|s| {
-        let world = s.spawn(|| {
-            let end = IoxWorld::create(&cfg);
-            opened.wait();
-            listed.wait();
-            end.map(drop)
-        });
-        let tanks: Vec<_> = (0..3)
-            .map(|i| {
-                let (cfg, opened, listed) = (&cfg, &opened, &listed);
-                s.spawn(move || {
-                    let end = IoxAgent::create(cfg, i);
-                    opened.wait();
-                    listed.wait();
-                    end.map(drop)
-                })
-            })
-            .collect();
+        let (cfg, opened, listed) = (&cfg, &opened, &listed);
+        let world = s.spawn(move || hold(IoxWorld::create(cfg), opened, listed));
+        let tanks: Vec<_> = (0..3).map(|i| s.spawn(move || hold(IoxAgent::create(cfg, i), opened, listed))).collect();
         opened.wait();
-        let listing = services(&cfg);
+        let listing = services(cfg);
         listed.wait();
         let ends: Vec<Result<(), _>> =
             std::iter::once(world).chain(tanks).map(|t| t.join().expect("no panic")).collect();
