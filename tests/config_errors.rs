@@ -143,7 +143,7 @@ fn a_launcher_without_its_binaries_says_which_is_missing() {
 fn a_layout_beyond_the_bounds_is_refused_in_one_line() {
     let dir = Scratch::new("biglayout");
     let tank = r#"{"x": 0, "y": 0, "heading": 0, "status": "active"}"#;
-    let tanks = vec![tank; 65].join(",");
+    let tanks = vec![tank; 257].join(",");
     std::fs::write(
         dir.path("many.json"),
         format!(r#"{{"size": 16, "tanks": [{tanks}], "target": [9, 9], "mines": []}}"#),
@@ -151,7 +151,7 @@ fn a_layout_beyond_the_bounds_is_refused_in_one_line() {
     .unwrap();
     std::fs::write(dir.path("none.json"), r#"{"size": 16, "tanks": [], "target": [9, 9], "mines": []}"#).unwrap();
     for (file, what) in [
-        (dir.s("many.json"), "65 tanks; a layout holds 1..=64"),
+        (dir.s("many.json"), "257 tanks; a layout holds 1..=256"),
         (dir.s("none.json"), "0 tanks"),
         ("/dev/zero".to_string(), "larger than 16 MiB"),
     ] {

@@ -13,7 +13,6 @@ use s2es_common::config::{EtlConfig, Shared};
 use s2es_common::csvfile::CsvWriter;
 use s2es_common::failure::{Failure, What};
 use s2es_common::files;
-use s2es_common::messages::is_sender;
 use s2es_common::names::Tank;
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{RecordError, TrafficRow};
@@ -402,9 +401,9 @@ impl AgentDriver {
 
     /// The peers' messages the world announced: `announced` in all, `own` of them this tank's.
     fn peers_announced(&self, msg: &WorldMsg, own: u32) -> Result<u32, AgentError> {
-        if is_sender(msg.senders, self.me) != (own > 0) {
+        if msg.senders.contains(self.me) != (own > 0) {
             return Err(
-                self.protocol(format!("the world announced the senders {:#x}, but this tank sent {own}", msg.senders))
+                self.protocol(format!("the world announced the senders {}, but this tank sent {own}", msg.senders))
             );
         }
         msg.knowledge.checked_sub(own).ok_or_else(|| {
@@ -425,8 +424,7 @@ impl AgentDriver {
         self.inbox.clear();
         let t = self.profile.start();
         // Only the peers the world announced; this tank's own messages never come back.
-        let peers = msg.senders & !(1u64 << self.me);
-        bus.drain(kind, peers, &mut self.inbox)?;
+        bus.drain(kind, &msg.senders.without(self.me), &mut self.inbox)?;
         self.profile.stop(Activity::Drain, t);
         if self.inbox.len() != expected as usize {
             return Err(AgentError::Shortfall {
@@ -646,7 +644,7 @@ impl AgentDriver {
             self.count_sent(&answer, 1);
             reply.communications += 1;
             reply.packets += 1;
-            reply.answered |= 1u64.checked_shl(q.sender).unwrap_or(0);
+            reply.answered = reply.answered.with(q.sender as usize);
         }
         Ok(())
     }
@@ -749,9 +747,9 @@ pub fn serve<L: AgentLink + ?Sized, B: KnowledgeBus + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use s2es_common::NO_ACTION;
     use s2es_common::checks::Limits;
     use s2es_common::config::build::ConfigBuilder;
+    use s2es_common::{NO_ACTION, Senders};
     use s2es_transport::MemoryBus;
 
     /// A run of `agents` tanks of `algo`, without checkpoints.
@@ -796,7 +794,7 @@ mod tests {
         let reply = tank.on_message(&last, &mut bus.port(0)).unwrap();
         assert_eq!((reply.communications, reply.packets, reply.action), (1, 2, NO_ACTION));
         let mut got = Vec::new();
-        bus.port(2).drain(KnowledgeKind::Episode, s2es_common::messages::EVERY_SENDER, &mut got).unwrap();
+        bus.port(2).drain(KnowledgeKind::Episode, &Senders::EVERY, &mut got).unwrap();
         let [Knowledge::Episode(t)] = &got[..] else { panic!("one episode, got {got:?}") };
         assert_eq!(t.iter().map(|x| x.obs).collect::<Vec<_>>(), obs[..2]);
         assert_eq!(t.iter().map(|x| x.next_obs).collect::<Vec<_>>(), obs[1..]);
@@ -812,7 +810,7 @@ mod tests {
         (crash.end, crash.terminated, crash.episode_over) = (EndKind::Mine as u8, 1, 1);
         assert_eq!(other.on_message(&crash, &mut bus.port(1)).unwrap().communications, 0);
         let mut end = world_msg(Phase::EpisodeEnd, 1, None);
-        (end.knowledge, end.senders) = (1, 0b1);
+        (end.knowledge, end.senders) = (1, Senders::NONE.with(0));
         let before = other.learner().network().clone();
         other.on_message(&end, &mut bus.port(1)).unwrap();
         assert_ne!(other.learner().network(), &before, "the received episode was replayed");
@@ -851,7 +849,8 @@ mod tests {
                     bus.port(j).publish(&peer(j as u32)).unwrap();
                 }
                 let mut learn = world_msg(Phase::Learn, 0, None);
-                (learn.knowledge, learn.senders) = (3 + sent, 0b1110 | sent as u64);
+                (learn.knowledge, learn.senders) =
+                    (3 + sent, if sent == 0 { Senders::first(4).without(0) } else { Senders::first(4) });
                 tank.on_message(&learn, &mut bus.port(0)).unwrap();
                 tank.learner().network().clone()
             })
@@ -932,7 +931,7 @@ mod tests {
                 tank.state = state;
                 let mut msg = WorldMsg::new(phase, 0, 0);
                 msg.knowledge = if matches!(phase, Advise | Learn | EpisodeEnd) { own_sends(&state) } else { 0 };
-                msg.senders = msg.knowledge as u64;
+                msg.senders = Senders::first(msg.knowledge as usize);
                 let result = tank.on_message(&msg, &mut bus.port(0));
                 assert_eq!(result.is_ok(), accepted.contains(&phase), "{phase:?} while {}: {result:?}", state.name());
                 if let Err(e) = result {

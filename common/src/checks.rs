@@ -17,7 +17,7 @@
 use crate::config::{Config, MAX_AGENTS};
 use crate::messages::{
     AgentMsg, Answer, AugmentedExperience, EndKind, Inquiry, Knowledge, N_ACTIONS, NO_ACTION, Observation, Phase,
-    RegularExperience, WorldMsg,
+    RegularExperience, Senders, WorldMsg,
 };
 use crate::names::Tank;
 
@@ -148,13 +148,13 @@ impl Limits {
                 format!("is {}, more than the run's {} tanks send", m.knowledge, self.agents),
             ));
         }
-        if m.senders & !self.all() != 0 {
-            return Err(reject("senders", format!("{:#x} names tanks outside the run", m.senders)));
+        if !m.senders.minus(self.all()).is_empty() {
+            return Err(reject("senders", format!("{} names tanks outside the run", m.senders)));
         }
-        if m.senders.count_ones() != m.knowledge {
+        if m.senders.count() != m.knowledge {
             return Err(reject(
                 "senders",
-                format!("names {} tanks, but knowledge is {}", m.senders.count_ones(), m.knowledge),
+                format!("names {} tanks, but knowledge is {}", m.senders.count(), m.knowledge),
             ));
         }
         bounded("reward", m.reward, 0.0, 1.0)?;
@@ -192,12 +192,8 @@ impl Limits {
         if m.packets as usize > most {
             return Err(reject("packets", format!("is {}, more than {most}", m.packets)));
         }
-        let allowed = self.all() & !(1u64 << agent);
-        if m.answered & !allowed != 0 {
-            return Err(reject(
-                "answered",
-                format!("{:#x} names tanks outside the run or the tank itself", m.answered),
-            ));
+        if !m.answered.minus(self.all().without(agent)).is_empty() {
+            return Err(reject("answered", format!("{} names tanks outside the run or the tank itself", m.answered)));
         }
         if m.action != NO_ACTION {
             action("action", m.action)?;
@@ -205,9 +201,9 @@ impl Limits {
         Ok(())
     }
 
-    /// Bit i for every agent i of the run.
-    fn all(&self) -> u64 {
-        if self.agents >= 64 { u64::MAX } else { (1u64 << self.agents) - 1 }
+    /// Every agent of the run.
+    fn all(&self) -> Senders {
+        Senders::first(self.agents)
     }
 
     /// An agent id of the run.
@@ -385,9 +381,9 @@ mod tests {
         assert_eq!(field_of(l.world_msg(&WorldMsg { valid: 0, ..w })), "valid");
         assert_eq!(field_of(l.world_msg(&WorldMsg { end: 5, ..w })), "end");
         assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 5, ..w })), "knowledge");
-        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 2, senders: 0b1010, ..w })), "");
-        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, senders: 1 << N, ..w })), "senders");
-        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, senders: 0b11, ..w })), "senders");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 2, senders: ids(&[1, 3]), ..w })), "");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, senders: ids(&[N]), ..w })), "senders");
+        assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, senders: ids(&[0, 1]), ..w })), "senders");
         assert_eq!(field_of(l.world_msg(&WorldMsg { knowledge: 1, ..w })), "senders");
         assert_eq!(field_of(l.world_msg(&WorldMsg { starts_next: 1, episode: 99, ..w })), "starts_next");
         assert_eq!(field_of(l.world_msg(&WorldMsg::new(Phase::Stop, 0, 0))), "");
@@ -400,13 +396,17 @@ mod tests {
             ("action", AgentMsg { action: 9, ..a }),
             ("action", AgentMsg { action: 250, ..a }),
             ("agent", AgentMsg { agent: 4, ..a }),
-            ("answered", AgentMsg { answered: 1 << 2, ..a }),
-            ("answered", AgentMsg { answered: 1 << 4, ..a }),
+            ("answered", AgentMsg { answered: ids(&[2]), ..a }),
+            ("answered", AgentMsg { answered: ids(&[4]), ..a }),
             ("communications", AgentMsg { communications: 5, ..a }),
             ("packets", AgentMsg { packets: 31, ..a }),
         ] {
             assert_eq!(field_of(l.agent_msg(&bad)), f, "{bad:?}");
         }
+    }
+
+    fn ids(ids: &[usize]) -> Senders {
+        ids.iter().copied().collect()
     }
 
     /// Any bytes as a payload: never a panic.
@@ -471,8 +471,7 @@ mod tests {
             && m.phase <= 8
             && m.communications as usize <= N
             && m.packets <= 30
-            && m.answered & !0b1111 == 0
-            && m.answered & (1 << m.agent.min(63)) == 0
+            && m.answered.iter().all(|j| j < N && j != m.agent as usize)
             && (m.action < 5 || m.action == NO_ACTION)
     }
 
@@ -482,14 +481,14 @@ mod tests {
         let float = prop_oneof![Just(0.0f32), Just(0.5), Just(1.0), Just(1.8), Just(2.0), Just(f32::NAN), any::<f32>()];
         proptest::collection::vec(
             prop_oneof![byte.prop_map(|b| vec![b, 0, 0, 0]), float.prop_map(|f| f.to_le_bytes().to_vec())],
-            48,
+            52,
         )
         .prop_map(|words| words.concat())
     }
 
     proptest! {
         #[test]
-        fn random_payloads_are_accepted_exactly_when_valid(bytes in prop_oneof![nearly_valid(), proptest::collection::vec(any::<u8>(), 192)]) {
+        fn random_payloads_are_accepted_exactly_when_valid(bytes in prop_oneof![nearly_valid(), proptest::collection::vec(any::<u8>(), 208)]) {
             let l = lim();
             let m: AugmentedExperience = from_bytes(&bytes);
             prop_assert_eq!(l.knowledge(&Knowledge::Augmented(m), ME).is_ok(), augmented_ok(&m), "{:?}", m);

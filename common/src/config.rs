@@ -4,6 +4,9 @@
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// Most tanks a run may have.
+pub use crate::messages::MAX_AGENTS;
+
 /// A configuration mistake: which field, and why.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("invalid configuration: {field}: {reason}")]
@@ -593,8 +596,6 @@ pub const TD_WARMUP: u32 = 10;
 /// Longest `transfer.window`: the quantile costs O(window) per own transition.
 pub const MAX_TD_WINDOW: u32 = 100_000;
 
-/// Most tanks a run may have (every iceoryx2 service is sized from it).
-pub const MAX_AGENTS: u32 = 64;
 /// Longest episode: the world and every tank hold an episode's steps in memory.
 pub const MAX_STEPS: u32 = 100_000;
 /// Largest `learner.init_range` and `learner.learning_rate`: beyond them the network's sums leave
@@ -1203,6 +1204,7 @@ mod tests {
     fn every_bad_field_is_named() {
         let cases: &[(&str, &str)] = &[
             ("run.agents=0", "run.agents"),
+            ("run.agents=257", "run.agents"),
             ("run.size=1", "run.size"),
             ("run.episodes=0", "run.episodes"),
             ("learner.epsilon_start=1.5", "learner.epsilon_start"),
@@ -1255,6 +1257,7 @@ mod tests {
         }
         assert!(with(&["learner.init_range=10", "learner.learning_rate=10", "run.max_steps=100000"]).is_ok());
         assert!(with(&["run.algo=episode-sharing", "run.agents=30", "run.size=25"]).is_ok());
+        assert!(with(&["run.agents=256", "run.size=32"]).is_ok(), "the protocol holds 256 tanks");
     }
 
     #[test]

@@ -12,7 +12,96 @@ pub const N_ACTIONS: usize = 5;
 pub type Observation = [f32; OBS_LEN];
 /// Bumped whenever a payload, the phase protocol or the service layout changes; world and agents
 /// refuse a mismatch.
-pub const PROTOCOL_VERSION: u32 = 7;
+pub const PROTOCOL_VERSION: u32 = 8;
+/// Most tanks a run may have: the width of a [`Senders`] set (every iceoryx2 service is sized from
+/// the run, not from this).
+pub const MAX_AGENTS: u32 = 256;
+const SENDER_WORDS: usize = MAX_AGENTS as usize / 64;
+
+/// A set of tanks of a run, tank j at bit j % 64 of word j / 64: who sent the knowledge a world
+/// message announces, or whom a tank answered. As wide as [`MAX_AGENTS`], so that no run it allows is
+/// capped by the protocol; fixed, so that every payload keeps one size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::Senders"))]
+#[repr(C)]
+pub struct Senders {
+    pub words: [u64; SENDER_WORDS],
+}
+
+impl Senders {
+    pub const NONE: Senders = Senders { words: [0; SENDER_WORDS] };
+    /// Every tank (what a drain outside the phase protocol asks for).
+    pub const EVERY: Senders = Senders { words: [u64::MAX; SENDER_WORDS] };
+
+    /// Tanks 0..n.
+    pub fn first(n: usize) -> Senders {
+        let mut s = Senders::NONE;
+        for (w, word) in s.words.iter_mut().enumerate() {
+            let bits = n.saturating_sub(w * 64).min(64);
+            *word = if bits == 64 { u64::MAX } else { (1u64 << bits) - 1 };
+        }
+        s
+    }
+
+    /// Whether tank `id` is in the set (false for ids beyond [`MAX_AGENTS`]).
+    #[inline]
+    pub fn contains(&self, id: usize) -> bool {
+        self.words.get(id / 64).is_some_and(|w| w >> (id % 64) & 1 == 1)
+    }
+
+    /// The set with tank `id` (unchanged for ids beyond [`MAX_AGENTS`], which no run has).
+    #[must_use]
+    pub fn with(mut self, id: usize) -> Senders {
+        if let Some(w) = self.words.get_mut(id / 64) {
+            *w |= 1 << (id % 64);
+        }
+        self
+    }
+
+    /// The set without tank `id`.
+    #[must_use]
+    pub fn without(mut self, id: usize) -> Senders {
+        if let Some(w) = self.words.get_mut(id / 64) {
+            *w &= !(1 << (id % 64));
+        }
+        self
+    }
+
+    /// The tanks of `self` that are not in `other`.
+    #[must_use]
+    pub fn minus(self, other: Senders) -> Senders {
+        let mut s = self;
+        s.words.iter_mut().zip(other.words).for_each(|(w, o)| *w &= !o);
+        s
+    }
+
+    pub fn count(&self) -> u32 {
+        self.words.iter().map(|w| w.count_ones()).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.words.iter().all(|&w| w == 0)
+    }
+
+    /// The tanks in the set, in id order.
+    pub fn iter(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..MAX_AGENTS as usize).filter(|&id| self.contains(id))
+    }
+}
+
+impl FromIterator<usize> for Senders {
+    fn from_iter<I: IntoIterator<Item = usize>>(ids: I) -> Senders {
+        ids.into_iter().fold(Senders::NONE, Senders::with)
+    }
+}
+
+/// As error lines name a set: `{0, 3, 5}`.
+impl std::fmt::Display for Senders {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let ids: Vec<String> = self.iter().map(|id| id.to_string()).collect();
+        write!(f, "{{{}}}", ids.join(", "))
+    }
+}
 
 /// Which phase a world message opens (docs/architecture.md, "One time step, in phases"). After every
 /// phase that ends with a tank ready to act (Start, Outcome without sharing, Learn) the tank either
@@ -100,9 +189,9 @@ pub struct WorldMsg {
     pub knowledge: u32,
     /// The reward of the step this outcome reports (Outcome only).
     pub reward: f32,
-    /// Who sent the `knowledge` messages: bit j for agent j (one message each). A receiver reads only
-    /// these peers' queues, so a drain costs the messages sent, not the tanks in the run.
-    pub senders: u64,
+    /// Who sent the `knowledge` messages (one message each). A receiver reads only these peers'
+    /// queues, so a drain costs the messages sent, not the tanks in the run.
+    pub senders: Senders,
     /// `Phase` as u8.
     pub phase: u8,
     /// `EndKind` of this step for this tank (Outcome only).
@@ -132,14 +221,6 @@ pub struct WorldMsg {
     pub _tail: [u8; 4],
 }
 
-/// Whether bit `id` of a [`WorldMsg::senders`] mask is set (false for ids beyond the mask).
-pub fn is_sender(senders: u64, id: usize) -> bool {
-    id < 64 && senders >> id & 1 == 1
-}
-
-/// A senders mask that names every agent (what a drain outside the phase protocol asks for).
-pub const EVERY_SENDER: u64 = u64::MAX;
-
 impl WorldMsg {
     pub fn new(phase: Phase, episode: u32, step: u32) -> WorldMsg {
         WorldMsg {
@@ -147,7 +228,7 @@ impl WorldMsg {
             step,
             knowledge: 0,
             reward: 0.0,
-            senders: 0,
+            senders: Senders::NONE,
             phase: phase as u8,
             end: 0,
             terminated: 0,
@@ -183,14 +264,13 @@ pub struct AgentMsg {
     pub communications: u32,
     /// Knowledge packets (transitions' worth of payload) this agent sent in this phase.
     pub packets: u32,
-    /// Advise: bit `i` set when this agent answered agent `i` (the world tells each asker how many
-    /// answers to expect). `MAX_AGENTS` ≤ 64 keeps it one word.
-    pub answered: u64,
+    /// Advise: the tanks this agent answered (the world tells each asker whose answers to expect).
+    pub answered: Senders,
     /// `Phase` this answers, as u8.
     pub phase: u8,
     /// The chosen action, or `NO_ACTION` when the agent does not act in this phase.
     pub action: u8,
-    pub _pad: [u8; 2],
+    pub _pad: [u8; 6],
 }
 
 /// `AgentMsg::action` of an agent that does not act.
@@ -205,10 +285,10 @@ impl AgentMsg {
             version: 0,
             communications: 0,
             packets: 0,
-            answered: 0,
+            answered: Senders::NONE,
             phase: msg.phase,
             action: NO_ACTION,
-            _pad: [0; 2],
+            _pad: [0; 6],
         }
     }
 }
@@ -430,8 +510,8 @@ mod tests {
 
     #[test]
     fn payload_sizes_are_stable() {
-        assert_eq!(size_of::<WorldMsg>(), 16 + 8 + 8 + 72 + 4 + 72 + 4);
-        assert_eq!(size_of::<AgentMsg>(), 40);
+        assert_eq!(size_of::<WorldMsg>(), 16 + 32 + 8 + 72 + 4 + 72 + 4);
+        assert_eq!(size_of::<AgentMsg>(), 24 + 32 + 8);
         assert_eq!(size_of::<Inquiry>(), 16 + 72);
         assert_eq!(size_of::<Answer>(), 24);
         assert_eq!(size_of::<AugmentedExperience>(), 24 + 72);
@@ -443,6 +523,21 @@ mod tests {
         for (i, spec) in KINDS.iter().enumerate() {
             assert_eq!(spec.kind as usize, i);
         }
+    }
+
+    #[test]
+    fn a_set_holds_every_tank_a_run_may_have() {
+        let top = MAX_AGENTS as usize - 1;
+        let s: Senders = [0, 63, 64, 129, top].into_iter().collect();
+        assert_eq!(s.iter().collect::<Vec<_>>(), [0, 63, 64, 129, top]);
+        assert_eq!((s.count(), s.to_string()), (5, format!("{{0, 63, 64, 129, {top}}}")));
+        assert!(!s.contains(MAX_AGENTS as usize) && s.with(MAX_AGENTS as usize) == s);
+        assert_eq!(s.without(64).minus(Senders::first(64)).iter().collect::<Vec<_>>(), [129, top]);
+        for n in [0, 1, 63, 64, 65, 128, 200, MAX_AGENTS as usize] {
+            assert_eq!(Senders::first(n), (0..n).collect(), "{n}");
+        }
+        assert_eq!(Senders::first(MAX_AGENTS as usize), Senders::EVERY);
+        assert!(Senders::NONE.is_empty() && !Senders::EVERY.is_empty());
     }
 
     #[test]

@@ -271,7 +271,7 @@ def test_bad_arguments(kwargs, error, text):
     [
         ({"layout": "{not json"}, ValueError, "layout: not JSON"),
         ({"layout": 3}, TypeError, "layout must be a dict"),
-        ({"layout": {"tanks": [], "target": [1, 1], "mines": []}}, ValueError, "0 tanks; a layout holds 1..=64"),
+        ({"layout": {"tanks": [], "target": [1, 1], "mines": []}}, ValueError, "0 tanks; a layout holds 1..=256"),
         (
             {"layout": {"tanks": [{"x": 0, "y": 0, "heading": 0, "status": "active"}, {"x": 3, "y": 3, "heading": 0, "status": "active"}], "target": [1, 1], "mines": []}},
             ValueError,

@@ -7,7 +7,7 @@
 use s2es_agent::driver::{AgentDriver, serve};
 use s2es_common::config::build::from_run_dir;
 use s2es_common::names::namespace_for;
-use s2es_common::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
+use s2es_common::{AgentMsg, Knowledge, KnowledgeKind, Senders, WorldMsg};
 use s2es_iox::{IoxAgent, IoxConfig};
 use s2es_transport::{AgentLink, KnowledgeBus, TransportError};
 use std::path::PathBuf;
@@ -91,7 +91,7 @@ impl<B: KnowledgeBus> KnowledgeBus for HostileBus<'_, B> {
         let msg = self.corrupt.knowledge(msg);
         self.inner.send_to(peer, &msg)
     }
-    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&mut self, kind: KnowledgeKind, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         self.inner.drain(kind, from, out)
     }
 }

@@ -12,7 +12,7 @@ use s2es_common::names::{Tank, WORLD};
 use s2es_common::profile::{Activity, Profile};
 use s2es_common::records::{EpisodeRow, RecordError, RunTotals};
 use s2es_common::schedule::Schedule;
-use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, WorldMsg, is_valid};
+use s2es_common::{AgentMsg, Config, NO_ACTION, PROTOCOL_VERSION, Phase, Role, Senders, WorldMsg, is_valid};
 use s2es_transport::{TransportError, WorldLink};
 use std::path::Path;
 use std::time::Instant;
@@ -77,8 +77,8 @@ pub struct WorldDriver {
 struct RoundSends {
     communications: u32,
     packets: u64,
-    /// Bit i: agent i sent in the round.
-    senders: u64,
+    /// The agents that sent in the round.
+    senders: Senders,
 }
 
 /// Where the world is within an episode; each stage has one handler (`on_*`) that runs its round, or
@@ -105,7 +105,7 @@ enum Stage {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 struct Announcement {
     knowledge: u32,
-    senders: u64,
+    senders: Senders,
 }
 
 impl Announcement {
@@ -373,21 +373,19 @@ impl WorldDriver {
         self.broadcast(link, |_| asked.into_msg(WorldMsg::new(Phase::Advise, episode, step)))?;
         // An answer goes only to a tank that asked in this step (and never to its own sender).
         for (j, r) in self.replies.iter().enumerate() {
-            let stray = r.answered & !(asked.senders & !(1u64 << j));
-            if stray != 0 {
+            if let Some(stray) = r.answered.minus(asked.senders.without(j)).iter().next() {
                 return Err(WorldError::Protocol {
                     who: Role::Agent(j).to_string(),
-                    what: format!("answered {}, which did not ask", Tank(stray.trailing_zeros() as usize)),
+                    what: format!("answered {}, which did not ask", Tank(stray)),
                 });
             }
         }
         // Each asker learns how many answers are addressed to it, and from whom.
         let replies = &self.replies;
         fill(&mut self.msgs, self.params.agents, |i| {
-            let senders = (replies.iter().enumerate())
-                .filter(|(_, r)| r.answered & (1 << i) != 0)
-                .fold(0u64, |m, (j, _)| m | 1 << j);
-            let answers = Announcement { knowledge: senders.count_ones(), senders };
+            let senders: Senders =
+                (replies.iter().enumerate()).filter(|(_, r)| r.answered.contains(i)).map(|(j, _)| j).collect();
+            let answers = Announcement { knowledge: senders.count(), senders };
             answers.into_msg(WorldMsg::new(Phase::Decide, episode, step))
         });
         self.round(link)?;
@@ -462,9 +460,7 @@ impl WorldDriver {
         Ok(RoundSends {
             communications: self.replies.iter().map(|r| r.communications).sum(),
             packets: self.replies.iter().map(|r| r.packets as u64).sum(),
-            senders: (self.replies.iter().enumerate())
-                .filter(|(_, r)| r.communications > 0)
-                .fold(0u64, |m, (i, _)| m | 1 << i),
+            senders: (self.replies.iter().enumerate()).filter(|(_, r)| r.communications > 0).map(|(i, _)| i).collect(),
         })
     }
 
@@ -575,8 +571,8 @@ mod tests {
             Scripted(|i, m, valid, r| match (i, m.phase()) {
                 (0, Some(Phase::Start | Phase::Outcome)) => r.communications = 1,
                 (_, Some(Phase::Advise)) if i != 0 => {
-                    r.answered = if i == 1 { 0b101 } else { 0b001 };
-                    r.communications = r.answered.count_ones();
+                    r.answered = if i == 1 { [0, 2].into_iter().collect() } else { Senders::NONE.with(0) };
+                    r.communications = r.answered.count();
                 }
                 (0, Some(Phase::Decide)) | (_, Some(Phase::Start | Phase::Outcome)) => act(m, valid, r),
                 _ => {}

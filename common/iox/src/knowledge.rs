@@ -23,7 +23,7 @@ use iceoryx2::prelude::*;
 use s2es_common::checks::Limits;
 use s2es_common::kinds::KnowledgeServices;
 use s2es_common::messages::{
-    Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route, is_sender,
+    Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route, Senders,
 };
 use s2es_common::names::{Tank, agent_name};
 use s2es_transport::TransportError;
@@ -58,7 +58,7 @@ trait KindPorts {
     fn publish(&self, k: &Knowledge, to: usize) -> usize;
     /// The queued messages of peers (of those `from` names, where the layout has a queue per sender);
     /// never blocks.
-    fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
+    fn drain(&self, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
 }
 
 /// A sized payload of one kind.
@@ -129,7 +129,7 @@ impl<T: Payload> KindPorts for Broadcast<T> {
     /// One message per announced peer at most: a peer sends one per phase, so a second one, or one
     /// the world did not announce, waits in its queue and is refused at the next drain that reads it
     /// as a message of another step. Unannounced peers cost nothing (late in learning, most of them).
-    fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&self, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let receive = |sub: &Sub<T>| sub.receive().map(|s| s.map(|s| s.wrap())).map_err(|e| format!("{e:?}"));
         drain_own(self.id, self.kind, &self.peers, from, receive, out)
     }
@@ -141,11 +141,11 @@ fn drain_own<S>(
     id: usize,
     kind: KnowledgeKind,
     peers: &[(usize, S)],
-    from: u64,
+    from: &Senders,
     receive: impl Fn(&S) -> Result<Option<Knowledge>, String>,
     out: &mut Vec<Knowledge>,
 ) -> Result<(), TransportError> {
-    for (j, sub) in peers.iter().filter(|(j, _)| is_sender(from, *j)) {
+    for (j, sub) in peers.iter().filter(|(j, _)| from.contains(*j)) {
         let received = receive(sub).map_err(|e| middleware(format!("receive on {}: {e}", agent_service(kind, *j))))?;
         let Some(k) = received else { continue };
         if k.sender() != *j {
@@ -215,7 +215,7 @@ impl KindPorts for EpisodePorts {
         reached.unwrap_or(0)
     }
     /// One episode per announced peer at most, as [`Broadcast::drain`] takes experiences.
-    fn drain(&self, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&self, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let receive = |sub: &Sub<[RegularExperience]>| {
             sub.receive().map(|s| s.map(|s| Knowledge::Episode(s.to_vec()))).map_err(|e| format!("{e:?}"))
         };
@@ -258,7 +258,7 @@ impl<T: Payload> KindPorts for ToAsker<T> {
             _ => 0,
         }
     }
-    fn drain(&self, _: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&self, _: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         while let Some(s) =
             self.incoming.0.receive().map_err(|e| middleware(format!("receive on {}: {e:?}", self.name)))?
         {
@@ -366,7 +366,7 @@ impl AgentKnowledge {
     pub(super) fn drain(
         &mut self,
         kind: KnowledgeKind,
-        from: u64,
+        from: &Senders,
         out: &mut Vec<Knowledge>,
     ) -> Result<(), TransportError> {
         let before = out.len();

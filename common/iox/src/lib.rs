@@ -72,7 +72,7 @@ use iceoryx2::prelude::*;
 
 use s2es_common::checks::{Limits, Rejection};
 use s2es_common::config::WaitMode;
-use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, WorldMsg};
+use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, PROTOCOL_VERSION, Senders, WorldMsg};
 use s2es_common::names::{Tank, agent_name};
 use s2es_transport::{
     AgentLink, Bounds, KnowledgeBus, Slots, TankBackend, TransportError, WorldBackend, WorldLink, check_world_msg,
@@ -521,7 +521,7 @@ impl KnowledgeBus for IoxAgent {
     fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
         self.bus.send_to(peer, msg)
     }
-    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&mut self, kind: KnowledgeKind, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         self.bus.drain(kind, from, out)
     }
 }
@@ -622,7 +622,7 @@ impl KnowledgeBus for IoxBus {
     fn send_to(&mut self, peer: usize, msg: &Knowledge) -> Result<(), TransportError> {
         self.ports.send_to(peer, msg)
     }
-    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&mut self, kind: KnowledgeKind, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         self.ports.drain(kind, from, out)
     }
 }

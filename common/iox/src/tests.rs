@@ -10,7 +10,7 @@
 use super::*;
 use crate::namespace::{check_namespace, root_dir_of};
 use s2es_common::kinds::KnowledgeServices;
-use s2es_common::messages::{EVERY_SENDER, Phase};
+use s2es_common::messages::{Phase, Senders};
 use s2es_common::names::{DEFAULT_KNOWLEDGE_PER_PHASE, namespace_for};
 use s2es_transport::conformance::{self, Move, Player, Tally, Tank};
 use std::process::{Child, Command, Stdio};
@@ -593,23 +593,23 @@ fn knowledge_bus_in_one_process() {
         assert_eq!(a0.publish(&experience(0)).unwrap(), 1);
         assert_eq!(a0.publish(&experience(0)).unwrap(), 1);
         let mut got = Vec::new();
-        a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        a0.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
         assert!(got.is_empty(), "own publications are skipped");
         // Only announced senders are read: agent 0's messages wait while the world names nobody.
-        a1.drain(KnowledgeKind::Augmented, 0b10, &mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, &Senders::NONE.with(1), &mut got).unwrap();
         assert!(got.is_empty(), "agent_0 was not announced");
         // A drain takes at most one message per peer (a peer sends one a phase): the second waits.
-        a1.drain(KnowledgeKind::Augmented, 0b01, &mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, &Senders::NONE.with(0), &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0]);
-        a1.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0, 0]);
         got.clear();
-        a1.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        a1.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
         assert!(got.is_empty(), "the queue is empty");
         // A publication in someone else's name is for its receivers to refuse: it came over agent 1's
         // own service, so agent 0 names agent 1.
         a1.publish(&experience(0)).unwrap();
-        let err = a0.drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).expect_err("a peer spoke for agent_0");
+        let err = a0.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).expect_err("a peer spoke for agent_0");
         assert!(
             err.to_string()
                 .contains("agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"),

@@ -9,7 +9,8 @@ use std::mem::{align_of, offset_of, size_of};
 
 use iceoryx2::prelude::ZeroCopySend;
 use s2es_common::messages::{
-    AgentMsg, Answer, AugmentedExperience, Inquiry, KINDS, KnowledgeKind, PROTOCOL_VERSION, RegularExperience, WorldMsg,
+    AgentMsg, Answer, AugmentedExperience, Inquiry, KINDS, KnowledgeKind, PROTOCOL_VERSION, RegularExperience, Senders,
+    WorldMsg,
 };
 use s2es_iox::{Slotted, Stamped};
 
@@ -65,6 +66,7 @@ fn code() -> BTreeMap<String, Layout> {
     let mut all = BTreeMap::from([
         ("WorldMsg".to_string(), world),
         ("AgentMsg".to_string(), reply),
+        ("Senders".to_string(), layout!(Senders: words)),
         ("Stamped<WorldMsg>".to_string(), layout!(Stamped<WorldMsg>: seq, msg)),
         ("Stamped<AgentMsg>".to_string(), layout!(Stamped<AgentMsg>: seq, msg)),
     ]);

@@ -24,7 +24,8 @@ use std::time::{Duration, Instant};
 
 use crate::{AgentLink, Bounds, KnowledgeBus, TransportError, WorldLink};
 use s2es_common::messages::{
-    AgentMsg, AugmentedExperience, Knowledge, KnowledgeKind, NO_ACTION, OBS_LEN, PROTOCOL_VERSION, Phase, WorldMsg,
+    AgentMsg, AugmentedExperience, Knowledge, KnowledgeKind, NO_ACTION, OBS_LEN, PROTOCOL_VERSION, Phase, Senders,
+    WorldMsg,
 };
 
 /// What a backend provides to the suite.
@@ -138,8 +139,8 @@ impl Player {
             }
             Some(Phase::Learn) => {
                 let mut got = Vec::new();
-                bus.drain(KnowledgeKind::Augmented, msg.senders, &mut got)?;
-                let expected = (msg.senders & !(1u64 << self.id)).count_ones() as usize;
+                bus.drain(KnowledgeKind::Augmented, &msg.senders, &mut got)?;
+                let expected = msg.senders.without(self.id).count() as usize;
                 let mut senders: Vec<usize> = got.iter().map(Knowledge::sender).collect();
                 senders.sort_unstable();
                 senders.dedup();
@@ -286,7 +287,7 @@ pub fn drive(
         check(&replies, &outcome);
         let sent: u32 = replies.iter().map(|r| r.communications).sum();
         assert_eq!(sent as usize, n, "every tank published once in step {step}");
-        let senders = replies.iter().filter(|r| r.communications > 0).fold(0u64, |m, r| m | 1 << r.agent);
+        let senders: Senders = replies.iter().filter(|r| r.communications > 0).map(|r| r.agent as usize).collect();
         tally.published += sent as u64;
         let learn: Vec<WorldMsg> = (0..n)
             .map(|_| WorldMsg { knowledge: sent, senders, ..WorldMsg::new(Phase::Learn, episode, step) })
@@ -294,7 +295,7 @@ pub fn drive(
         world.round(&learn, &mut replies)?;
         check(&replies, &learn);
         for (i, r) in replies.iter().enumerate() {
-            let announced = (senders & !(1u64 << i)).count_ones();
+            let announced = senders.without(i).count();
             assert_eq!(r.packets, announced, "agent_{i} drained every announced peer's experience of step {step}");
             tally.received[i] += r.packets as u64;
         }

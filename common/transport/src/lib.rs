@@ -6,7 +6,7 @@
 
 use s2es_common::checks::{Limits, Rejection};
 use s2es_common::failure::{Failure, What};
-use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg};
+use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, Senders, WorldMsg};
 use s2es_common::names::Tank;
 
 #[cfg(any(test, feature = "conformance"))]
@@ -109,7 +109,7 @@ pub trait KnowledgeBus {
     /// sent for the next phase (an eTL answer while inquiries are read) wait for their own phase.
     /// `from` names the peers the world announced as senders (`WorldMsg::senders`); a transport may
     /// read only their queues, so a message of another peer waits for a phase that announces it.
-    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
+    fn drain(&mut self, kind: KnowledgeKind, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
 }
 
 /// An agent as the in-process transport drives it: one world message in, one answer out.

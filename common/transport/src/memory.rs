@@ -7,7 +7,7 @@ use crate::{
     AgentHandler, KnowledgeBus, TransportError, WorldLink, check_agent_msg, check_drained, check_world_msg, own_reply,
 };
 use s2es_common::checks::Limits;
-use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, WorldMsg, is_sender};
+use s2es_common::messages::{AgentMsg, Knowledge, KnowledgeKind, Senders, WorldMsg};
 use s2es_common::names::{Tank, agent_name};
 
 /// In-memory knowledge bus: one inbox per agent; a drain checks what it hands out, as the iceoryx2
@@ -55,7 +55,7 @@ impl KnowledgeBus for MemoryPort<'_> {
             _ => Err(TransportError::Protocol(format!("{} cannot send to {}", Tank(self.me), Tank(peer)))),
         }
     }
-    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&mut self, kind: KnowledgeKind, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         let (me, limits) = (self.me, self.bus.limits);
         let Some(inbox) = self.bus.inboxes.get_mut(me) else {
             return Err(TransportError::Protocol(format!("{} has no inbox", Tank(me))));
@@ -63,7 +63,7 @@ impl KnowledgeBus for MemoryPort<'_> {
         let before = out.len();
         // A message is filed under the port that published it, as a process backend files it under its
         // sender's own channel; the last receiver of a message takes it, the others a copy.
-        for (p, k) in inbox.extract_if(.., |(p, k)| k.kind() == kind && is_sender(from, *p)) {
+        for (p, k) in inbox.extract_if(.., |(p, k)| k.kind() == kind && from.contains(*p)) {
             if k.sender() != p {
                 return Err(TransportError::not_its_owner(agent_name(me), p, k.kind().label(), "sender", k.sender()));
             }
@@ -116,7 +116,6 @@ impl<H: AgentHandler> WorldLink for InProcess<H> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use s2es_common::messages::EVERY_SENDER;
 
     fn exp(sender: u32) -> Knowledge {
         crate::conformance::experience(sender as usize, 0, 0)
@@ -127,20 +126,20 @@ mod tests {
         let mut bus = MemoryBus::new(Limits::for_agents(3));
         assert_eq!(bus.port(1).publish(&exp(1)).unwrap(), 2);
         let mut got = Vec::new();
-        bus.port(1).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        bus.port(1).drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
         assert!(got.is_empty());
-        bus.port(0).drain(KnowledgeKind::Regular, EVERY_SENDER, &mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Regular, &Senders::EVERY, &mut got).unwrap();
         assert!(got.is_empty(), "a drain takes only the kind asked for");
-        bus.port(0).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
-        bus.port(2).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
+        bus.port(2).drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
         assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![1, 1]);
-        bus.port(0).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut got).unwrap();
+        bus.port(0).drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
         assert_eq!(got.len(), 2, "a drain empties the inbox");
         bus.port(2).send_to(0, &exp(2)).unwrap();
         let mut only = Vec::new();
-        bus.port(1).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut only).unwrap();
+        bus.port(1).drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut only).unwrap();
         assert!(only.is_empty(), "a direct send reaches its addressee only");
-        bus.port(0).drain(KnowledgeKind::Augmented, EVERY_SENDER, &mut only).unwrap();
+        bus.port(0).drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut only).unwrap();
         assert_eq!(only, vec![exp(2)]);
         assert!(bus.port(1).send_to(1, &exp(1)).is_err());
     }

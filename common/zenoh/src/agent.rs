@@ -15,7 +15,7 @@ use crate::session::{
 use crate::wire;
 use s2es_common::checks::{Limits, Rejection};
 use s2es_common::kinds::KnowledgeServices;
-use s2es_common::messages::{AgentMsg, KINDS, Knowledge, KnowledgeKind, Route, WorldMsg};
+use s2es_common::messages::{AgentMsg, KINDS, Knowledge, KnowledgeKind, Route, Senders, WorldMsg};
 use s2es_common::names::{Tank, agent_name};
 use s2es_transport::millis;
 use s2es_transport::{
@@ -267,7 +267,7 @@ impl KnowledgeBus for ZenohBus {
     /// Everything received so far of `kind`, each message checked; never blocks. What the world
     /// announced was put before the world's message that opened this phase, so it is here.
     /// Only the senders `from` names are taken; another peer's message waits for its own phase.
-    fn drain(&mut self, kind: KnowledgeKind, from: u64, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
+    fn drain(&mut self, kind: KnowledgeKind, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
         while let Ok(Some(s)) = self.broadcasts.try_recv() {
             self.file(&s)?;
         }
@@ -276,7 +276,7 @@ impl KnowledgeBus for ZenohBus {
         }
         let before = out.len();
         if let Some(inbox) = self.inbox.get_mut(kind as usize) {
-            out.extend(inbox.extract_if(.., |k| s2es_common::messages::is_sender(from, k.sender())));
+            out.extend(inbox.extract_if(.., |k| from.contains(k.sender())));
         }
         check_drained(&self.limits(), self.id, &out[before..])
     }

@@ -323,7 +323,7 @@ fn an_episode_longer_than_one_batch_travels_whole() {
                 link.reply(&AgentMsg::reply_to(id, &hello))?;
                 let next = link.recv()?;
                 let mut got = Vec::new();
-                bus.drain(KnowledgeKind::Episode, s2es_common::messages::EVERY_SENDER, &mut got)?;
+                bus.drain(KnowledgeKind::Episode, &s2es_common::messages::Senders::EVERY, &mut got)?;
                 link.reply(&AgentMsg::reply_to(id, &next))?;
                 Ok(got
                     .iter()

@@ -5,7 +5,8 @@
 
 use s2es_common::checks::Rejection;
 use s2es_common::messages::{
-    AgentMsg, Answer, AugmentedExperience, Inquiry, Knowledge, KnowledgeKind, OBS_LEN, RegularExperience, WorldMsg,
+    AgentMsg, Answer, AugmentedExperience, Inquiry, Knowledge, KnowledgeKind, OBS_LEN, RegularExperience, Senders,
+    WorldMsg,
 };
 
 const MAGIC: [u8; 2] = *b"S2";
@@ -95,6 +96,7 @@ wire_struct!(WorldMsg {
     first_obs,
     _tail,
 });
+wire_struct!(Senders { words });
 wire_struct!(AgentMsg { agent, episode, step, version, communications, packets, answered, phase, action, _pad });
 wire_struct!(AugmentedExperience { sender, episode, step, y, q, action, has_q, _pad, obs });
 wire_struct!(RegularExperience { sender, episode, step, reward, action, next_valid, terminal, _pad, obs, next_obs });
