@@ -12,7 +12,7 @@ pub const N_ACTIONS: usize = 5;
 pub type Observation = [f32; OBS_LEN];
 /// Bumped whenever a payload, the phase protocol or the service layout changes; world and agents
 /// refuse a mismatch.
-pub const PROTOCOL_VERSION: u32 = 8;
+pub const PROTOCOL_VERSION: u32 = 9;
 /// Most tanks a run may have: the width of a [`Senders`] set (every iceoryx2 service is sized from
 /// the run, not from this).
 pub const MAX_AGENTS: u32 = 256;
@@ -294,7 +294,7 @@ impl AgentMsg {
 }
 
 /// Augmented experience ⟨o, u, y, Q⟩: the receiver trains on ⟨o, u, y⟩ as given.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::AugmentedExperience"))]
 #[repr(C)]
 pub struct AugmentedExperience {
@@ -313,7 +313,7 @@ pub struct AugmentedExperience {
 }
 
 /// Regular experience ⟨o, u, r, o′, valid(o′), terminal⟩: the receiver computes y itself.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::RegularExperience"))]
 #[repr(C)]
 pub struct RegularExperience {
@@ -332,7 +332,7 @@ pub struct RegularExperience {
 }
 
 /// eTL: an active tank asks its peers what they would do in its place.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::Inquiry"))]
 #[repr(C)]
 pub struct Inquiry {
@@ -346,7 +346,7 @@ pub struct Inquiry {
 }
 
 /// eTL: an advisor's greedy valid action for an asker's observation and its Q; sent to the asker only.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "iox", derive(ZeroCopySend), type_name("s2es::Answer"))]
 #[repr(C)]
 pub struct Answer {
@@ -387,9 +387,9 @@ pub enum KnowledgeKind {
 /// How a kind travels between tanks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Route {
-    /// To every peer, over the sender's own service (`<service>/agent_<j>`, 1 → N − 1).
+    /// To every peer (on iceoryx2, over the sender's own service `<service>/agent_<j>`, 1 → N − 1).
     Broadcast,
-    /// To the tank that asked only, over that tank's own service (`<service>/agent_<i>`).
+    /// To the tank that asked only (on iceoryx2, in the asker's slot of the sender's own service).
     ToAsker,
 }
 
@@ -399,7 +399,7 @@ pub struct KindSpec {
     pub kind: KnowledgeKind,
     /// The kind in a user's words, as error lines name it.
     pub label: &'static str,
-    /// The iceoryx2 service (with `Route::ToAsker`, the prefix of one service per asker).
+    /// The prefix of the iceoryx2 services of the kind, one per sender (`<service>/agent_<j>`).
     pub service: &'static str,
     pub route: Route,
     /// Payload bytes of one packet (an episode travels as a slice of packets).

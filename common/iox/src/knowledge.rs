@@ -5,64 +5,53 @@
 //! [`open_counted`] bind each row to its iceoryx2 payload type, so the rest of this file treats all
 //! kinds alike.
 //!
-//! | service | payload | senders → receivers |
+//! | service | payload | writer → readers |
 //! |---|---|---|
-//! | `knowledge/augmented/agent_<j>`, `knowledge/regular/agent_<j>` | one experience | agent j → every other agent |
-//! | `knowledge/inquiry/agent_<j>` | eTL inquiry | agent j → every other agent |
-//! | `knowledge/answers/agent_<i>` | eTL answer | every other agent → agent i only |
-//! | `knowledge/episodes/agent_<j>` | slice of ≤ max_steps regular experiences | agent j → every other agent (once an episode) |
+//! | `knowledge/augmented/agent_<j>`, `knowledge/regular/agent_<j>` (blackboard, one slot) | one experience | agent j → every other agent |
+//! | `knowledge/inquiry/agent_<j>` (blackboard, one slot) | eTL inquiry | agent j → every other agent |
+//! | `knowledge/answers/agent_<j>` (blackboard, a slot per asker) | eTL answer | agent j → the asker i, in slot i |
+//! | `knowledge/episodes/agent_<j>` (publish-subscribe) | slice of ≤ max_steps regular experiences | agent j → every other agent (once an episode) |
+
+use std::cell::Cell;
+use std::rc::Rc;
 
 use crate::namespace::IoxConfig;
 use crate::service::{
-    Ipc, Pub, PubSub, Size, Sub, is_dead, knowledge_size, middleware, node_states, open_failure, open_pubsub,
-    open_pubsub_of, publisher, retry_for, service_name, subscriber, version_verifier,
+    Ipc, Pub, PubSub, Size, Sub, is_dead, knowledge_size, middleware, node_states, open_failure, retry_for,
+    service_name, version_verifier,
 };
+use crate::slots::{Inbox, Outbox, SlotSpec, Slotted, Stamped, Watch};
 use iceoryx2::config::Config as IceConfig;
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::prelude::*;
-use s2es_common::checks::Limits;
+use s2es_common::checks::{Limits, Rejection};
 use s2es_common::kinds::KnowledgeServices;
 use s2es_common::messages::{
     Answer, AugmentedExperience, Inquiry, KINDS, Knowledge, KnowledgeKind, RegularExperience, Route, Senders,
 };
 use s2es_common::names::{Tank, agent_name};
 use s2es_transport::TransportError;
-use std::fmt::Debug;
 
-/// Agent `i`'s own service of a kind: agent i alone publishes (experiences, inquiries) or alone
-/// subscribes (answers).
-pub fn agent_service(kind: KnowledgeKind, i: usize) -> String {
-    format!("{}/{}", kind.spec().service, Tank(i))
+/// Agent `j`'s own service of a kind, which agent j alone writes.
+pub fn agent_service(kind: KnowledgeKind, j: usize) -> String {
+    format!("{}/{}", kind.spec().service, Tank(j))
 }
 
-/// How a kind's services are laid out: one service per agent either way, so that a message is on its
-/// sender's own service (broadcasts) or its receiver's (answers).
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Layout {
-    /// `Route::Broadcast`, one service per sender (1 → N − 1).
-    PerSender,
-    /// `Route::ToAsker`, one service per receiver (N − 1 → 1).
-    PerReceiver,
-}
-
-fn layout(kind: KnowledgeKind) -> Layout {
-    match kind.spec().route {
-        Route::ToAsker => Layout::PerReceiver,
-        Route::Broadcast => Layout::PerSender,
-    }
-}
+/// The round of the world message an agent is handling (its link's sequence number), which its
+/// knowledge slots are stamped with.
+pub(crate) type Round = Rc<Cell<u64>>;
 
 /// One kind's ports of one agent, whatever the payload type.
 trait KindPorts {
-    /// Send `k` (of this kind) to its receivers; the number of peers reached (0 on a failed send).
+    /// Send `k` (of this kind) to its receivers (`to`: the asker, for answers); the number of peers
+    /// reached (0 on a failed send).
     fn publish(&self, k: &Knowledge, to: usize) -> usize;
-    /// The queued messages of peers (of those `from` names, where the layout has a queue per sender);
-    /// never blocks.
+    /// The messages of the peers `from` names, at most one from each; never blocks.
     fn drain(&self, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError>;
 }
 
 /// A sized payload of one kind.
-trait Payload: Debug + ZeroCopySend + Copy + 'static {
+trait Payload: Slotted + Default {
     fn wrap(self) -> Knowledge;
     fn unwrap(k: &Knowledge) -> Option<Self>;
 }
@@ -84,70 +73,112 @@ payload!(RegularExperience, Regular);
 payload!(Inquiry, Inquiry);
 payload!(Answer, Answer);
 
-/// `Route::Broadcast` on one service per sender (`<service>/agent_<j>`: agent j publishes, every
-/// other agent subscribes). A receive then looks at one connection, not N (on one shared N × N service
-/// every receive scans all N publishers' queues: 2.2× the cost of a drain at N = 30, `cargo bench -p
-/// s2es-iox --bench iox_ops`), no agent receives its own publications, and the drain reads its peers in id order.
-struct Broadcast<T: Payload> {
+/// Every sized kind on blackboard slots: agent j writes its own service `<service>/agent_<j>` (one slot
+/// for a broadcast, slot i for its answer to asker i), and a peer copies the slot meant for it only
+/// when the world announced j as a sender. One write per message and one copy per message read,
+/// where a queue per receiver cost a send into N − 1 queues and a receive per queue
+/// (docs/architecture.md, "Knowledge on slots", has the measurements); nothing a peer did not
+/// announce is touched.
+///
+/// A value carries the round its sender wrote it in (the sequence number of the world message it was
+/// handling). A receiver handling round r takes from each announced sender the value of round r − 1
+/// and refuses any other, naming the sender: an older round is a message announced but not written, a
+/// newer one a message overwritten before this receiver read it. Lockstep makes both impossible for
+/// a sender that keeps the protocol: it writes again only after every receiver answered the round in
+/// which it read.
+struct SlotPorts<T: Payload> {
     id: usize,
     kind: KnowledgeKind,
-    publisher: Pub<T>,
-    /// (sender id, subscriber on its service), in id order.
-    peers: Vec<(usize, Sub<T>)>,
-    _services: Vec<PubSub<T>>,
+    /// A slot per asker (answers), or the one slot every peer reads.
+    per_asker: bool,
+    outbox: Outbox<T>,
+    /// (sender id, the slot of its service this agent reads), in id order.
+    peers: Vec<(usize, Inbox<T>)>,
+    /// Readers a write must find connected: every other agent.
+    receivers: usize,
+    round: Round,
 }
 
-impl<T: Payload> Broadcast<T> {
+/// Agent j's slots of a kind: one per asker for answers, one otherwise; read by every other agent.
+fn slot_spec<'a>(kind: KnowledgeKind, name: &'a str, cfg: &IoxConfig, version: u32) -> SlotSpec<'a> {
+    let keys = if kind.spec().route == Route::ToAsker { cfg.agents } else { 1 };
+    let readers = cfg.agents.saturating_sub(1).max(1);
+    SlotSpec { name, keys, readers, version, config: cfg.config, timeout: cfg.timeout }
+}
+
+impl<T: Payload> SlotPorts<T> {
     fn open(
         node: &Node<Ipc>,
         kind: KnowledgeKind,
         cfg: &IoxConfig,
         id: usize,
         version: u32,
+        round: &Round,
     ) -> Result<Self, TransportError> {
-        let size = per_sender_size(cfg.agents, cfg.knowledge_per_phase);
-        let (mut publisher, mut peers, mut services) = (None, Vec::new(), Vec::new());
+        let per_asker = kind.spec().route == Route::ToAsker;
+        let (mut outbox, mut peers) = (None, Vec::new());
         for j in 0..cfg.agents {
             let name = agent_service(kind, j);
-            let service = open_pubsub::<T>(node, &name, size, version)?;
+            let place = slot_spec(kind, &name, cfg, version);
             if j == id {
-                publisher = Some(self::publisher(&service, &name, cfg.timeout)?);
+                outbox = Some(Outbox::open(node, place, T::default())?);
             } else {
-                peers.push((j, subscriber(&service, &name, size.buffer)?));
+                peers.push((j, Inbox::open(node, place, if per_asker { id } else { 0 }, T::default())?));
             }
-            services.push(service);
         }
-        let publisher = publisher.ok_or_else(|| middleware(format!("agent id {id} is out of range")))?;
-        Ok(Broadcast { id, kind, publisher, peers, _services: services })
+        let outbox = outbox.ok_or_else(|| middleware(format!("agent id {id} is out of range")))?;
+        let receivers = cfg.agents - 1;
+        Ok(SlotPorts { id, kind, per_asker, outbox, peers, receivers, round: round.clone() })
+    }
+
+    /// Sender j's value, if it is the message of the round before this one.
+    fn take(&self, j: usize, slot: &Inbox<T>) -> Result<Option<Knowledge>, TransportError> {
+        let Stamped { seq, msg } = slot.read();
+        let expected = self.round.get().saturating_sub(1);
+        let why = match seq {
+            // Round 0 is the empty slot's: no message is of it.
+            s if s == expected && s > 0 => return Ok(Some(msg.wrap())),
+            0 => format!("is 0, expected {expected}: announced, but it has written no message yet"),
+            s if s < expected => format!("is {s}, expected {expected}: announced, but its slot holds an older message"),
+            s => format!(
+                "is {s}, expected {expected}: its message of round {expected} was overwritten before {} read it",
+                Tank(self.id)
+            ),
+        };
+        Err(TransportError::Rejected {
+            receiver: agent_name(self.id),
+            sender: agent_name(j),
+            kind: self.kind.label(),
+            reason: Rejection { field: "seq".into(), why },
+        })
     }
 }
 
-impl<T: Payload> KindPorts for Broadcast<T> {
-    fn publish(&self, k: &Knowledge, _: usize) -> usize {
-        T::unwrap(k).and_then(|m| self.publisher.send_copy(m).ok()).unwrap_or(0)
+impl<T: Payload> KindPorts for SlotPorts<T> {
+    fn publish(&self, k: &Knowledge, to: usize) -> usize {
+        let key = if self.per_asker { to } else { 0 };
+        let written = T::unwrap(k).is_some_and(|m| self.outbox.write(key, self.round.get(), m));
+        match (written, self.outbox.readers()) {
+            (false, _) => 0,
+            (true, r) if self.per_asker => usize::from(r == self.receivers),
+            (true, r) => r,
+        }
     }
-    /// One message per announced peer at most: a peer sends one per phase, so a second one, or one
-    /// the world did not announce, waits in its queue and is refused at the next drain that reads it
-    /// as a message of another step. Unannounced peers cost nothing (late in learning, most of them).
     fn drain(&self, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        let receive = |sub: &Sub<T>| sub.receive().map(|s| s.map(|s| s.wrap())).map_err(|e| format!("{e:?}"));
-        drain_own(self.id, self.kind, &self.peers, from, receive, out)
+        drain_own(self.id, &self.peers, from, |j, slot| self.take(j, slot), out)
     }
 }
 
-/// At most one message from each peer `from` names, read by `receive` on that peer's own service of
-/// `kind`: one that names another sender is refused, naming the peer whose service it came on.
+/// At most one message from each peer `from` names, read by `receive` on that peer's own service: one that names another sender is refused, naming the peer whose service it came on.
 fn drain_own<S>(
     id: usize,
-    kind: KnowledgeKind,
     peers: &[(usize, S)],
     from: &Senders,
-    receive: impl Fn(&S) -> Result<Option<Knowledge>, String>,
+    receive: impl Fn(usize, &S) -> Result<Option<Knowledge>, TransportError>,
     out: &mut Vec<Knowledge>,
 ) -> Result<(), TransportError> {
-    for (j, sub) in peers.iter().filter(|(j, _)| from.contains(*j)) {
-        let received = receive(sub).map_err(|e| middleware(format!("receive on {}: {e}", agent_service(kind, *j))))?;
-        let Some(k) = received else { continue };
+    for (j, port) in peers.iter().filter(|(j, _)| from.contains(*j)) {
+        let Some(k) = receive(*j, port)? else { continue };
         if k.sender() != *j {
             return Err(TransportError::not_its_owner(agent_name(id), *j, k.kind().label(), "sender", k.sender()));
         }
@@ -163,11 +194,24 @@ fn open_episodes(
     size: Size,
     version: u32,
 ) -> Result<PubSub<[RegularExperience]>, TransportError> {
-    open_pubsub_of!([RegularExperience], node, name, size, version)
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<[RegularExperience]>()
+        .max_publishers(size.senders)
+        .max_subscribers(size.receivers)
+        .max_nodes(size.nodes)
+        .subscriber_max_buffer_size(size.buffer)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        // Never overwrite a queued sample: a full queue makes the sender retry (then fail), not lose.
+        .enable_safe_overflow(false)
+        .open_or_create_with_attributes(&version_verifier(version)?)
+        .map_err(|e| open_failure(node, name, version, "[RegularExperience]", e))
 }
 
-/// Episodes as experiences go (`Broadcast`), on slices: this agent publishes on its own service and
-/// reads each peer's, so an episode comes from the agent whose service it is on.
+/// Episodes on publish-subscribe, as slices: this agent publishes on its own service and reads each
+/// peer's, so an episode comes from the agent whose service it is on. Not on slots: a blackboard value
+/// has one type of one size, and an episode's length is the run's `max_steps` at most; it travels once
+/// an episode, not once a step, so its queue costs little.
 struct EpisodePorts {
     id: usize,
     publisher: Pub<[RegularExperience]>,
@@ -214,57 +258,16 @@ impl KindPorts for EpisodePorts {
         let reached = self.publisher.loan_slice_uninit(e.len()).ok().and_then(|s| s.write_from_slice(e).send().ok());
         reached.unwrap_or(0)
     }
-    /// One episode per announced peer at most, as [`Broadcast::drain`] takes experiences.
+    /// One episode per announced peer at most, as [`SlotPorts::drain`] takes experiences: a second
+    /// one, or one the world did not announce, waits in its queue and is refused at the next drain
+    /// that reads it, as a message of another episode.
     fn drain(&self, from: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        let receive = |sub: &Sub<[RegularExperience]>| {
-            sub.receive().map(|s| s.map(|s| Knowledge::Episode(s.to_vec()))).map_err(|e| format!("{e:?}"))
+        let receive = |j: usize, sub: &Sub<[RegularExperience]>| {
+            sub.receive()
+                .map(|s| s.map(|s| Knowledge::Episode(s.to_vec())))
+                .map_err(|e| middleware(format!("receive on {}: {e:?}", agent_service(KnowledgeKind::Episode, j))))
         };
-        drain_own(self.id, KnowledgeKind::Episode, &self.peers, from, receive, out)
-    }
-}
-
-/// `Route::ToAsker`: this agent's own service in, a publisher on every other agent's service out.
-struct ToAsker<T: Payload> {
-    name: String,
-    incoming: (Sub<T>, PubSub<T>),
-    /// None at this agent's own index.
-    outgoing: Vec<Option<(Pub<T>, PubSub<T>)>>,
-}
-
-impl<T: Payload> ToAsker<T> {
-    fn open(node: &Node<Ipc>, cfg: &IoxConfig, id: usize, version: u32) -> Result<Self, TransportError> {
-        let size = to_asker_size(cfg.agents, cfg.knowledge_per_phase);
-        let mut incoming = None;
-        let mut outgoing = Vec::with_capacity(cfg.agents);
-        for j in 0..cfg.agents {
-            let name = agent_service(KnowledgeKind::Answer, j);
-            let service = open_pubsub::<T>(node, &name, size, version)?;
-            if j == id {
-                incoming = Some((subscriber(&service, &name, cfg.knowledge_per_phase)?, service));
-                outgoing.push(None);
-            } else {
-                outgoing.push(Some((publisher(&service, &name, cfg.timeout)?, service)));
-            }
-        }
-        let incoming = incoming.ok_or_else(|| middleware(format!("agent id {id} is out of range")))?;
-        Ok(ToAsker { name: agent_service(KnowledgeKind::Answer, id), incoming, outgoing })
-    }
-}
-
-impl<T: Payload> KindPorts for ToAsker<T> {
-    fn publish(&self, k: &Knowledge, to: usize) -> usize {
-        match (T::unwrap(k), self.outgoing.get(to)) {
-            (Some(m), Some(Some((p, _)))) => p.send_copy(m).unwrap_or(0),
-            _ => 0,
-        }
-    }
-    fn drain(&self, _: &Senders, out: &mut Vec<Knowledge>) -> Result<(), TransportError> {
-        while let Some(s) =
-            self.incoming.0.receive().map_err(|e| middleware(format!("receive on {}: {e:?}", self.name)))?
-        {
-            out.push(s.wrap());
-        }
-        Ok(())
+        drain_own(self.id, &self.peers, from, receive, out)
     }
 }
 
@@ -275,12 +278,15 @@ fn open_ports(
     cfg: &IoxConfig,
     id: usize,
     version: u32,
+    round: &Round,
 ) -> Result<Box<dyn KindPorts>, TransportError> {
     Ok(match kind {
-        KnowledgeKind::Augmented => Box::new(Broadcast::<AugmentedExperience>::open(node, kind, cfg, id, version)?),
-        KnowledgeKind::Regular => Box::new(Broadcast::<RegularExperience>::open(node, kind, cfg, id, version)?),
-        KnowledgeKind::Inquiry => Box::new(Broadcast::<Inquiry>::open(node, kind, cfg, id, version)?),
-        KnowledgeKind::Answer => Box::new(ToAsker::<Answer>::open(node, cfg, id, version)?),
+        KnowledgeKind::Augmented => {
+            Box::new(SlotPorts::<AugmentedExperience>::open(node, kind, cfg, id, version, round)?)
+        }
+        KnowledgeKind::Regular => Box::new(SlotPorts::<RegularExperience>::open(node, kind, cfg, id, version, round)?),
+        KnowledgeKind::Inquiry => Box::new(SlotPorts::<Inquiry>::open(node, kind, cfg, id, version, round)?),
+        KnowledgeKind::Answer => Box::new(SlotPorts::<Answer>::open(node, kind, cfg, id, version, round)?),
         KnowledgeKind::Episode => Box::new(EpisodePorts::open(node, cfg, id, version)?),
     })
 }
@@ -302,10 +308,11 @@ impl AgentKnowledge {
         cfg: &IoxConfig,
         id: usize,
         version: u32,
+        round: &Round,
     ) -> Result<AgentKnowledge, TransportError> {
         let mut ports: Vec<Option<Box<dyn KindPorts>>> = (0..KINDS.len()).map(|_| None).collect();
         for kind in cfg.services.kinds() {
-            ports[kind as usize] = Some(open_ports(kind, node, cfg, id, version)?);
+            ports[kind as usize] = Some(open_ports(kind, node, cfg, id, version, round)?);
         }
         Ok(AgentKnowledge { id, agents: cfg.agents, limits: cfg.checks(), icfg: icfg.clone(), ports })
     }
@@ -361,8 +368,8 @@ impl AgentKnowledge {
         Ok(())
     }
 
-    /// The queued messages of one kind that `from` announces (broadcasts: at most one per announced
-    /// peer; answers: all of them), each checked; never blocks.
+    /// The messages of one kind that `from` announces, at most one per announced peer, each checked;
+    /// never blocks.
     pub(super) fn drain(
         &mut self,
         kind: KnowledgeKind,
@@ -375,12 +382,7 @@ impl AgentKnowledge {
     }
 }
 
-/// Agent i's answer service: every other agent publishes, agent i subscribes.
-fn to_asker_size(agents: usize, per_phase: usize) -> Size {
-    Size { receivers: 1, ..knowledge_size(agents, per_phase) }
-}
-
-/// Agent j's broadcast service: agent j publishes, every other agent subscribes (at least one
+/// Agent j's episode service: agent j publishes, every other agent subscribes (at least one
 /// subscriber slot, so a run of one agent can open it).
 fn per_sender_size(agents: usize, per_phase: usize) -> Size {
     Size { senders: 1, receivers: agents.saturating_sub(1).max(1), ..knowledge_size(agents, per_phase) }
@@ -388,13 +390,13 @@ fn per_sender_size(agents: usize, per_phase: usize) -> Size {
 
 /// A knowledge service as the world holds it: only to count its ports.
 trait PortCount {
-    /// (publishers, subscribers) connected now.
+    /// (writers or publishers, readers or subscribers) connected now.
     fn connected(&self) -> (usize, usize);
     /// The node of every connected port.
     fn port_nodes(&self, note: &mut dyn FnMut(&UniqueNodeId));
 }
 
-impl<T: Debug + IceoryxSend + ?Sized + 'static> PortCount for PubSub<T> {
+impl PortCount for PubSub<[RegularExperience]> {
     fn connected(&self) -> (usize, usize) {
         (self.dynamic_config().number_of_publishers(), self.dynamic_config().number_of_subscribers())
     }
@@ -407,6 +409,15 @@ impl<T: Debug + IceoryxSend + ?Sized + 'static> PortCount for PubSub<T> {
             note(&d.node_id);
             CallbackProgression::Continue
         });
+    }
+}
+
+impl PortCount for Watch {
+    fn connected(&self) -> (usize, usize) {
+        Watch::connected(self)
+    }
+    fn port_nodes(&self, note: &mut dyn FnMut(&UniqueNodeId)) {
+        Watch::port_nodes(self, note)
     }
 }
 
@@ -427,30 +438,28 @@ impl CountedService {
     }
 }
 
-/// The world's handles on the run's knowledge services, with the ports every one must have.
+/// The world's handles on the run's knowledge services, with the ports every one must have: agent j's
+/// writer or publisher, and every other agent's reader or subscriber.
 pub(super) fn open_counted(
     node: &Node<Ipc>,
-    s: KnowledgeServices,
-    agents: usize,
-    per_phase: usize,
+    cfg: &IoxConfig,
     version: u32,
 ) -> Result<Vec<CountedService>, TransportError> {
+    let agents = cfg.agents;
     let mut all = Vec::new();
-    for kind in s.kinds() {
-        let (size, publishers, subscribers) = match layout(kind) {
-            Layout::PerSender => (per_sender_size(agents, per_phase), 1, agents - 1),
-            Layout::PerReceiver => (to_asker_size(agents, per_phase), agents - 1, 1),
-        };
+    for kind in cfg.services.kinds() {
         for name in (0..agents).map(|j| agent_service(kind, j)) {
-            let name = name.as_str();
+            let place = slot_spec(kind, &name, cfg, version);
             let service: Box<dyn PortCount> = match kind {
-                KnowledgeKind::Augmented => Box::new(open_pubsub::<AugmentedExperience>(node, name, size, version)?),
-                KnowledgeKind::Regular => Box::new(open_pubsub::<RegularExperience>(node, name, size, version)?),
-                KnowledgeKind::Inquiry => Box::new(open_pubsub::<Inquiry>(node, name, size, version)?),
-                KnowledgeKind::Answer => Box::new(open_pubsub::<Answer>(node, name, size, version)?),
-                KnowledgeKind::Episode => Box::new(open_episodes(node, name, size, version)?),
+                KnowledgeKind::Augmented => Box::new(Watch::open(node, place, AugmentedExperience::default())?),
+                KnowledgeKind::Regular => Box::new(Watch::open(node, place, RegularExperience::default())?),
+                KnowledgeKind::Inquiry => Box::new(Watch::open(node, place, Inquiry::default())?),
+                KnowledgeKind::Answer => Box::new(Watch::open(node, place, Answer::default())?),
+                KnowledgeKind::Episode => {
+                    Box::new(open_episodes(node, &name, per_sender_size(agents, cfg.knowledge_per_phase), version)?)
+                }
             };
-            all.push(CountedService { service, publishers, subscribers });
+            all.push(CountedService { service, publishers: 1, subscribers: agents - 1 });
         }
     }
     Ok(all)

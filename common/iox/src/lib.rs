@@ -8,18 +8,19 @@
 //! | `coord/world` (blackboard + event) | N slots of [`WorldMsg`], agent i's at key i | world → every agent (1 → N) | one slot |
 //! | `coord/replies/agent_<i>` (blackboard) | one slot of [`AgentMsg`] | agent i → world (1 → 1) | one slot |
 //! | `coord/replies` (event) | — | every agent → world (N → 1) | — |
-//! | `knowledge/augmented/agent_<j>` (pub-sub) | [`AugmentedExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
-//! | `knowledge/regular/agent_<j>` (pub-sub) | [`RegularExperience`] | agent j → every other agent (1 → N − 1) | `knowledge_per_phase` |
+//! | `knowledge/augmented/agent_<j>` (blackboard) | one slot of `AugmentedExperience` | agent j → every other agent (1 → N − 1) | one slot |
+//! | `knowledge/regular/agent_<j>` (blackboard) | one slot of `RegularExperience` | agent j → every other agent (1 → N − 1) | one slot |
 //!
-//! The other knowledge services are in [`knowledge`]. Coordination uses blackboard slots, not queues
-//! ([`slots`] says why); every slot value carries the round's sequence number.
+//! The other knowledge services are in [`knowledge`]. Coordination and knowledge use blackboard slots,
+//! not queues ([`slots`] says why; episodes alone are queued); every slot value carries a round's
+//! sequence number.
 //!
 //! Every service has exact `max_publishers`/`max_subscribers` (event: `max_notifiers`/`max_listeners`,
 //! blackboard: `max_readers` and its one writer), `max_nodes` = the nodes that open it + 2, no safe
 //! overflow, history 0, and publishers with `RetryUntilDelivered` whose retry gives up after the
 //! timeout (a full queue of a dead receiver is an error, never a hang). Nodes are `world` and `agent_<i>`. The event service beside each coordination
 //! topic is only notified in the `event` and `hybrid` wait modes; the knowledge services have none:
-//! a knowledge queue is drained at the phase barrier, never waited on.
+//! knowledge is read at the phase barrier, never waited on.
 //!
 //! # Use
 //!
@@ -89,7 +90,7 @@ mod slots;
 mod tests;
 
 pub use knowledge::agent_service;
-use knowledge::{AgentKnowledge, CountedService};
+use knowledge::{AgentKnowledge, CountedService, Round};
 pub use namespace::{CleanupReport, IoxConfig, MAX_NAMESPACE_LEN, cleanup_namespace, seal_namespace, services};
 use service::{
     Events, Ipc, Liveness, Size, create_node, is_dead, listener, middleware, node_states, notifier, open_events,
@@ -250,7 +251,7 @@ impl IoxWorld {
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let mut world = IoxWorld {
             replies_listener: listener(&replies_events, REPLIES_SERVICE)?,
-            knowledge: knowledge::open_counted(&node, cfg.services, n, cfg.knowledge_per_phase, version)?,
+            knowledge: knowledge::open_counted(&node, cfg, version)?,
             cfg: cfg.clone(),
             coord,
             seq: 0,
@@ -435,8 +436,9 @@ pub struct IoxLink {
     /// This agent's reply slot.
     outbox: Outbox<AgentMsg>,
     reply_notifier: Notifier<Ipc>,
-    /// The round of the last world message; its reply carries it.
-    seq: u64,
+    /// The round of the last world message; its reply carries it, and so does the knowledge this
+    /// agent writes while handling it (shared with its bus).
+    seq: Round,
     _coord_events: Events,
     _replies_events: Events,
     /// The world was seen connected; afterwards, a world that is no longer listed is dead.
@@ -475,6 +477,7 @@ impl IoxAgent {
         let coord_events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;
         let reply_name = reply_service(id);
+        let round = Round::default();
         let link = IoxLink {
             id,
             wait: cfg.wait,
@@ -486,12 +489,12 @@ impl IoxAgent {
             listener: listener(&coord_events, COORD_SERVICE)?,
             outbox: Outbox::open(&node, reply_slots(&reply_name, cfg, version), no_reply())?,
             reply_notifier: notifier(&replies_events, REPLIES_SERVICE)?,
-            seq: 0,
+            seq: round.clone(),
             _coord_events: coord_events,
             _replies_events: replies_events,
             world_seen: false,
         };
-        let ports = AgentKnowledge::open(&node, &icfg, cfg, id, version)?;
+        let ports = AgentKnowledge::open(&node, &icfg, cfg, id, version, &round)?;
         let bus = IoxBus { ports };
         Ok(IoxAgent { link, bus, _node: node })
     }
@@ -544,9 +547,10 @@ impl TankBackend for IoxLink {
         Bounds { timeout: self.timeout, stall: self.stall }
     }
     fn poll(&mut self) -> Result<Option<WorldMsg>, TransportError> {
-        match self.inbox.take(self.seq + 1) {
+        let next = self.seq.get() + 1;
+        match self.inbox.take(next) {
             Ok(Some(msg)) => {
-                self.seq += 1;
+                self.seq.set(next);
                 self.world_seen = true;
                 check_world_msg(&self.limits, self.id, &msg)?;
                 Ok(Some(msg))
@@ -556,7 +560,7 @@ impl TankBackend for IoxLink {
                 receiver: agent_name(self.id),
                 sender: WORLD_NODE.into(),
                 kind: "a world message",
-                reason: Rejection { field: "seq".into(), why: format!("is {seq}, expected {}", self.seq + 1) },
+                reason: Rejection { field: "seq".into(), why: format!("is {seq}, expected {next}") },
             }),
         }
     }
@@ -607,7 +611,7 @@ impl AgentLink for IoxLink {
     fn reply(&mut self, msg: &AgentMsg) -> Result<(), TransportError> {
         own_reply(self.id, msg)?;
         // A dead world never reads it; the wait for its next message finds it dead.
-        self.outbox.write(0, self.seq, *msg);
+        self.outbox.write(0, self.seq.get(), *msg);
         if notifies(self.wait) {
             self.reply_notifier.notify().map_err(|e| middleware(format!("notify the world: {e:?}")))?;
         }

@@ -97,27 +97,6 @@ pub(crate) struct Size {
     pub(crate) buffer: usize,
 }
 
-/// The builder chain of every pub-sub service, for a sized payload or a slice (iceoryx2 builds the two
-/// through separate impls, so one generic function cannot serve both).
-macro_rules! open_pubsub_of {
-    ($payload:ty, $node:expr, $name:expr, $size:expr, $version:expr) => {{
-        let (node, name, size, version): (&Node<Ipc>, &str, Size, u32) = ($node, $name, $size, $version);
-        node.service_builder(&service_name(name)?)
-            .publish_subscribe::<$payload>()
-            .max_publishers(size.senders)
-            .max_subscribers(size.receivers)
-            .max_nodes(size.nodes)
-            .subscriber_max_buffer_size(size.buffer)
-            .subscriber_max_borrowed_samples(2)
-            .history_size(0)
-            // Never overwrite a queued sample: a full queue makes the sender retry (then fail), not lose.
-            .enable_safe_overflow(false)
-            .open_or_create_with_attributes(&version_verifier(version)?)
-            .map_err(|e| open_failure(node, name, version, std::any::type_name::<$payload>(), e))
-    }};
-}
-pub(crate) use open_pubsub_of;
-
 pub(crate) fn open_failure(
     node: &Node<Ipc>,
     name: &str,
@@ -139,15 +118,6 @@ pub(crate) fn open_failure(
     }
 }
 
-pub(crate) fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
-    node: &Node<Ipc>,
-    name: &str,
-    size: Size,
-    version: u32,
-) -> Result<PubSub<T>, TransportError> {
-    open_pubsub_of!(T, node, name, size, version)
-}
-
 pub(crate) fn open_events(node: &Node<Ipc>, name: &str, size: Size, version: u32) -> Result<Events, TransportError> {
     node.service_builder(&service_name(name)?)
         .event()
@@ -163,38 +133,11 @@ pub(crate) fn open_events(node: &Node<Ipc>, name: &str, size: Size, version: u32
         })
 }
 
-pub(crate) fn publisher<T: Debug + ZeroCopySend>(
-    service: &PubSub<T>,
-    name: &str,
-    timeout: Duration,
-) -> Result<Pub<T>, TransportError> {
-    service
-        .publisher_builder()
-        .max_loaned_samples(1)
-        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-        .set_backpressure_handler(retry_for(timeout))
-        .create()
-        .map_err(|e| middleware(format!("cannot create a publisher on {name}: {e:?}")))
-}
-
 /// Retry until delivered, but not forever: a receiver that is dead with a full queue fails the send.
 pub(crate) fn retry_for(timeout: Duration) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send + 'static {
     move |info: &BackpressureInfo| {
         if info.elapsed_time >= timeout { BackpressureAction::DiscardDataAndFail } else { BackpressureAction::Retry }
     }
-}
-
-pub(crate) fn subscriber<T: Debug + ZeroCopySend>(
-    service: &PubSub<T>,
-    name: &str,
-    buffer: usize,
-) -> Result<Sub<T>, TransportError> {
-    service
-        .subscriber_builder()
-        .buffer_size(buffer)
-        .history_request(0)
-        .create()
-        .map_err(|e| middleware(format!("cannot create a subscriber on {name}: {e:?}")))
 }
 
 pub(crate) fn notifier(service: &Events, name: &str) -> Result<Notifier<Ipc>, TransportError> {

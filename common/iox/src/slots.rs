@@ -11,6 +11,8 @@
 //! Every slot value carries the round's sequence number ([`Stamped::seq`]): a receiver takes a value
 //! once, when it carries the round it expects; the value it already took is no news (a blackboard read
 //! may report a move that was not one); any other number is refused, naming the sender.
+//!
+//! Knowledge travels in slots too (`knowledge.rs`), stamped with the round its sender wrote it in.
 
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
@@ -30,7 +32,7 @@ use crate::service::{
     version_verifier,
 };
 
-use s2es_common::messages::{AgentMsg, WorldMsg};
+use s2es_common::messages::{AgentMsg, Answer, AugmentedExperience, Inquiry, RegularExperience, WorldMsg};
 use s2es_transport::TransportError;
 
 /// The service attribute that carries the digest of the run configuration of the process that made it.
@@ -50,13 +52,21 @@ pub trait Slotted: ZeroCopySend + Copy + Debug + 'static {
     const STAMPED: &'static str;
 }
 
-impl Slotted for WorldMsg {
-    const STAMPED: &'static str = "s2es::Stamped<s2es::WorldMsg>";
+macro_rules! slotted {
+    ($($t:ty => $name:literal),* $(,)?) => {$(
+        impl Slotted for $t {
+            const STAMPED: &'static str = $name;
+        }
+    )*};
 }
-
-impl Slotted for AgentMsg {
-    const STAMPED: &'static str = "s2es::Stamped<s2es::AgentMsg>";
-}
+slotted!(
+    WorldMsg => "s2es::Stamped<s2es::WorldMsg>",
+    AgentMsg => "s2es::Stamped<s2es::AgentMsg>",
+    AugmentedExperience => "s2es::Stamped<s2es::AugmentedExperience>",
+    RegularExperience => "s2es::Stamped<s2es::RegularExperience>",
+    Inquiry => "s2es::Stamped<s2es::Inquiry>",
+    Answer => "s2es::Stamped<s2es::Answer>",
+);
 
 // SAFETY: `#[repr(C)]`, a u64 and a `ZeroCopySend` message: self-contained, no pointers. By hand, not
 // derived: the derive's `#[type_name]` gives every instantiation one name, and without it iceoryx2
@@ -108,11 +118,9 @@ impl<T: Slotted> Outbox<T> {
         Ok(Outbox { entries, _writer: writer, board })
     }
 
-    /// Put `msg` of round `seq` into slot `key` (which exists: keys are the run's agents).
-    pub fn write(&self, key: usize, seq: u64, msg: T) {
-        if let Some(e) = self.entries.get(key) {
-            e.update_with_copy(Stamped { seq, msg });
-        }
+    /// Put `msg` of round `seq` into slot `key`; false if the service has no such slot.
+    pub fn write(&self, key: usize, seq: u64, msg: T) -> bool {
+        self.entries.get(key).map(|e| e.update_with_copy(Stamped { seq, msg })).is_some()
     }
 
     /// Readers connected to this service.
@@ -179,6 +187,12 @@ impl<T: Slotted> Inbox<T> {
         }
     }
 
+    /// The value in the slot now, whatever its round: a knowledge receiver checks the round itself.
+    #[inline]
+    pub fn read(&self) -> Stamped<T> {
+        *self.entry.get()
+    }
+
     /// Writers connected to this service (0 once its writer has left).
     pub fn writers(&self) -> usize {
         self.board.dynamic_config().number_of_writers()
@@ -188,6 +202,36 @@ impl<T: Slotted> Inbox<T> {
     pub fn writer_nodes(&self, note: &mut impl FnMut(&UniqueNodeId)) {
         self.board.dynamic_config().list_writers(|d| {
             note(&d.node_id);
+            CallbackProgression::Continue
+        });
+    }
+}
+
+/// A slot service as the world holds it: no port, only to count the ports of the others.
+pub struct Watch {
+    board: Board,
+}
+
+impl Watch {
+    pub fn open<T: Slotted>(node: &Node<Ipc>, place: SlotSpec, empty: T) -> Result<Watch, TransportError> {
+        Ok(Watch { board: open_board(node, place, empty)? })
+    }
+
+    /// (writers, readers) connected now.
+    pub fn connected(&self) -> (usize, usize) {
+        let d = self.board.dynamic_config();
+        (d.number_of_writers(), d.number_of_readers())
+    }
+
+    /// The node of every connected port.
+    pub fn port_nodes(&self, note: &mut dyn FnMut(&UniqueNodeId)) {
+        let d = self.board.dynamic_config();
+        d.list_writers(|p| {
+            note(&p.node_id);
+            CallbackProgression::Continue
+        });
+        d.list_readers(|p| {
+            note(&p.node_id);
             CallbackProgression::Continue
         });
     }

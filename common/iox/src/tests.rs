@@ -229,14 +229,15 @@ fn liar(cfg: &IoxConfig, id: usize, lie_at: u32, lie: Lie) -> Result<(), Transpo
         seen += 1;
         let Move::Reply(mut reply) = player.on(&msg, bus)? else { unreachable!("an honest tank answers") };
         if seen == lie_at {
-            let seq = link.seq;
-            match lie {
+            let seq = link.seq.get();
+            let written = match lie {
                 Lie::Name => {
                     reply.agent = ((id + 1) % cfg.agents) as u32;
-                    link.outbox.write(0, seq, reply);
+                    link.outbox.write(0, seq, reply)
                 }
                 Lie::Round => link.outbox.write(0, seq + 5, reply),
-            }
+            };
+            assert!(written, "the reply slot exists");
             continue;
         }
         link.reply(&reply)?;
@@ -590,40 +591,52 @@ fn knowledge_bus_in_one_process() {
         let mut a0 = IoxAgent::create(&cfg, 0).expect("agent 0");
         let mut a1 = IoxAgent::create(&cfg, 1).expect("agent 1");
         let experience = |sender| conformance::experience(sender, 3, 4);
-        assert_eq!(a0.publish(&experience(0)).unwrap(), 1);
-        assert_eq!(a0.publish(&experience(0)).unwrap(), 1);
-        let mut got = Vec::new();
-        a0.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
-        assert!(got.is_empty(), "own publications are skipped");
-        // Only announced senders are read: agent 0's messages wait while the world names nobody.
-        a1.drain(KnowledgeKind::Augmented, &Senders::NONE.with(1), &mut got).unwrap();
-        assert!(got.is_empty(), "agent_0 was not announced");
-        // A drain takes at most one message per peer (a peer sends one a phase): the second waits.
-        a1.drain(KnowledgeKind::Augmented, &Senders::NONE.with(0), &mut got).unwrap();
-        assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0]);
-        a1.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
-        assert_eq!(got.iter().map(Knowledge::sender).collect::<Vec<_>>(), vec![0, 0]);
-        got.clear();
-        a1.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).unwrap();
-        assert!(got.is_empty(), "the queue is empty");
+        // No world here: each test step sets the round the agents are handling.
+        let at = |a: &IoxAgent, round: u64| a.link.seq.set(round);
+        let drained = |a: &mut IoxAgent, from: Senders| {
+            let mut got = Vec::new();
+            a.drain(KnowledgeKind::Augmented, &from, &mut got).map(|()| got.iter().map(Knowledge::sender).collect())
+        };
+        let refusal = |r: Result<Vec<usize>, TransportError>| r.expect_err("refused").to_string();
+        (at(&a0, 2), at(&a1, 2));
+        assert!(
+            refusal(drained(&mut a1, Senders::NONE.with(0)))
+                .contains("seq is 0, expected 1: announced, but it has written no message yet")
+        );
+        assert_eq!(a0.publish(&experience(0)).unwrap(), 1, "one write reaches the one peer");
+        assert_eq!(
+            drained(&mut a0, Senders::NONE.with(0)).unwrap(),
+            Vec::<usize>::new(),
+            "own publications are skipped"
+        );
+        // In the round it was written a message is one a receiver must not have read yet.
+        let early = refusal(drained(&mut a1, Senders::NONE.with(0)));
+        assert!(early.contains("agent_1 rejected augmented experience from agent_0: seq is 2, expected 1: its message of round 1 was overwritten before agent_1 read it"), "{early}");
+        at(&a1, 3);
+        assert_eq!(drained(&mut a1, Senders::NONE.with(1)).unwrap(), Vec::<usize>::new(), "agent_0 was not announced");
+        assert_eq!(drained(&mut a1, Senders::NONE.with(0)).unwrap(), vec![0]);
+        assert_eq!(drained(&mut a1, Senders::EVERY).unwrap(), vec![0], "a slot is read, not consumed");
+        // A sender announced in a round in which it wrote nothing.
+        at(&a1, 4);
+        assert!(
+            refusal(drained(&mut a1, Senders::NONE.with(0)))
+                .contains("seq is 2, expected 3: announced, but its slot holds an older message")
+        );
         // A publication in someone else's name is for its receivers to refuse: it came over agent 1's
         // own service, so agent 0 names agent 1.
         a1.publish(&experience(0)).unwrap();
-        let err = a0.drain(KnowledgeKind::Augmented, &Senders::EVERY, &mut got).expect_err("a peer spoke for agent_0");
+        at(&a0, 5);
+        let err = refusal(drained(&mut a0, Senders::EVERY));
         assert!(
-            err.to_string()
-                .contains("agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"),
+            err.contains("agent_0 rejected augmented experience from agent_1: sender is 0 on agent_1's own service"),
             "{err}"
         );
-        // More than knowledge_per_phase in one phase cannot be queued: an error after the timeout.
-        a0.publish(&experience(0)).unwrap();
-        a0.publish(&experience(0)).unwrap();
-        let started = Instant::now();
-        let err = a0.publish(&experience(0)).expect_err("queues are full");
-        assert!(matches!(err, TransportError::Undelivered { .. }), "got {err}");
-        assert!(started.elapsed() >= cfg.timeout);
         // A second agent_1 cannot take agent_1's place.
         assert!(IoxAgent::create(&cfg, 1).is_err());
+        // A write that finds a reader gone is an error at once, not a wait, naming the peer.
+        drop(a1);
+        let err = a0.publish(&experience(0)).expect_err("agent_1 is gone");
+        assert!(matches!(&err, TransportError::PeerDead { who } if who == "agent_1"), "got {err}");
     }
     assert_clean(&ns);
 }

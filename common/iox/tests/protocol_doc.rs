@@ -70,8 +70,8 @@ fn code() -> BTreeMap<String, Layout> {
         ("Stamped<WorldMsg>".to_string(), layout!(Stamped<WorldMsg>: seq, msg)),
         ("Stamped<AgentMsg>".to_string(), layout!(Stamped<AgentMsg>: seq, msg)),
     ]);
-    // Every knowledge kind's payload (an episode is a slice of regular experiences): a kind added
-    // without its type here does not compile.
+    // Every knowledge kind's payload (an episode is a slice of regular experiences), and its slot
+    // value but an episode's: a kind added without its type here does not compile.
     for spec in KINDS {
         let (heading, layout) = match spec.kind {
             KnowledgeKind::Augmented => (
@@ -88,6 +88,14 @@ fn code() -> BTreeMap<String, Layout> {
         };
         assert_eq!(spec.packet_bytes, layout.size, "{heading}: the traffic logs count its size");
         all.insert(heading.to_string(), layout);
+        let slot = match spec.kind {
+            KnowledgeKind::Augmented => layout!(Stamped<AugmentedExperience>: seq, msg),
+            KnowledgeKind::Regular => layout!(Stamped<RegularExperience>: seq, msg),
+            KnowledgeKind::Inquiry => layout!(Stamped<Inquiry>: seq, msg),
+            KnowledgeKind::Answer => layout!(Stamped<Answer>: seq, msg),
+            KnowledgeKind::Episode => continue,
+        };
+        all.insert(format!("Stamped<{heading}>"), slot);
     }
     all
 }
@@ -182,7 +190,15 @@ fn type_names_are_the_protocols_own() {
             (<Stamped<T> as ZeroCopySend>::type_name(), format!("s2es::Stamped<{}>", <T as ZeroCopySend>::type_name()))
         }
     }
-    for (name, rule) in [stamped::<WorldMsg>(), stamped::<AgentMsg>()] {
+    let slots = [
+        stamped::<WorldMsg>(),
+        stamped::<AgentMsg>(),
+        stamped::<AugmentedExperience>(),
+        stamped::<RegularExperience>(),
+        stamped::<Inquiry>(),
+        stamped::<Answer>(),
+    ];
+    for (name, rule) in slots {
         assert_eq!(name, rule);
     }
     // The blackboard key and the pub-sub user header keep Rust's names of primitives, which iceoryx2's
