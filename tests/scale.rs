@@ -1,6 +1,7 @@
-//! The largest run the project allows: 64 tank processes (and the world) over iceoryx2, alone in its
-//! test binary so it has the machine to itself. Knowledge is conserved: every experience a tank
-//! published reached all 63 peers, and the peers received exactly that many.
+//! The largest runs the tests make: 128 tank processes (and the world) over iceoryx2, twice the 64 the
+//! protocol once capped a run at, alone in its test binary so it has the machine to itself. Knowledge is
+//! conserved (every experience a tank published reached all 127 peers, and the peers received exactly
+//! that many), and the run writes the records of the same run in one process.
 
 mod support;
 
@@ -8,16 +9,11 @@ use std::time::Duration;
 use support::*;
 
 #[test]
-fn sixty_four_tank_processes_conserve_knowledge() {
-    let n = 64;
-    let dir = Scratch::new("scale64");
-    let run = run_with(
-        &dir,
-        "run",
-        "processes",
-        &["--algo", "es-aexp-sync-all", "--agents", "64", "--bombs", "3", "--episodes", "2", "--seed", "5"],
-        Duration::from_secs(300),
-    );
+fn a_hundred_and_twenty_eight_tank_processes_conserve_knowledge_and_write_the_in_process_records() {
+    let n = 128;
+    let dir = Scratch::new("scale128");
+    let args = ["--algo", "es-aexp-sync-all", "--agents", "128", "--bombs", "3", "--episodes", "2", "--seed", "5"];
+    let run = run_with(&dir, "run", "iceoryx2", &args, Duration::from_secs(300));
     assert_eq!(summary(&run)["status"], "complete");
     let (mut sent, mut deliveries, mut received) = (0.0, 0.0, 0.0);
     for i in 0..n {
@@ -32,4 +28,6 @@ fn sixty_four_tank_processes_conserve_knowledge() {
     assert_eq!(deliveries, sent * (n - 1) as f64, "each send reached all peers");
     assert_eq!(received, deliveries, "and each peer received it");
     assert_no_shm_left(&run);
+    let alone = run_with(&dir, "inproc", "inproc", &args, Duration::from_secs(120));
+    assert_same_records(&run, &alone, n);
 }

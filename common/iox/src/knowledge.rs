@@ -465,8 +465,8 @@ pub(super) fn open_counted(
     Ok(all)
 }
 
-/// Knowledge ports one agent owns in a run with these services: one port on each agent's service of
-/// every kind (N a kind).
-pub(super) fn ports_per_agent(s: KnowledgeServices, agents: usize) -> usize {
+/// The knowledge services of a run with these kinds, N a kind; every process opens all of them, and a
+/// tank holds one port on each.
+pub(super) fn services(s: KnowledgeServices, agents: usize) -> usize {
     s.kinds().count() * agents
 }

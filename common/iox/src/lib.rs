@@ -93,7 +93,8 @@ pub use knowledge::agent_service;
 use knowledge::{AgentKnowledge, CountedService, Round};
 pub use namespace::{CleanupReport, IoxConfig, MAX_NAMESPACE_LEN, cleanup_namespace, seal_namespace, services};
 use service::{
-    Events, Ipc, Liveness, Size, create_node, is_dead, listener, middleware, node_states, notifier, open_events,
+    Events, Ipc, Liveness, Size, create_node, is_dead, listener, make_room_for, middleware, node_states, notifier,
+    open_events,
 };
 pub use service::{NODE_MARGIN, PROTOCOL_ATTRIBUTE};
 use slots::{Inbox, Outbox, SlotSpec};
@@ -239,6 +240,8 @@ impl IoxWorld {
     pub(crate) fn create_with_version(cfg: &IoxConfig, version: u32) -> Result<IoxWorld, TransportError> {
         let icfg = cfg.iceoryx()?;
         let n = cfg.agents;
+        // The coordination blackboard and its event, N reply slots and their event, the knowledge.
+        make_room_for(2 + n + 1 + knowledge::services(cfg.services, n), WORLD_NODE)?;
         let node = create_node(&icfg, WORLD_NODE)?;
         let outbox = Outbox::open(&node, coord_slots(cfg, version), no_world_msg())?;
         let events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
@@ -317,8 +320,8 @@ impl IoxWorld {
         for k in &self.knowledge {
             k.port_nodes(&mut note);
         }
-        // Every agent has 2 coordination-in and 2 reply ports, and its knowledge ports.
-        let ports = 4 + knowledge::ports_per_agent(self.cfg.services, self.cfg.agents);
+        // Every agent has 2 coordination-in and 2 reply ports, and a port on every knowledge service.
+        let ports = 4 + knowledge::services(self.cfg.services, self.cfg.agents);
         let missing: Vec<usize> =
             (0..self.cfg.agents).filter(|&i| connected.get(&agent_name(i)).copied().unwrap_or(0) < ports).collect();
         // After a whole timeout a node listed dead is no longer one in the middle of its creation.
@@ -473,6 +476,8 @@ impl IoxAgent {
         if id >= n {
             return Err(middleware(format!("agent id {id} is out of range for {n} agents")));
         }
+        // The coordination blackboard and its event, its reply slot and the replies' event, the knowledge.
+        make_room_for(4 + knowledge::services(cfg.services, n), &agent_name(id))?;
         let node = create_node(&icfg, &agent_name(id))?;
         let coord_events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;

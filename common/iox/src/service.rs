@@ -49,6 +49,37 @@ pub(crate) fn create_node(cfg: &IceConfig, name: &str) -> Result<Node<Ipc>, Tran
         .map_err(|e| middleware(format!("cannot create iceoryx2 node {name}: {e:?}")))
 }
 
+/// Open files iceoryx2 may hold for one service a process opens (its static config while opening,
+/// its dynamic config and data segments after: a tank of a 128-tank eTL run, 260 services, failed at a
+/// limit of 1024 and held ~600 once running).
+const FILES_PER_SERVICE: u64 = 4;
+/// Everything else a process has open (its records, logs, the standard streams).
+const OTHER_FILES: u64 = 64;
+
+/// Make room for the files a process of `services` iceoryx2 services holds: raise the soft limit of
+/// open files towards the hard one (the default soft limit, often 1024, is far below what a run of
+/// 100 tanks needs), or say plainly that the run does not fit, naming the limit, instead of the
+/// middleware's `InternalFailure` halfway through opening.
+pub(crate) fn make_room_for(services: usize, who: &str) -> Result<(), TransportError> {
+    let need = services as u64 * FILES_PER_SERVICE + OTHER_FILES;
+    let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit and setrlimit read and write the one struct passed.
+    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) } != 0 || limit.rlim_cur >= need {
+        return Ok(());
+    }
+    // All the way up: the estimate is one, and a soft limit protects nothing a hard one does not.
+    let raised = libc::rlimit { rlim_cur: limit.rlim_max, rlim_max: limit.rlim_max };
+    // SAFETY: as above.
+    if raised.rlim_cur < need || unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } != 0 {
+        return Err(TransportError::Unusable(format!(
+            "{who} opens {services} iceoryx2 services and needs about {need} open files, but the limit is {} \
+             (`ulimit -Hn`): raise it, or run fewer tanks",
+            limit.rlim_max
+        )));
+    }
+    Ok(())
+}
+
 pub(crate) fn service_name(name: &str) -> Result<ServiceName, TransportError> {
     ServiceName::new(name).map_err(|e| middleware(format!("service name {name}: {e:?}")))
 }
