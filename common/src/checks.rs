@@ -17,7 +17,7 @@
 use crate::config::{Config, MAX_AGENTS};
 use crate::messages::{
     AgentMsg, Answer, AugmentedExperience, EndKind, Inquiry, Knowledge, N_ACTIONS, NO_ACTION, Observation, Phase,
-    RegularExperience, Senders, WorldMsg,
+    RegularExperience, WorldMsg,
 };
 use crate::names::Tank;
 
@@ -148,7 +148,7 @@ impl Limits {
                 format!("is {}, more than the run's {} tanks send", m.knowledge, self.agents),
             ));
         }
-        if !m.senders.minus(self.all()).is_empty() {
+        if m.senders.any_from(self.agents) {
             return Err(reject("senders", format!("{} names tanks outside the run", m.senders)));
         }
         if m.senders.count() != m.knowledge {
@@ -192,18 +192,13 @@ impl Limits {
         if m.packets as usize > most {
             return Err(reject("packets", format!("is {}, more than {most}", m.packets)));
         }
-        if !m.answered.minus(self.all().without(agent)).is_empty() {
+        if m.answered.any_from(self.agents) || m.answered.contains(agent) {
             return Err(reject("answered", format!("{} names tanks outside the run or the tank itself", m.answered)));
         }
         if m.action != NO_ACTION {
             action("action", m.action)?;
         }
         Ok(())
-    }
-
-    /// Every agent of the run.
-    fn all(&self) -> Senders {
-        Senders::first(self.agents)
     }
 
     /// An agent id of the run.
@@ -293,7 +288,7 @@ fn mask(field: &str, m: u8, nonempty: bool) -> Result<(), Rejection> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::messages::OBS_LEN;
+    use crate::messages::{OBS_LEN, Senders};
     use proptest::prelude::*;
 
     const N: usize = 4;

@@ -49,12 +49,18 @@ impl Senders {
         self.words.get(id / 64).is_some_and(|w| w >> (id % 64) & 1 == 1)
     }
 
-    /// The set with tank `id` (unchanged for ids beyond [`MAX_AGENTS`], which no run has).
-    #[must_use]
-    pub fn with(mut self, id: usize) -> Senders {
+    /// Add tank `id` (nothing for ids beyond [`MAX_AGENTS`], which no run has).
+    #[inline]
+    pub fn insert(&mut self, id: usize) {
         if let Some(w) = self.words.get_mut(id / 64) {
             *w |= 1 << (id % 64);
         }
+    }
+
+    /// The set with tank `id`.
+    #[must_use]
+    pub fn with(mut self, id: usize) -> Senders {
+        self.insert(id);
         self
     }
 
@@ -75,6 +81,16 @@ impl Senders {
         s
     }
 
+    /// Whether a tank with an id of `n` or more is in the set (none is, in a valid message of a run
+    /// of n tanks).
+    #[inline]
+    pub fn any_from(&self, n: usize) -> bool {
+        self.words.iter().enumerate().any(|(w, &word)| match n.saturating_sub(w * 64) {
+            below @ 0..64 => word >> below != 0,
+            _ => false,
+        })
+    }
+
     pub fn count(&self) -> u32 {
         self.words.iter().map(|w| w.count_ones()).sum()
     }
@@ -83,15 +99,24 @@ impl Senders {
         self.words.iter().all(|&w| w == 0)
     }
 
-    /// The tanks in the set, in id order.
+    /// The tanks in the set, in id order: one step per member, not per possible tank.
     pub fn iter(&self) -> impl Iterator<Item = usize> + '_ {
-        (0..MAX_AGENTS as usize).filter(|&id| self.contains(id))
+        self.words.iter().enumerate().flat_map(|(w, &word)| {
+            let mut rest = word;
+            std::iter::from_fn(move || {
+                let bit = (rest != 0).then(|| rest.trailing_zeros() as usize)?;
+                rest &= rest - 1;
+                Some(w * 64 + bit)
+            })
+        })
     }
 }
 
 impl FromIterator<usize> for Senders {
     fn from_iter<I: IntoIterator<Item = usize>>(ids: I) -> Senders {
-        ids.into_iter().fold(Senders::NONE, Senders::with)
+        let mut s = Senders::NONE;
+        ids.into_iter().for_each(|id| s.insert(id));
+        s
     }
 }
 
@@ -538,6 +563,9 @@ mod tests {
         }
         assert_eq!(Senders::first(MAX_AGENTS as usize), Senders::EVERY);
         assert!(Senders::NONE.is_empty() && !Senders::EVERY.is_empty());
+        for n in [0, 1, 63, 64, 65, 129, top, top + 1] {
+            assert_eq!(s.any_from(n), s.iter().any(|id| id >= n), "{n}");
+        }
     }
 
     #[test]

@@ -380,12 +380,13 @@ impl WorldDriver {
                 });
             }
         }
-        // Each asker learns how many answers are addressed to it, and from whom.
-        let replies = &self.replies;
+        // Each asker learns how many answers are addressed to it, and from whom: one pass over the answers.
+        let mut advisors = vec![Senders::NONE; self.params.agents];
+        for (j, r) in self.replies.iter().enumerate() {
+            r.answered.iter().for_each(|asker| advisors[asker].insert(j));
+        }
         fill(&mut self.msgs, self.params.agents, |i| {
-            let senders: Senders =
-                (replies.iter().enumerate()).filter(|(_, r)| r.answered.contains(i)).map(|(j, _)| j).collect();
-            let answers = Announcement { knowledge: senders.count(), senders };
+            let answers = Announcement { knowledge: advisors[i].count(), senders: advisors[i] };
             answers.into_msg(WorldMsg::new(Phase::Decide, episode, step))
         });
         self.round(link)?;
