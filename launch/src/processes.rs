@@ -99,6 +99,40 @@ impl Proc {
     }
 }
 
+/// More tanks than this that ended the same way share one line.
+const GROUPED: usize = 5;
+
+/// The failures' lines, in order, the tanks that ended with the same words on one line (where the first
+/// of them was) when there are more than [`GROUPED`] of them: 128 tanks that lost their world are one
+/// sentence, not 128.
+fn condensed(causes: impl IntoIterator<Item = Failure>) -> Vec<String> {
+    let causes: Vec<Failure> = causes.into_iter().collect();
+    // What a tank's line says after its name (the world's is never grouped).
+    fn what(c: &Failure) -> Option<&str> {
+        (c.who != WORLD).then(|| c.message.strip_prefix(c.who.as_str())).flatten()
+    }
+    let mut out = Vec::new();
+    let mut done = vec![false; causes.len()];
+    for (i, c) in causes.iter().enumerate() {
+        if done[i] {
+            continue;
+        }
+        let same: Vec<usize> = match what(c) {
+            Some(w) => (i..causes.len()).filter(|&k| what(&causes[k]) == Some(w)).collect(),
+            None => vec![i],
+        };
+        match (what(c), same.as_slice()) {
+            (Some(w), [first, second, .., last]) if same.len() > GROUPED => {
+                let name = |k: &usize| causes[*k].who.as_str();
+                out.push(format!("{}, {}, … {} ({} tanks){w}", name(first), name(second), name(last), same.len()));
+                same.iter().for_each(|&k| done[k] = true);
+            }
+            _ => out.push(c.message.clone()),
+        }
+    }
+    out
+}
+
 /// Stop every process still alive: SIGTERM (with SIGCONT, so a stopped one can act on it), a grace
 /// period to flush its records and leave, then SIGKILL.
 fn stop_all(procs: &mut [Proc]) {
@@ -281,7 +315,7 @@ fn finish(
             .iter()
             .position(|(i, c, said)| *i > 0 && *said && matches!(c.what, What::Exited { .. }) && c.who == w.who)
     });
-    let lines = |causes: Vec<(usize, Failure, bool)>| causes.into_iter().map(|(_, c, _)| c.message);
+    let lines = |causes: Vec<(usize, Failure, bool)>| condensed(causes.into_iter().map(|(_, c, _)| c)).into_iter();
     let (failure, line) = match (world_failure, first) {
         (Some(w), Some(k)) => {
             let (_, blamed, _) = causes.remove(k);
@@ -310,5 +344,39 @@ fn finish(
             summary.episodes_done
         ))),
         Ended::Normally => Err(RunFailure::Failed(line)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn many_tanks_that_ended_alike_share_a_line_and_the_order_stays() {
+        let tank = |i: usize, what: &str| {
+            Failure::new(agent_name(i), What::Other, format!("{}{what}", agent_name(i)), LAUNCHER)
+        };
+        let lost = " exited with code 1: world is dead";
+        let mut causes = vec![
+            Failure::new(WORLD, What::Other, "world exited with code 1", LAUNCHER),
+            tank(0, " was killed by signal 9"),
+        ];
+        causes.extend((1..128).map(|i| tank(i, lost)));
+        causes.insert(5, tank(200, " exited with code 2"));
+        assert_eq!(
+            condensed(causes),
+            [
+                "world exited with code 1",
+                "agent_0 was killed by signal 9",
+                "agent_1, agent_2, … agent_127 (127 tanks) exited with code 1: world is dead",
+                "agent_200 exited with code 2",
+            ]
+        );
+        let few: Vec<Failure> = (0..3).map(|i| tank(i, lost)).chain([tank(9, " exited")]).collect();
+        assert_eq!(
+            condensed(few.clone()),
+            few.iter().map(|f| f.message.clone()).collect::<Vec<_>>(),
+            "a few keep a line each"
+        );
     }
 }

@@ -244,7 +244,7 @@ def test_step_before_reset_and_after_the_end():
     "kwargs, error, text",
     [
         ({"agents": 0}, ValueError, "run.agents: must be at least 1"),
-        ({"agents": 65}, ValueError, "at most 64 tanks"),
+        ({"agents": 257}, ValueError, "at most 256 tanks"),
         ({"agents": -2}, ValueError, "agents must be an integer in 0..4294967295, got -2"),
         ({"bombs": 2**70}, ValueError, "bombs must be an integer in 0..4294967295"),
         ({"agents": "3"}, TypeError, "agents must be an integer"),

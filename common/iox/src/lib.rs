@@ -241,7 +241,7 @@ impl IoxWorld {
         let icfg = cfg.iceoryx()?;
         let n = cfg.agents;
         // The coordination blackboard and its event, N reply slots and their event, the knowledge.
-        make_room_for(2 + n + 1 + knowledge::services(cfg.services, n), WORLD_NODE)?;
+        make_room_for(2 + n + 1 + knowledge::services(cfg.services, n))?;
         let node = create_node(&icfg, WORLD_NODE)?;
         let outbox = Outbox::open(&node, coord_slots(cfg, version), no_world_msg())?;
         let events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
@@ -477,7 +477,7 @@ impl IoxAgent {
             return Err(middleware(format!("agent id {id} is out of range for {n} agents")));
         }
         // The coordination blackboard and its event, its reply slot and the replies' event, the knowledge.
-        make_room_for(4 + knowledge::services(cfg.services, n), &agent_name(id))?;
+        make_room_for(4 + knowledge::services(cfg.services, n))?;
         let node = create_node(&icfg, &agent_name(id))?;
         let coord_events = open_events(&node, COORD_SERVICE, coord_size(n), version)?;
         let replies_events = open_events(&node, REPLIES_SERVICE, replies_size(n), version)?;

@@ -60,7 +60,7 @@ const OTHER_FILES: u64 = 64;
 /// open files towards the hard one (the default soft limit, often 1024, is far below what a run of
 /// 100 tanks needs), or say plainly that the run does not fit, naming the limit, instead of the
 /// middleware's `InternalFailure` halfway through opening.
-pub(crate) fn make_room_for(services: usize, who: &str) -> Result<(), TransportError> {
+pub(crate) fn make_room_for(services: usize) -> Result<(), TransportError> {
     let need = services as u64 * FILES_PER_SERVICE + OTHER_FILES;
     let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
     // SAFETY: getrlimit and setrlimit read and write the one struct passed.
@@ -72,7 +72,7 @@ pub(crate) fn make_room_for(services: usize, who: &str) -> Result<(), TransportE
     // SAFETY: as above.
     if raised.rlim_cur < need || unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } != 0 {
         return Err(TransportError::Unusable(format!(
-            "{who} opens {services} iceoryx2 services and needs about {need} open files, but the limit is {} \
+            "this process opens {services} iceoryx2 services and needs about {need} open files, but the limit is {} \
              (`ulimit -Hn`): raise it, or run fewer tanks",
             limit.rlim_max
         )));
