@@ -850,7 +850,7 @@ mod tests {
                 }
                 let mut learn = world_msg(Phase::Learn, 0, None);
                 (learn.knowledge, learn.senders) =
-                    (3 + sent, if sent == 0 { Senders::first(4).without(0) } else { Senders::first(4) });
+                    (3 + sent, if sent == 0 { (1..4).collect() } else { (0..4).collect() });
                 tank.on_message(&learn, &mut bus.port(0)).unwrap();
                 tank.learner().network().clone()
             })
@@ -931,7 +931,7 @@ mod tests {
                 tank.state = state;
                 let mut msg = WorldMsg::new(phase, 0, 0);
                 msg.knowledge = if matches!(phase, Advise | Learn | EpisodeEnd) { own_sends(&state) } else { 0 };
-                msg.senders = Senders::first(msg.knowledge as usize);
+                msg.senders = (0..msg.knowledge as usize).collect();
                 let result = tank.on_message(&msg, &mut bus.port(0));
                 assert_eq!(result.is_ok(), accepted.contains(&phase), "{phase:?} while {}: {result:?}", state.name());
                 if let Err(e) = result {

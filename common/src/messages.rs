@@ -33,16 +33,6 @@ impl Senders {
     /// Every tank (what a drain outside the phase protocol asks for).
     pub const EVERY: Senders = Senders { words: [u64::MAX; SENDER_WORDS] };
 
-    /// Tanks 0..n.
-    pub fn first(n: usize) -> Senders {
-        let mut s = Senders::NONE;
-        for (w, word) in s.words.iter_mut().enumerate() {
-            let bits = n.saturating_sub(w * 64).min(64);
-            *word = if bits == 64 { u64::MAX } else { (1u64 << bits) - 1 };
-        }
-        s
-    }
-
     /// Whether tank `id` is in the set (false for ids beyond [`MAX_AGENTS`]).
     #[inline]
     pub fn contains(&self, id: usize) -> bool {
@@ -557,11 +547,8 @@ mod tests {
         assert_eq!(s.iter().collect::<Vec<_>>(), [0, 63, 64, 129, top]);
         assert_eq!((s.count(), s.to_string()), (5, format!("{{0, 63, 64, 129, {top}}}")));
         assert!(!s.contains(MAX_AGENTS as usize) && s.with(MAX_AGENTS as usize) == s);
-        assert_eq!(s.without(64).minus(Senders::first(64)).iter().collect::<Vec<_>>(), [129, top]);
-        for n in [0, 1, 63, 64, 65, 128, 200, MAX_AGENTS as usize] {
-            assert_eq!(Senders::first(n), (0..n).collect(), "{n}");
-        }
-        assert_eq!(Senders::first(MAX_AGENTS as usize), Senders::EVERY);
+        assert_eq!(s.without(64).minus((0..64).collect()).iter().collect::<Vec<_>>(), [129, top]);
+        assert_eq!((0..MAX_AGENTS as usize).collect::<Senders>(), Senders::EVERY);
         assert!(Senders::NONE.is_empty() && !Senders::EVERY.is_empty());
         for n in [0, 1, 63, 64, 65, 129, top, top + 1] {
             assert_eq!(s.any_from(n), s.iter().any(|id| id >= n), "{n}");

@@ -92,12 +92,13 @@ class AgentMsg(_Named):
     ]
 
 
+#: The first fields of every message a tank sends another (an answer names its asker between them).
+_FROM = [("sender", ctypes.c_uint32), ("episode", ctypes.c_uint32), ("step", ctypes.c_uint32)]
+
+
 class AugmentedExperience(_Named):
     NAME = "s2es::AugmentedExperience"
-    _fields_ = [
-        ("sender", ctypes.c_uint32),
-        ("episode", ctypes.c_uint32),
-        ("step", ctypes.c_uint32),
+    _fields_ = _FROM + [
         ("y", ctypes.c_float),
         ("q", ctypes.c_float),
         ("action", ctypes.c_uint8),
@@ -109,10 +110,7 @@ class AugmentedExperience(_Named):
 
 class RegularExperience(_Named):
     NAME = "s2es::RegularExperience"
-    _fields_ = [
-        ("sender", ctypes.c_uint32),
-        ("episode", ctypes.c_uint32),
-        ("step", ctypes.c_uint32),
+    _fields_ = _FROM + [
         ("reward", ctypes.c_float),
         ("action", ctypes.c_uint8),
         ("next_valid", ctypes.c_uint8),
@@ -125,10 +123,7 @@ class RegularExperience(_Named):
 
 class Inquiry(_Named):
     NAME = "s2es::Inquiry"
-    _fields_ = [
-        ("sender", ctypes.c_uint32),
-        ("episode", ctypes.c_uint32),
-        ("step", ctypes.c_uint32),
+    _fields_ = _FROM + [
         ("valid", ctypes.c_uint8),
         ("_pad", ctypes.c_uint8 * 3),
         ("obs", Observation),

@@ -380,15 +380,16 @@ impl WorldDriver {
                 });
             }
         }
-        // Each asker learns how many answers are addressed to it, and from whom: one pass over the answers.
-        let mut advisors = vec![Senders::NONE; self.params.agents];
+        // Each asker learns how many answers are addressed to it, and from whom: one pass over the answers,
+        // filed straight into its Decide message.
+        fill(&mut self.msgs, self.params.agents, |_| WorldMsg::new(Phase::Decide, episode, step));
         for (j, r) in self.replies.iter().enumerate() {
-            r.answered.iter().for_each(|asker| advisors[asker].insert(j));
+            for asker in r.answered.iter() {
+                let m = &mut self.msgs[asker];
+                m.senders.insert(j);
+                m.knowledge += 1;
+            }
         }
-        fill(&mut self.msgs, self.params.agents, |i| {
-            let answers = Announcement { knowledge: advisors[i].count(), senders: advisors[i] };
-            answers.into_msg(WorldMsg::new(Phase::Decide, episode, step))
-        });
         self.round(link)?;
         for (chosen, r) in self.chosen.iter_mut().zip(&self.replies) {
             if r.action != NO_ACTION {
